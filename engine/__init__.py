@@ -1,0 +1,16 @@
+"""soilbin's DEM engine: rigid clumps of spheres, walls, Yade-compatible contact laws.
+
+Arrays in, arrays out; SI units everywhere. The engine knows no YAML, files or campaigns.
+"""
+from ._jit_cache import clear_stale_cache
+
+clear_stale_cache()
+
+from .materials import Material  # noqa: E402
+from .scene import Scene, SceneBuilder  # noqa: E402
+from .simulation import Simulation, SimulationDiverged  # noqa: E402
+
+ENGINE_VERSION = "0.1.0"
+
+__all__ = ["ENGINE_VERSION", "Material", "Scene", "SceneBuilder", "Simulation",
+           "SimulationDiverged"]

@@ -1,0 +1,202 @@
+"""Yade's NewtonIntegrator: leapfrog with Cundall local damping, rigid clumps.
+
+One parallel pass over bodies does, per body and in a fixed order:
+1. the sum of its member spheres' contact forces and torques (CSR gathers, so the sum order
+   does not depend on the thread count): ``F = sum f_s``, ``T = sum t_s + (x_s - x_b) x f_s``;
+2. the translation ``v += dt a`` with ``a = F/m + g`` damped per component
+   (``a_i *= 1 - lambda sign(a_i (v_i + a_i dt/2))``, gravity damped when ``damp_gravity``);
+3. the rotation: for spherical bodies ``w += dt T/I`` damped likewise, ``q <- dq(w dt) q``;
+   for aspherical bodies the torque is damped (``T_i *= 1 - lambda sign(T_i w_i)``) and the
+   Allen-Tildesley leapfrog on the angular momentum advances ``q``;
+4. ``x += v dt`` and the rigid motion of the members (positions and velocities).
+Bodies without the DYNAMIC flag keep their velocities and only move.
+"""
+import math
+
+from numba import njit, prange
+
+from .state import ACTIVE, ASPHERICAL, DYNAMIC, O_FORCE, O_TORQUE_A, O_TORQUE_B
+from .vec import (
+    JIT,
+    add,
+    cross,
+    load3,
+    load4,
+    qmul,
+    qnormalize,
+    quat_from_rotation_vector,
+    rotate,
+    rotation_matrix_apply,
+    store3,
+    store4,
+    sub,
+)
+
+
+@njit(**JIT)
+def sphere_force(s, pairs, wall_contacts):
+    """Total contact force and torque ``(f, t)`` on sphere ``s`` from the last force pass."""
+    fx = fy = fz = tx = ty = tz = 0.0
+    out = pairs.out
+    for k in range(pairs.row[s], pairs.row[s + 1]):
+        if pairs.flags[k] & ACTIVE:
+            fx += out[k, O_FORCE]
+            fy += out[k, O_FORCE + 1]
+            fz += out[k, O_FORCE + 2]
+            tx += out[k, O_TORQUE_A]
+            ty += out[k, O_TORQUE_A + 1]
+            tz += out[k, O_TORQUE_A + 2]
+    for q in range(pairs.tr_row[s], pairs.tr_row[s + 1]):
+        k = pairs.tr_slot[q]
+        if pairs.flags[k] & ACTIVE:
+            fx -= out[k, O_FORCE]
+            fy -= out[k, O_FORCE + 1]
+            fz -= out[k, O_FORCE + 2]
+            tx += out[k, O_TORQUE_B]
+            ty += out[k, O_TORQUE_B + 1]
+            tz += out[k, O_TORQUE_B + 2]
+    wout = wall_contacts.out
+    for k in range(wall_contacts.row[s], wall_contacts.row[s + 1]):
+        if wall_contacts.flags[k] & ACTIVE:
+            fx += wout[k, O_FORCE]
+            fy += wout[k, O_FORCE + 1]
+            fz += wout[k, O_FORCE + 2]
+            tx += wout[k, O_TORQUE_A]
+            ty += wout[k, O_TORQUE_A + 1]
+            tz += wout[k, O_TORQUE_A + 2]
+    return (fx, fy, fz), (tx, ty, tz)
+
+
+@njit(**JIT)
+def _sign(x):
+    return 1.0 if x > 0.0 else (-1.0 if x < 0.0 else 0.0)
+
+
+@njit(**JIT)
+def damp_second_order(acc, vel, damping, dt):
+    """Yade's cundallDamp2nd: ``a_i *= 1 - lambda sign(a_i (v_i + a_i dt/2))``."""
+    return (
+        acc[0] * (1.0 - damping * _sign(acc[0] * (vel[0] + 0.5 * dt * acc[0]))),
+        acc[1] * (1.0 - damping * _sign(acc[1] * (vel[1] + 0.5 * dt * acc[1]))),
+        acc[2] * (1.0 - damping * _sign(acc[2] * (vel[2] + 0.5 * dt * acc[2]))),
+    )
+
+
+@njit(**JIT)
+def damp_first_order(torque, angvel, damping):
+    """Yade's cundallDamp1st: ``T_i *= 1 - lambda sign(T_i w_i)``."""
+    return (
+        torque[0] * (1.0 - damping * _sign(torque[0] * angvel[0])),
+        torque[1] * (1.0 - damping * _sign(torque[1] * angvel[1])),
+        torque[2] * (1.0 - damping * _sign(torque[2] * angvel[2])),
+    )
+
+
+@njit(**JIT)
+def rotate_spherical(q, w, dt):
+    """``q <- AngleAxis(|w| dt, w/|w|) q``, normalised."""
+    wn = math.sqrt(w[0] * w[0] + w[1] * w[1] + w[2] * w[2])
+    if wn > 0.0:
+        q = qmul(quat_from_rotation_vector(wn * dt, (w[0] / wn, w[1] / wn, w[2] / wn)), q)
+    return qnormalize(q)
+
+
+@njit(**JIT)
+def _dot_q(w, q):
+    """Yade's DotQ: ``1/2 q (0, w)``, ``w`` in the body frame."""
+    return (
+        0.5 * (-q[1] * w[0] - q[2] * w[1] - q[3] * w[2]),
+        0.5 * (q[0] * w[0] - q[3] * w[1] + q[2] * w[2]),
+        0.5 * (q[3] * w[0] + q[0] * w[1] - q[1] * w[2]),
+        0.5 * (-q[2] * w[0] + q[1] * w[1] + q[0] * w[2]),
+    )
+
+
+@njit(**JIT)
+def leapfrog_aspherical(q, angmom, torque, inertia, dt):
+    """Allen & Tildesley (1989) leapfrog for a free rigid body, as Yade implements it.
+
+    ``angmom`` is the world-frame angular momentum at t - dt/2, ``torque`` at t. Returns the
+    new ``(q, angmom, angvel)`` with ``angvel`` the world-frame angular velocity at t + dt/2.
+    """
+    qc = (q[0], -q[1], -q[2], -q[3])  # world -> body
+    l_n = (angmom[0] + 0.5 * dt * torque[0], angmom[1] + 0.5 * dt * torque[1],
+           angmom[2] + 0.5 * dt * torque[2])
+    lb = rotation_matrix_apply(qc, l_n)
+    wb = (lb[0] / inertia[0], lb[1] / inertia[1], lb[2] / inertia[2])
+    dq = _dot_q(wb, q)
+    q_half = (q[0] + 0.5 * dt * dq[0], q[1] + 0.5 * dt * dq[1], q[2] + 0.5 * dt * dq[2],
+              q[3] + 0.5 * dt * dq[3])
+    angmom = (angmom[0] + dt * torque[0], angmom[1] + dt * torque[1], angmom[2] + dt * torque[2])
+    lb = rotation_matrix_apply(qc, angmom)
+    wb = (lb[0] / inertia[0], lb[1] / inertia[1], lb[2] / inertia[2])
+    dq = _dot_q(wb, q_half)
+    q = (q[0] + dt * dq[0], q[1] + dt * dq[1], q[2] + dt * dq[2], q[3] + dt * dq[3])
+    angvel = rotate(q, wb)
+    return qnormalize(q), angmom, angvel
+
+
+@njit(parallel=True, **JIT)
+def integrate(bodies, spheres, pairs, wall_contacts, settings):
+    """Advance every body by one step and move its member spheres; fills ``bodies.disp``."""
+    dt = settings.dt
+    lam = settings.damping
+    g = (settings.gx, settings.gy, settings.gz)
+    damp_gravity = settings.damp_gravity
+    pos, quat, vel, angvel, angmom = bodies.pos, bodies.quat, bodies.vel, bodies.angvel, bodies.angmom
+    mass, inertia_all, body_flags = bodies.mass, bodies.inertia, bodies.flags
+    first_all, count_all = bodies.first, bodies.count
+    force, torque, disp_all = bodies.force, bodies.torque, bodies.disp
+    spos, svel, soffset, sref = spheres.pos, spheres.vel, spheres.offset, spheres.pos_ref
+    for b in prange(mass.shape[0]):
+        xb = load3(pos, b)
+        f = (0.0, 0.0, 0.0)
+        t = (0.0, 0.0, 0.0)
+        first = first_all[b]
+        last = first + count_all[b]
+        for s in range(first, last):
+            fs, ts = sphere_force(s, pairs, wall_contacts)
+            f = add(f, fs)
+            t = add(add(t, ts), cross(sub(load3(spos, s), xb), fs))
+        store3(force, b, f)
+        store3(torque, b, t)
+        v = load3(vel, b)
+        w = load3(angvel, b)
+        q = load4(quat, b)
+        flags = body_flags[b]
+        if flags & DYNAMIC:
+            m = mass[b]
+            a = (f[0] / m, f[1] / m, f[2] / m)
+            if damp_gravity:
+                a = damp_second_order(add(a, g), v, lam, dt)
+            else:
+                a = add(damp_second_order(a, v, lam, dt), g)
+            v = (v[0] + dt * a[0], v[1] + dt * a[1], v[2] + dt * a[2])
+            inertia = load3(inertia_all, b)
+            if flags & ASPHERICAL:
+                q, lb, w = leapfrog_aspherical(
+                    q, load3(angmom, b), damp_first_order(t, w, lam), inertia, dt
+                )
+                store3(angmom, b, lb)
+            else:
+                wdot = damp_second_order(
+                    (t[0] / inertia[0], t[1] / inertia[1], t[2] / inertia[2]), w, lam, dt
+                )
+                w = (w[0] + dt * wdot[0], w[1] + dt * wdot[1], w[2] + dt * wdot[2])
+                q = rotate_spherical(q, w, dt)
+            store3(vel, b, v)
+            store3(angvel, b, w)
+        else:
+            q = rotate_spherical(q, w, dt)
+        xb = (xb[0] + dt * v[0], xb[1] + dt * v[1], xb[2] + dt * v[2])
+        store3(pos, b, xb)
+        store4(quat, b, q)
+        disp = 0.0
+        for s in range(first, last):
+            arm = rotate(q, load3(soffset, s))
+            xs = add(xb, arm)
+            store3(spos, s, xs)
+            store3(svel, s, add(v, cross(w, arm)))
+            d = sub(xs, load3(sref, s))
+            disp = max(disp, d[0] * d[0] + d[1] * d[1] + d[2] * d[2])
+        disp_all[b] = disp

@@ -1,0 +1,290 @@
+"""Neighbour search: cell list, Verlet lists of sphere pairs and sphere-wall pairs, history.
+
+A rebuild (``rebuild``) runs when a sphere has moved more than half the skin since the last
+one. It optionally reorders particles in Morton order, bins spheres into cells of size
+``>= 2 r_max + skin``, lists every pair of spheres of different bodies closer than
+``r_a + r_b + skin`` (``a < b``, rows in CSR by ``a``), lists sphere-wall pairs closer than
+``r + skin``, and carries the history of every active contact over to its new slot. The
+lists are built in two passes (count, then fill) so that slots are deterministic whatever the
+thread count; overflow is reported, never raised, and the caller grows the lists.
+"""
+import numpy as np
+from numba import njit, prange
+
+from .sorting import spatial_sort
+from .state import (
+    ACTIVE,
+    C_NEED_REBUILD,
+    C_REBUILDS,
+    C_REQUIRED,
+    C_SORTS,
+    H_VECTOR_END,
+    N_HIST,
+    OK,
+    PAIR_OVERFLOW,
+    WALL_OVERFLOW,
+)
+from .vec import JIT
+
+
+@njit(**JIT)
+def _grid(pos, n, cell_size, max_cells):
+    """Origin ``lo`` (3,) and dimensions of a cell grid over ``pos[:n]``; the cell size grows
+    when the bounding box would need more than ``max_cells`` cells."""
+    lo = np.empty(3)
+    hi = np.empty(3)
+    for c in range(3):
+        lo[c] = np.inf
+        hi[c] = -np.inf
+    for i in range(n):
+        for c in range(3):
+            lo[c] = min(lo[c], pos[i, c])
+            hi[c] = max(hi[c], pos[i, c])
+    h = cell_size
+    while True:
+        nx = int((hi[0] - lo[0]) / h) + 1
+        ny = int((hi[1] - lo[1]) / h) + 1
+        nz = int((hi[2] - lo[2]) / h) + 1
+        if nx * ny * nz <= max_cells:
+            return lo, h, nx, ny, nz
+        h *= 1.25
+
+
+@njit(**JIT)
+def _bin_spheres(pos, n, lo, h, nx, ny, nz, work):
+    """Counting sort of spheres into cells: cell ``c`` holds
+    ``cell_items[cell_start[c]:cell_start[c+1]]``, in increasing sphere order."""
+    ncell = nx * ny * nz
+    start = work.cell_start
+    for c in range(ncell + 1):
+        start[c] = 0
+    for i in range(n):
+        ix = min(nx - 1, int((pos[i, 0] - lo[0]) / h))
+        iy = min(ny - 1, int((pos[i, 1] - lo[1]) / h))
+        iz = min(nz - 1, int((pos[i, 2] - lo[2]) / h))
+        c = ix + nx * (iy + ny * iz)
+        work.sphere_cell[i] = c
+        start[c] += 1
+    for c in range(1, ncell):
+        start[c] += start[c - 1]
+    start[ncell] = n
+    for i in range(n - 1, -1, -1):
+        c = work.sphere_cell[i]
+        start[c] -= 1
+        work.cell_items[start[c]] = i
+
+
+@njit(parallel=True, **JIT)
+def _pair_pass(spheres, skin, lo, h, nx, ny, nz, work, row, pairs_b, fill):
+    """Count (``fill`` False: counts into ``row[i+1]``) or write (``fill`` True) candidate
+    partners ``j > i`` of every sphere ``i``."""
+    n = spheres.radius.shape[0]
+    pos = spheres.pos
+    rad = spheres.radius
+    body = spheres.body
+    start = work.cell_start
+    items = work.cell_items
+    cell = work.sphere_cell
+    for i in prange(n):
+        c = cell[i]
+        iz = c // (nx * ny)
+        iy = (c - iz * nx * ny) // nx
+        ix = c - nx * (iy + ny * iz)
+        xi, yi, zi, ri, bi = pos[i, 0], pos[i, 1], pos[i, 2], rad[i], body[i]
+        k = row[i] if fill else 0
+        for z in range(max(iz - 1, 0), min(iz + 2, nz)):
+            for y in range(max(iy - 1, 0), min(iy + 2, ny)):
+                for x in range(max(ix - 1, 0), min(ix + 2, nx)):
+                    cc = x + nx * (y + ny * z)
+                    for q in range(start[cc], start[cc + 1]):
+                        j = items[q]
+                        if j <= i or body[j] == bi:
+                            continue
+                        dx = pos[j, 0] - xi
+                        dy = pos[j, 1] - yi
+                        dz = pos[j, 2] - zi
+                        cut = ri + rad[j] + skin
+                        if dx * dx + dy * dy + dz * dz < cut * cut:
+                            if fill:
+                                pairs_b[k] = j
+                            k += 1
+        if not fill:
+            row[i + 1] = k
+
+
+@njit(**JIT)
+def _prefix(row, n):
+    row[0] = 0
+    for i in range(n):
+        row[i + 1] += row[i]
+
+
+@njit(**JIT)
+def _wall_distance(spheres, walls, s, w):
+    """Signed distance [m] of sphere ``s``'s centre from the plane of wall ``w``."""
+    return (
+        (spheres.pos[s, 0] - walls.point[w, 0]) * walls.normal[w, 0]
+        + (spheres.pos[s, 1] - walls.point[w, 1]) * walls.normal[w, 1]
+        + (spheres.pos[s, 2] - walls.point[w, 2]) * walls.normal[w, 2]
+    )
+
+
+@njit(parallel=True, **JIT)
+def _wall_pass(spheres, walls, skin, row, wb, fill):
+    """Count or write the walls within ``r + skin`` of every sphere."""
+    n = spheres.radius.shape[0]
+    nw = walls.normal.shape[0]
+    rad = spheres.radius
+    for s in prange(n):
+        k = row[s] if fill else 0
+        for w in range(nw):
+            if abs(_wall_distance(spheres, walls, s, w)) < rad[s] + skin:
+                if fill:
+                    wb[k] = w
+                k += 1
+        if not fill:
+            row[s + 1] = k
+
+
+@njit(**JIT)
+def _save_history(lst, hbuf, n_keys, symmetric, counts):
+    """Copy the active slots of ``lst`` into ``hbuf``, in CSR rows by the smaller index.
+
+    With ``symmetric`` (sphere pairs) a slot stored as (a, b) with a > b (after a spatial
+    sort) is keyed by b and its vector history flips sign, as it does when the two bodies of
+    an interaction swap roles.
+    """
+    n = lst.n[0]
+    for i in range(n_keys + 1):
+        counts[i] = 0
+    for k in range(n):
+        if lst.flags[k] & ACTIVE:
+            a, b = lst.a[k], lst.b[k]
+            key = min(a, b) if symmetric else a
+            counts[key + 1] += 1
+    for i in range(n_keys):
+        counts[i + 1] += counts[i]
+    for i in range(n_keys + 1):
+        hbuf.row[i] = counts[i]
+    m = 0
+    for k in range(n):
+        if lst.flags[k] & ACTIVE:
+            a, b = lst.a[k], lst.b[k]
+            flip = symmetric and a > b
+            key = b if flip else a
+            other = a if flip else b
+            j = counts[key]
+            counts[key] = j + 1
+            hbuf.a[j] = key
+            hbuf.b[j] = other
+            hbuf.flags[j] = lst.flags[k]
+            sign = -1.0 if flip else 1.0
+            for c in range(H_VECTOR_END):
+                hbuf.hist[j, c] = sign * lst.hist[k, c]
+            for c in range(H_VECTOR_END, N_HIST):
+                hbuf.hist[j, c] = lst.hist[k, c]
+            m += 1
+    hbuf.n[0] = m
+
+
+@njit(parallel=True, **JIT)
+def _restore_history(lst, hbuf, n_keys):
+    """Give every new slot of ``lst`` the history its (a, b) pair had, or none."""
+    row, a, b, flags, hist = lst.row, lst.a, lst.b, lst.flags, lst.hist
+    hrow, hb, hflags, hhist = hbuf.row, hbuf.b, hbuf.flags, hbuf.hist
+    for i in prange(n_keys):
+        for k in range(row[i], row[i + 1]):
+            a[k] = i
+            flags[k] = 0
+            for q in range(hrow[i], hrow[i + 1]):
+                if hb[q] == b[k]:
+                    flags[k] = hflags[q]
+                    for c in range(N_HIST):
+                        hist[k, c] = hhist[q, c]
+                    break
+
+
+@njit(**JIT)
+def _history_lost(lst, hbuf):
+    """Number of saved active contacts that found no slot in the new list (must be 0)."""
+    found = 0
+    for k in range(lst.n[0]):
+        if lst.flags[k] & ACTIVE:
+            found += 1
+    return hbuf.n[0] - found
+
+
+@njit(**JIT)
+def _transpose(pairs, ns, counts):
+    """CSR of pair slots by their second sphere ``b`` (slots in increasing order)."""
+    n = pairs.n[0]
+    for i in range(ns + 1):
+        counts[i] = 0
+    for k in range(n):
+        counts[pairs.b[k] + 1] += 1
+    for i in range(ns):
+        counts[i + 1] += counts[i]
+    for i in range(ns + 1):
+        pairs.tr_row[i] = counts[i]
+    for k in range(n):
+        b = pairs.b[k]
+        pairs.tr_slot[counts[b]] = k
+        counts[b] += 1
+
+
+@njit(**JIT)
+def rebuild(bodies, spheres, walls, pairs, wall_contacts, hbuf, work, settings, counters):
+    """Rebuild both Verlet lists (and sort spatially when due). Returns a status code."""
+    ns = spheres.radius.shape[0]
+    nb = bodies.mass.shape[0]
+    max_cells = work.cell_start.shape[0] - 1
+    lo, h, nx, ny, nz = _grid(spheres.pos, ns, settings.cell_size, max_cells)
+    if settings.sort_interval > 0 and counters[C_REBUILDS] % settings.sort_interval == 0:
+        spatial_sort(bodies, spheres, lo, h, work)
+        inv = work.inv
+        for k in range(pairs.n[0]):
+            pairs.a[k] = inv[pairs.a[k]]
+            pairs.b[k] = inv[pairs.b[k]]
+        for k in range(wall_contacts.n[0]):
+            wall_contacts.a[k] = inv[wall_contacts.a[k]]
+        counters[C_SORTS] += 1
+    _bin_spheres(spheres.pos, ns, lo, h, nx, ny, nz, work)
+    # counts
+    skin = settings.skin
+    _pair_pass(spheres, skin, lo, h, nx, ny, nz, work, work.counts, pairs.b, False)
+    _prefix(work.counts, ns)
+    n_pairs = work.counts[ns]
+    if n_pairs > pairs.a.shape[0] or n_pairs > hbuf.a.shape[0]:
+        counters[C_REQUIRED] = n_pairs
+        return PAIR_OVERFLOW
+    _wall_pass(spheres, walls, skin, wall_contacts.row, wall_contacts.b, False)
+    _prefix(wall_contacts.row, ns)
+    n_walls = wall_contacts.row[ns]
+    if n_walls > wall_contacts.a.shape[0]:
+        counters[C_REQUIRED] = n_walls
+        return WALL_OVERFLOW
+    # sphere pairs: save history, fill, restore
+    _save_history(pairs, hbuf, ns, True, work.ibuf)
+    for i in range(ns + 1):
+        pairs.row[i] = work.counts[i]
+    pairs.n[0] = n_pairs
+    _pair_pass(spheres, skin, lo, h, nx, ny, nz, work, pairs.row, pairs.b, True)
+    _restore_history(pairs, hbuf, ns)
+    lost = _history_lost(pairs, hbuf)
+    _transpose(pairs, ns, work.ibuf)
+    # sphere-wall pairs
+    _save_history(wall_contacts, hbuf, ns, False, work.ibuf)
+    wall_contacts.n[0] = n_walls
+    _wall_pass(spheres, walls, skin, wall_contacts.row, wall_contacts.b, True)
+    _restore_history(wall_contacts, hbuf, ns)
+    lost += _history_lost(wall_contacts, hbuf)
+    if lost != 0:
+        raise RuntimeError("neighbour rebuild lost active contacts (skin too small?)")
+    for s in range(ns):
+        for c in range(3):
+            spheres.pos_ref[s, c] = spheres.pos[s, c]
+    for b in range(nb):
+        bodies.disp[b] = 0.0
+    counters[C_REBUILDS] += 1
+    counters[C_NEED_REBUILD] = 0
+    return OK

@@ -1,0 +1,215 @@
+"""Building a scene: materials, spheres, clumps and walls into structure-of-arrays state.
+
+Example::
+
+    b = SceneBuilder()
+    soil = b.add_material(Material(young=2e5, poisson=0.4, friction_angle=np.radians(30),
+                                   density=2600))
+    b.add_box((0, 0, 0), (1, 1, 1), soil)
+    b.add_clump([[0.5, 0.5, 0.5], [0.52, 0.5, 0.5]], [0.02, 0.02], soil)
+    scene = b.build()
+"""
+from dataclasses import dataclass
+
+import numpy as np
+
+from .massprops import clump_mass_properties, matrix_from_quaternion, principal_frame
+from .materials import Material, material_table, mix_table
+from .state import (
+    ASPHERICAL,
+    C_NEED_REBUILD,
+    DYNAMIC,
+    N_COUNTERS,
+    Bodies,
+    ContactList,
+    Spheres,
+    Walls,
+    Workspace,
+    empty_contacts,
+    empty_workspace,
+)
+
+
+@dataclass
+class Scene:
+    """Everything the kernels need, plus the counters of the run so far.
+
+    ``pairs`` and ``wall_contacts`` are replaced by larger lists when they overflow, so read
+    them from the scene, not from a copy.
+    """
+
+    bodies: Bodies
+    spheres: Spheres
+    walls: Walls
+    materials: np.ndarray
+    mix: np.ndarray
+    pairs: ContactList
+    wall_contacts: ContactList
+    history_buffer: ContactList
+    workspace: Workspace
+    counters: np.ndarray
+    clock: np.ndarray
+
+    @property
+    def n_bodies(self):
+        return self.bodies.mass.shape[0]
+
+    @property
+    def n_spheres(self):
+        return self.spheres.radius.shape[0]
+
+    def body_order(self):
+        """Current index of every body id: ``bodies.pos[scene.body_order()]`` is in id order."""
+        order = np.empty(self.n_bodies, np.int64)
+        order[self.bodies.ident] = np.arange(self.n_bodies)
+        return order
+
+    def sphere_order(self):
+        """Current index of every sphere id."""
+        order = np.empty(self.n_spheres, np.int64)
+        order[self.spheres.ident] = np.arange(self.n_spheres)
+        return order
+
+
+class SceneBuilder:
+    """Collects particles and walls, then lays them out as arrays (:meth:`build`)."""
+
+    def __init__(self):
+        self._materials = []
+        self._bodies = []
+        self._walls = []
+
+    def add_material(self, material: Material) -> int:
+        """Register a material; returns its index."""
+        self._materials.append(material)
+        return len(self._materials) - 1
+
+    def _density(self, material):
+        return self._materials[material].density
+
+    def add_sphere(self, center, radius, material=0, velocity=(0, 0, 0), angular_velocity=(0, 0, 0),
+                   dynamic=True) -> int:
+        """A lone sphere (a one-member body); returns its body id."""
+        mass = self._density(material) * 4.0 / 3.0 * np.pi * radius**3
+        inertia = np.full(3, 0.4 * mass * radius**2)
+        return self._append(np.asarray(center, float), np.array([1.0, 0, 0, 0]), mass, inertia,
+                            np.zeros((1, 3)), np.array([radius], float), material, velocity,
+                            angular_velocity, dynamic)
+
+    def add_clump(self, centers, radii, material=0, velocity=(0, 0, 0), angular_velocity=(0, 0, 0),
+                  dynamic=True, mass_rule="union") -> int:
+        """A rigid clump of spheres (centres (m, 3) [m], radii (m,) [m]); returns its body id.
+
+        Mass and inertia follow ``mass_rule`` (see :mod:`.massprops`); the body frame is the
+        principal frame, so the orientation is whatever makes the inertia diagonal.
+        """
+        centers = np.asarray(centers, float).reshape(-1, 3)
+        radii = np.asarray(radii, float).reshape(-1)
+        if len(radii) == 1:
+            return self.add_sphere(centers[0], radii[0], material, velocity, angular_velocity,
+                                   dynamic)
+        mass, com, tensor = clump_mass_properties(radii, centers, self._density(material),
+                                                  mass_rule)
+        moments, quat = principal_frame(tensor)
+        offsets = (centers - com) @ matrix_from_quaternion(quat)  # R^T (x - c), row-wise
+        return self._append(com, quat, mass, moments, offsets, radii, material, velocity,
+                            angular_velocity, dynamic)
+
+    def _append(self, pos, quat, mass, inertia, offsets, radii, material, velocity,
+                angular_velocity, dynamic):
+        if not 0 <= material < len(self._materials):
+            raise ValueError(f"material index {material} not registered "
+                             f"({len(self._materials)} materials)")
+        if np.any(radii <= 0):
+            raise ValueError(f"sphere radii must be > 0, got {radii}")
+        self._bodies.append(dict(pos=pos, quat=quat, mass=float(mass), inertia=np.asarray(inertia),
+                                 offsets=offsets, radii=radii, material=material,
+                                 vel=np.asarray(velocity, float),
+                                 angvel=np.asarray(angular_velocity, float),
+                                 dynamic=bool(dynamic)))
+        return len(self._bodies) - 1
+
+    def add_wall(self, point, normal, material=0) -> int:
+        """An infinite plane through ``point`` with unit ``normal`` (two-sided)."""
+        n = np.asarray(normal, float)
+        self._walls.append((np.asarray(point, float), n / np.linalg.norm(n), material))
+        return len(self._walls) - 1
+
+    def add_box(self, lo, hi, material=0, open_top=True):
+        """Floor and four side walls of the box ``lo``-``hi`` [m] (and a lid unless open)."""
+        lo = np.asarray(lo, float)
+        hi = np.asarray(hi, float)
+        ids = [self.add_wall(lo, (0, 0, 1), material)]
+        for axis in (0, 1):
+            n = np.zeros(3)
+            n[axis] = 1.0
+            ids.append(self.add_wall(lo, n, material))
+            ids.append(self.add_wall(hi, -n, material))
+        if not open_top:
+            ids.append(self.add_wall(hi, (0, 0, -1), material))
+        return ids
+
+    def build(self) -> Scene:
+        """Lay the collected objects out as arrays."""
+        if not self._materials:
+            raise ValueError("a scene needs at least one material")
+        nb = len(self._bodies)
+        counts = np.array([len(b["radii"]) for b in self._bodies], np.int64)
+        ns = int(counts.sum())
+        first = np.zeros(nb, np.int64)
+        first[1:] = np.cumsum(counts)[:-1]
+
+        def stack(key, width):
+            return np.array([b[key] for b in self._bodies], float).reshape(nb, width)
+
+        flags = np.zeros(nb, np.int64)
+        inertia = stack("inertia", 3)
+        quat = stack("quat", 4)
+        angvel = stack("angvel", 3)
+        angmom = np.zeros((nb, 3))
+        for i, body in enumerate(self._bodies):
+            flags[i] |= DYNAMIC if body["dynamic"] else 0
+            if not (inertia[i, 0] == inertia[i, 1] == inertia[i, 2]):
+                flags[i] |= ASPHERICAL
+            rot = matrix_from_quaternion(quat[i])
+            angmom[i] = rot @ (inertia[i] * (rot.T @ angvel[i]))
+        bodies = Bodies(
+            pos=stack("pos", 3), quat=quat, vel=stack("vel", 3), angvel=angvel, angmom=angmom,
+            mass=np.array([b["mass"] for b in self._bodies], float).reshape(nb),
+            inertia=inertia, flags=flags, first=first, count=counts,
+            ident=np.arange(nb, dtype=np.int64), force=np.zeros((nb, 3)),
+            torque=np.zeros((nb, 3)), disp=np.zeros(nb),
+        )
+        body_of = np.repeat(np.arange(nb, dtype=np.int64), counts)
+        offsets = np.concatenate([b["offsets"] for b in self._bodies]).reshape(ns, 3)
+        pos = np.empty((ns, 3))
+        vel = np.empty((ns, 3))
+        for i in range(nb):
+            sl = slice(first[i], first[i] + counts[i])
+            arm = offsets[sl] @ matrix_from_quaternion(quat[i]).T
+            pos[sl] = bodies.pos[i] + arm
+            vel[sl] = bodies.vel[i] + np.cross(angvel[i], arm)
+        spheres = Spheres(
+            body=body_of, radius=np.concatenate([b["radii"] for b in self._bodies]).reshape(ns),
+            offset=offsets, pos=pos, vel=vel, pos_ref=pos.copy(),
+            material=np.repeat(np.array([b["material"] for b in self._bodies], np.int64), counts),
+            ident=np.arange(ns, dtype=np.int64),
+        )
+        nw = len(self._walls)
+        walls = Walls(
+            point=np.array([w[0] for w in self._walls], float).reshape(nw, 3),
+            normal=np.array([w[1] for w in self._walls], float).reshape(nw, 3),
+            material=np.array([w[2] for w in self._walls], np.int64).reshape(nw),
+        )
+        mats = material_table(self._materials)
+        counters = np.zeros(N_COUNTERS, np.int64)
+        counters[C_NEED_REBUILD] = 1
+        capacity = 8 * ns + 16
+        return Scene(
+            bodies=bodies, spheres=spheres, walls=walls, materials=mats, mix=mix_table(mats),
+            pairs=empty_contacts(capacity, ns), wall_contacts=empty_contacts(ns + 16, ns),
+            history_buffer=empty_contacts(capacity, ns),
+            workspace=empty_workspace(nb, ns, max_cells=4 * ns + 64),
+            counters=counters, clock=np.zeros(1),
+        )
+

@@ -1,0 +1,129 @@
+"""Python driver of a scene: settings, the compiled time loop, list growth, diagnostics."""
+import numba
+import numpy as np
+
+from . import diagnostics
+from .stepper import run_steps
+from .state import (
+    C_ITER,
+    C_NEED_REBUILD,
+    C_REBUILDS,
+    C_REQUIRED,
+    DIVERGED,
+    OK,
+    PAIR_OVERFLOW,
+    WALL_OVERFLOW,
+    ACTIVE,
+    Settings,
+    empty_contacts,
+    grown_contacts,
+)
+
+
+class SimulationDiverged(RuntimeError):
+    """A position became non-finite."""
+
+
+class Simulation:
+    """Runs a :class:`~.scene.Scene` with Yade's semantics.
+
+    Args:
+        scene: the scene (modified in place).
+        dt: time step [s]; default ``timestep_factor * PWaveTimeStep``.
+        timestep_factor: safety factor on the P-wave time step when ``dt`` is not given.
+        gravity: (3,) [m/s2] (Yade's default is zero).
+        damping: Cundall local damping coefficient (Yade's default 0.2).
+        damp_gravity: damp gravity together with contact forces (Yade's default True).
+        skin: Verlet distance [m] (default 0.3 x the smallest radius); lists are rebuilt when a
+            sphere moved more than ``skin / 2``.
+        sort_interval: Morton-sort particles every this many rebuilds (0 = never).
+        threads: Numba threads for this simulation's steps (default: Numba's setting).
+    """
+
+    def __init__(self, scene, dt=None, timestep_factor=0.1, gravity=(0.0, 0.0, 0.0),
+                 damping=0.2, damp_gravity=True, skin=None, sort_interval=10, threads=None):
+        self.scene = scene
+        if dt is None:
+            dt = timestep_factor * self.pwave_timestep()
+        self.dt = float(dt)
+        self.gravity = np.asarray(gravity, float).reshape(3)
+        self.damping = float(damping)
+        self.damp_gravity = bool(damp_gravity)
+        rmin = float(scene.spheres.radius.min())
+        self.skin = float(0.3 * rmin if skin is None else skin)
+        self.sort_interval = int(sort_interval)
+        self.threads = threads
+
+    # --- settings -------------------------------------------------------------------------
+    def settings(self):
+        rmax = float(self.scene.spheres.radius.max())
+        g = self.gravity
+        return Settings(self.dt, self.damping, float(g[0]), float(g[1]), float(g[2]),
+                        int(self.damp_gravity), self.skin, 2.0 * rmax + self.skin,
+                        self.sort_interval)
+
+    # --- running --------------------------------------------------------------------------
+    def run(self, n_steps):
+        """Advance ``n_steps`` steps; grows contact lists as needed."""
+        if self.threads is not None:
+            numba.set_num_threads(int(self.threads))
+        sc = self.scene
+        settings = self.settings()
+        left = int(n_steps)
+        while left > 0:
+            done, status = run_steps(sc.bodies, sc.spheres, sc.walls, sc.materials, sc.mix,
+                                     sc.pairs, sc.wall_contacts, sc.history_buffer, sc.workspace,
+                                     settings, sc.counters, sc.clock, left)
+            left -= done
+            if status == OK:
+                continue
+            if status == DIVERGED:
+                raise SimulationDiverged(
+                    f"non-finite position at step {int(sc.counters[C_ITER])}")
+            required = int(sc.counters[C_REQUIRED])
+            capacity = int(1.25 * required) + 64
+            if status == PAIR_OVERFLOW:
+                sc.pairs = grown_contacts(sc.pairs, capacity)
+            elif status == WALL_OVERFLOW:
+                sc.wall_contacts = grown_contacts(sc.wall_contacts, capacity)
+            else:
+                raise RuntimeError(f"unknown stepper status {status}")
+            need = max(sc.pairs.a.shape[0], sc.wall_contacts.a.shape[0])
+            if sc.history_buffer.a.shape[0] < need:
+                sc.history_buffer = empty_contacts(need, sc.n_spheres)
+
+    def request_rebuild(self):
+        """Force a neighbour-list rebuild before the next step."""
+        self.scene.counters[C_NEED_REBUILD] = 1
+
+    # --- diagnostics ----------------------------------------------------------------------
+    @property
+    def iteration(self):
+        return int(self.scene.counters[C_ITER])
+
+    @property
+    def time(self):
+        """Simulated time [s]."""
+        return float(self.scene.clock[0])
+
+    @property
+    def rebuilds(self):
+        return int(self.scene.counters[C_REBUILDS])
+
+    def pwave_timestep(self):
+        sp = self.scene.spheres
+        return diagnostics.pwave_timestep(sp.radius, sp.material, self.scene.materials)
+
+    def unbalanced_force(self):
+        g = self.gravity
+        return float(diagnostics.unbalanced_force(self.scene.bodies, self.scene.pairs,
+                                                  self.scene.wall_contacts, g[0], g[1], g[2]))
+
+    def kinetic_energy(self):
+        return diagnostics.kinetic_energy(self.scene.bodies)
+
+    def n_contacts(self):
+        """Active (sphere-sphere, sphere-wall) contacts."""
+        pairs, walls = self.scene.pairs, self.scene.wall_contacts
+        return (int(np.count_nonzero(pairs.flags[: pairs.n[0]] & ACTIVE)),
+                int(np.count_nonzero(walls.flags[: walls.n[0]] & ACTIVE)))

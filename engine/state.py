@@ -1,0 +1,219 @@
+"""Structure-of-arrays containers passed to the compiled kernels.
+
+Every container is a ``NamedTuple`` of NumPy arrays (float64 and int64, SI units), so that
+Numba compiles one specialisation and kernels stay pure functions of arrays.
+
+Conventions:
+    * every particle is a rigid body; a lone sphere is a body with one member sphere;
+    * members of body ``b`` are the spheres ``first[b] .. first[b] + count[b] - 1``;
+    * quaternions are ``(w, x, y, z)`` and rotate the body frame into the world frame;
+    * arrays are reordered spatially (Morton order) at neighbour rebuilds: ``ident`` keeps the
+      id a body or sphere had when the scene was built, use it to address particles.
+"""
+from typing import NamedTuple
+
+import numpy as np
+
+# body flags
+DYNAMIC = 1  # integrated; otherwise the body moves with its prescribed velocity
+ASPHERICAL = 2  # principal inertia not all equal: Allen-Tildesley rotation
+
+# contact flags
+ACTIVE = 1  # the pair touches (a "real" interaction in Yade's words)
+BONDED = 2  # cohesive bond intact
+
+# columns of the contact history (one row per contact slot)
+H_NORMAL = 0  # previous normal, 3 values
+H_SHEAR = 3  # shear force Fs (Yade's sign: the force on body a is -Fn n - Fs), 3 values
+H_ROLL = 6  # bending moment, 3 values
+H_TWIST = 9  # twisting moment, 3 values
+H_VECTOR_END = 12  # columns before this are vectors: they flip sign when a and b swap
+H_ADHESION_N = 12  # normal adhesion [N]
+H_ADHESION_S = 13  # shear adhesion [N]
+H_UNP = 14  # plastic normal displacement [m]
+N_HIST = 16
+
+# columns of the per-step contact output
+O_FORCE = 0  # force on sphere a [N]
+O_TORQUE_A = 3  # torque on sphere a [N m]
+O_TORQUE_B = 6  # torque on b [N m]
+N_OUT = 9
+
+# counters
+C_ITER = 0  # steps taken
+C_REBUILDS = 1  # neighbour-list rebuilds
+C_NEED_REBUILD = 2  # 1 when the next step must rebuild
+C_REQUIRED = 3  # slots needed when a list overflowed
+C_SORTS = 4  # spatial sorts done
+N_COUNTERS = 8
+
+RADIX = 1 << 16  # digit range of the spatial radix sort
+
+# status codes returned by the stepper
+OK, PAIR_OVERFLOW, WALL_OVERFLOW, DIVERGED = 0, 1, 2, 3
+
+
+class Bodies(NamedTuple):
+    """Rigid bodies, ``nb`` of them.
+
+    pos (nb, 3) [m] centre of mass; quat (nb, 4) orientation; vel (nb, 3) [m/s];
+    angvel (nb, 3) [rad/s] world frame; angmom (nb, 3) [kg m2/s] world frame (aspherical bodies);
+    mass (nb,) [kg]; inertia (nb, 3) [kg m2] principal; flags (nb,) DYNAMIC | ASPHERICAL;
+    first, count (nb,) member range; ident (nb,) original id;
+    force, torque (nb, 3) [N], [N m] contact force and torque of the last step (about pos);
+    disp (nb,) [m^2] squared largest member displacement since the last rebuild.
+    """
+
+    pos: np.ndarray
+    quat: np.ndarray
+    vel: np.ndarray
+    angvel: np.ndarray
+    angmom: np.ndarray
+    mass: np.ndarray
+    inertia: np.ndarray
+    flags: np.ndarray
+    first: np.ndarray
+    count: np.ndarray
+    ident: np.ndarray
+    force: np.ndarray
+    torque: np.ndarray
+    disp: np.ndarray
+
+
+class Spheres(NamedTuple):
+    """Member spheres, ``ns`` of them.
+
+    body (ns,) owning body; radius (ns,) [m]; offset (ns, 3) [m] position in the body frame;
+    pos (ns, 3) [m] world position; vel (ns, 3) [m/s] velocity of the material point at the
+    centre (body velocity plus w x arm); pos_ref (ns, 3) [m] position at the last rebuild;
+    material (ns,) row of the material table; ident (ns,) original id.
+    """
+
+    body: np.ndarray
+    radius: np.ndarray
+    offset: np.ndarray
+    pos: np.ndarray
+    vel: np.ndarray
+    pos_ref: np.ndarray
+    material: np.ndarray
+    ident: np.ndarray
+
+
+class Walls(NamedTuple):
+    """Infinite planes, ``nw`` of them, two-sided like Yade's facets.
+
+    point (nw, 3) [m] a point of the plane; normal (nw, 3) unit normal; material (nw,).
+    """
+
+    point: np.ndarray
+    normal: np.ndarray
+    material: np.ndarray
+
+
+class ContactList(NamedTuple):
+    """Candidate contacts (a Verlet list) with their persistent history.
+
+    Slots ``0 .. n[0]-1`` are used. ``a`` is a sphere; ``b`` a sphere (``a < b``) or a wall id.
+    flags (cap,) ACTIVE | BONDED; hist (cap, N_HIST); out (cap, N_OUT) forces of the last step;
+    row (ns + 1,) CSR of slots by ``a``; tr_row (ns + 1,), tr_slot (cap,) CSR of slots by ``b``
+    (sphere pairs only).
+    """
+
+    a: np.ndarray
+    b: np.ndarray
+    flags: np.ndarray
+    hist: np.ndarray
+    out: np.ndarray
+    row: np.ndarray
+    tr_row: np.ndarray
+    tr_slot: np.ndarray
+    n: np.ndarray
+
+
+class Workspace(NamedTuple):
+    """Scratch arrays of the rebuild, allocated once.
+
+    cell_start (max_cells + 1,), cell_items (ns,), sphere_cell (ns,), counts (ns + 1,),
+    key, key2, perm, perm2, inv (max(nb, ns),), ibuf (max(nb, ns) + 1,) int64; fbuf (max(nb, ns), 4) float64;
+    radix (RADIX + 1,) int64 digit counts of the radix sort.
+    """
+
+    cell_start: np.ndarray
+    cell_items: np.ndarray
+    sphere_cell: np.ndarray
+    counts: np.ndarray
+    key: np.ndarray
+    key2: np.ndarray
+    perm: np.ndarray
+    perm2: np.ndarray
+    inv: np.ndarray
+    ibuf: np.ndarray
+    fbuf: np.ndarray
+    radix: np.ndarray
+
+
+class Settings(NamedTuple):
+    """Scalars of a run phase (all SI).
+
+    dt [s]; damping: Cundall local damping coefficient [-]; gravity (gx, gy, gz) [m/s2];
+    damp_gravity: 1 to damp gravity with the contact forces (Yade's default);
+    skin [m]: Verlet distance; a rebuild happens when a sphere moved more than skin/2;
+    cell_size [m]: at least 2 r_max + skin; sort_interval: Morton sort every that many rebuilds
+    (0 = never).
+    """
+
+    dt: float
+    damping: float
+    gx: float
+    gy: float
+    gz: float
+    damp_gravity: int
+    skin: float
+    cell_size: float
+    sort_interval: int
+
+
+def empty_contacts(capacity, n_spheres):
+    """A :class:`ContactList` able to hold ``capacity`` slots."""
+    capacity = max(int(capacity), 16)
+    return ContactList(
+        a=np.zeros(capacity, np.int64),
+        b=np.zeros(capacity, np.int64),
+        flags=np.zeros(capacity, np.int64),
+        hist=np.zeros((capacity, N_HIST)),
+        out=np.zeros((capacity, N_OUT)),
+        row=np.zeros(n_spheres + 1, np.int64),
+        tr_row=np.zeros(n_spheres + 1, np.int64),
+        tr_slot=np.zeros(capacity, np.int64),
+        n=np.zeros(1, np.int64),
+    )
+
+
+def grown_contacts(old, capacity):
+    """A copy of ``old`` with room for ``capacity`` slots (used slots preserved)."""
+    new = empty_contacts(capacity, old.row.shape[0] - 1)
+    n = int(old.n[0])
+    for name in ("a", "b", "flags", "hist", "out", "tr_slot"):
+        getattr(new, name)[:n] = getattr(old, name)[:n]
+    new.row[:] = old.row
+    new.tr_row[:] = old.tr_row
+    new.n[0] = n
+    return new
+
+
+def empty_workspace(n_bodies, n_spheres, max_cells):
+    m = max(n_bodies, n_spheres, 1)
+    return Workspace(
+        cell_start=np.zeros(max_cells + 1, np.int64),
+        cell_items=np.zeros(max(n_spheres, 1), np.int64),
+        sphere_cell=np.zeros(max(n_spheres, 1), np.int64),
+        counts=np.zeros(n_spheres + 1, np.int64),
+        key=np.zeros(m, np.int64),
+        key2=np.zeros(m, np.int64),
+        perm=np.zeros(m, np.int64),
+        perm2=np.zeros(m, np.int64),
+        inv=np.zeros(m, np.int64),
+        ibuf=np.zeros(m + 1, np.int64),
+        fbuf=np.zeros((m, 4)),
+        radix=np.zeros(RADIX + 1, np.int64),
+    )

@@ -1,0 +1,1 @@
+"""soilbin's workflow: configuration, campaigns, runners, storage, analysis and the CLI."""
