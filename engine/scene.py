@@ -92,9 +92,8 @@ class SceneBuilder:
         """A lone sphere (a one-member body); returns its body id."""
         mass = self._density(material) * 4.0 / 3.0 * np.pi * radius**3
         inertia = np.full(3, 0.4 * mass * radius**2)
-        return self._append(np.asarray(center, float), np.array([1.0, 0, 0, 0]), mass, inertia,
-                            np.zeros((1, 3)), np.array([radius], float), material, velocity,
-                            angular_velocity, dynamic)
+        return self.add_rigid_body(center, (1.0, 0.0, 0.0, 0.0), mass, inertia, np.zeros((1, 3)),
+                                   [radius], material, velocity, angular_velocity, dynamic)
 
     def add_clump(self, centers, radii, material=0, velocity=(0, 0, 0), angular_velocity=(0, 0, 0),
                   dynamic=True, mass_rule="union") -> int:
@@ -112,17 +111,23 @@ class SceneBuilder:
                                                   mass_rule)
         moments, quat = principal_frame(tensor)
         offsets = (centers - com) @ matrix_from_quaternion(quat)  # R^T (x - c), row-wise
-        return self._append(com, quat, mass, moments, offsets, radii, material, velocity,
-                            angular_velocity, dynamic)
+        return self.add_rigid_body(com, quat, mass, moments, offsets, radii, material, velocity,
+                                   angular_velocity, dynamic)
 
-    def _append(self, pos, quat, mass, inertia, offsets, radii, material, velocity,
-                angular_velocity, dynamic):
+    def add_rigid_body(self, pos, quat, mass, inertia, offsets, radii, material=0,
+                       velocity=(0, 0, 0), angular_velocity=(0, 0, 0), dynamic=True) -> int:
+        """A body with given mass properties: centre of mass ``pos`` (3,) [m], orientation
+        ``quat`` (w, x, y, z) of its principal frame, ``mass`` [kg], principal ``inertia`` (3,)
+        [kg m2], member ``offsets`` (m, 3) [m] in the principal frame and ``radii`` (m,) [m]."""
+        radii = np.asarray(radii, float).reshape(-1)
+        offsets = np.asarray(offsets, float).reshape(-1, 3)
         if not 0 <= material < len(self._materials):
             raise ValueError(f"material index {material} not registered "
                              f"({len(self._materials)} materials)")
         if np.any(radii <= 0):
             raise ValueError(f"sphere radii must be > 0, got {radii}")
-        self._bodies.append(dict(pos=pos, quat=quat, mass=float(mass), inertia=np.asarray(inertia),
+        self._bodies.append(dict(pos=np.asarray(pos, float), quat=np.asarray(quat, float),
+                                 mass=float(mass), inertia=np.asarray(inertia, float),
                                  offsets=offsets, radii=radii, material=material,
                                  vel=np.asarray(velocity, float),
                                  angvel=np.asarray(angular_velocity, float),

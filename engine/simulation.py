@@ -92,6 +92,25 @@ class Simulation:
             if sc.history_buffer.a.shape[0] < need:
                 sc.history_buffer = empty_contacts(need, sc.n_spheres)
 
+    def settle(self, threshold=1e-3, check_every=200, max_steps=200_000, progress=None):
+        """Run until the unbalanced force is below ``threshold`` or ``max_steps`` were taken.
+
+        ``progress(steps, unbalanced)`` is called at every check. Returns
+        ``(steps, unbalanced, converged)``; reaching the cap is reported, never silent.
+        """
+        steps = 0
+        unbalanced = float("nan")
+        while steps < max_steps:
+            n = min(check_every, max_steps - steps)
+            self.run(n)
+            steps += n
+            unbalanced = self.unbalanced_force()
+            if progress is not None:
+                progress(steps, unbalanced)
+            if unbalanced < threshold:
+                return steps, unbalanced, True
+        return steps, unbalanced, False
+
     def request_rebuild(self):
         """Force a neighbour-list rebuild before the next step."""
         self.scene.counters[C_NEED_REBUILD] = 1

@@ -1,0 +1,109 @@
+"""Engine throughput: sphere-steps per second of a dense, settled box of three-sphere clumps.
+
+The bed is the paper's soil (Table 1: E = 2e5 Pa, ks/kn = 0.4, 30 deg, 2600 kg/m3; spheres
+of 20-24 mm replaced by triangle clumps of equal volume) in a box whose footprint scales with
+the number of clumps so that every bed is about as deep as the paper's (20,000 clumps in
+2 m x 1 m). Beds are settled once (gravity, local damping 0.8) and cached under
+``benchmarks/.cache``; the timing runs then continue from the cached state with local
+damping 0 (the tool-pass setting), after a JIT warm-up, and time only the steps.
+
+Prints one JSON line per (clumps, threads)::
+
+    python benchmarks/engine_throughput.py --clumps 2000 5000 20000 --threads 1 2
+"""
+import argparse
+import hashlib
+import json
+import time
+from pathlib import Path
+
+import numba
+import numpy as np
+
+from soilbin.engine import ENGINE_VERSION, Material, SceneBuilder, Simulation
+from soilbin.engine.packing import add_clumps_for_spheres, default_templates, sphere_cloud
+from soilbin.engine.snapshot import load_scene, save_scene
+
+CACHE = Path(__file__).resolve().parent / ".cache"
+SOIL = dict(young=2e5, poisson=0.4, friction_angle=float(np.radians(30.0)), density=2600.0)
+R_MIN, R_MAX = 0.020, 0.024
+GRAVITY = (0.0, 0.0, -9.81)
+PAPER_CLUMPS, PAPER_FOOTPRINT = 20_000, (2.0, 1.0)
+
+
+def footprint(n_clumps):
+    """Box footprint (length, width) [m] with the paper's area per clump and a 2:1 aspect."""
+    area = PAPER_FOOTPRINT[0] * PAPER_FOOTPRINT[1] * n_clumps / PAPER_CLUMPS
+    width = np.sqrt(area / 2.0)
+    return 2.0 * width, width
+
+
+def bed_file(n_clumps, seed, threshold):
+    key = json.dumps(dict(n=n_clumps, seed=seed, soil=SOIL, r=(R_MIN, R_MAX), tol=threshold,
+                          engine=ENGINE_VERSION), sort_keys=True)
+    return CACHE / f"bed-{n_clumps}-{hashlib.sha256(key.encode()).hexdigest()[:12]}.npz"
+
+
+def settled_bed(n_clumps, seed=1, threshold=0.01, max_steps=60_000):
+    """Path of the cached settled bed, settling it first when absent."""
+    path = bed_file(n_clumps, seed, threshold)
+    if path.exists():
+        return path
+    length, width = footprint(n_clumps)
+    lo, hi = np.zeros(3), np.array([length, width, 1.0])
+    builder = SceneBuilder()
+    soil = builder.add_material(Material(**SOIL))
+    builder.add_box(lo, hi, soil)
+    rng = np.random.default_rng(seed)
+    centers, radii = sphere_cloud(n_clumps, R_MIN, R_MAX, lo, hi, rng)
+    triangle = [t for t in default_templates() if t.name == "triangle"]
+    add_clumps_for_spheres(builder, centers, radii, soil, SOIL["density"], triangle, [1.0], rng)
+    sim = Simulation(builder.build(), gravity=GRAVITY, damping=0.8)
+    t0 = time.perf_counter()
+
+    def report(steps, unbalanced):
+        print(f"# settling {n_clumps} clumps: step {steps}, unbalanced force {unbalanced:.4g}, "
+              f"{time.perf_counter() - t0:.0f} s", flush=True)
+
+    steps, unbalanced, converged = sim.settle(threshold, check_every=2000, max_steps=max_steps,
+                                              progress=report)
+    print(json.dumps(dict(event="settled", clumps=n_clumps, steps=steps, unbalanced=unbalanced,
+                          converged=converged, seconds=round(time.perf_counter() - t0, 1))))
+    save_scene(path, sim.scene)
+    return path
+
+
+def measure(path, threads, steps, warmup=100):
+    """Time ``steps`` steps of the cached bed with ``threads`` Numba threads."""
+    scene, _ = load_scene(path)
+    sim = Simulation(scene, gravity=GRAVITY, damping=0.0, threads=threads)
+    sim.run(warmup)
+    rebuilds0 = sim.rebuilds
+    t0 = time.perf_counter()
+    sim.run(steps)
+    seconds = time.perf_counter() - t0
+    n_spheres = scene.n_spheres
+    contacts = sum(sim.n_contacts())
+    return dict(clumps=scene.n_bodies, spheres=n_spheres, contacts=contacts, threads=threads,
+                steps=steps, rebuilds=sim.rebuilds - rebuilds0,
+                ms_per_step=round(1e3 * seconds / steps, 3),
+                sphere_steps_per_s=round(n_spheres * steps / seconds))
+
+
+def main(argv=None):
+    p = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
+    p.add_argument("--clumps", type=int, nargs="+", default=[2000, 5000, 20000])
+    p.add_argument("--threads", type=int, nargs="+", default=[1, 2])
+    p.add_argument("--steps", type=int, default=500)
+    p.add_argument("--seed", type=int, default=1)
+    args = p.parse_args(argv)
+    for n in args.clumps:
+        path = settled_bed(n, args.seed)
+        for threads in args.threads:
+            if threads > numba.config.NUMBA_NUM_THREADS:
+                continue
+            print(json.dumps(measure(path, threads, args.steps)), flush=True)
+
+
+if __name__ == "__main__":
+    main()

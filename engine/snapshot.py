@@ -1,0 +1,53 @@
+"""Saving and loading a whole scene (state, contact history, counters) as one ``.npz`` file.
+
+A loaded scene continues exactly as the saved one would have: every array, the contact
+history included, is stored. Writes are atomic (temporary file, then rename).
+"""
+import os
+from pathlib import Path
+
+import numpy as np
+
+from .scene import Scene
+from .state import Bodies, ContactList, Spheres, Walls, Workspace
+
+_GROUPS = {
+    "bodies": Bodies,
+    "spheres": Spheres,
+    "walls": Walls,
+    "pairs": ContactList,
+    "wall_contacts": ContactList,
+    "history_buffer": ContactList,
+    "workspace": Workspace,
+}
+_PLAIN = ("materials", "mix", "counters", "clock")
+
+
+def save_scene(path, scene: Scene, **metadata):
+    """Write ``scene`` to ``path`` (``.npz``); ``metadata`` values are stored as arrays."""
+    path = Path(path)
+    arrays = {}
+    for group in _GROUPS:
+        for field, value in getattr(scene, group)._asdict().items():
+            arrays[f"{group}.{field}"] = value
+    for name in _PLAIN:
+        arrays[name] = getattr(scene, name)
+    for key, value in metadata.items():
+        arrays[f"meta.{key}"] = np.asarray(value)
+    path.parent.mkdir(parents=True, exist_ok=True)
+    tmp = path.with_name(f".{path.name}.{os.getpid()}.tmp")
+    with open(tmp, "wb") as fh:
+        np.savez(fh, **arrays)
+    os.replace(tmp, path)
+
+
+def load_scene(path):
+    """Read a scene written by :func:`save_scene`; returns ``(scene, metadata)``."""
+    with np.load(path, allow_pickle=False) as data:
+        parts = {}
+        for group, cls in _GROUPS.items():
+            parts[group] = cls(**{f: np.array(data[f"{group}.{f}"]) for f in cls._fields})
+        for name in _PLAIN:
+            parts[name] = np.array(data[name])
+        meta = {k[5:]: data[k][()] for k in data.files if k.startswith("meta.")}
+    return Scene(**parts), meta
