@@ -1,21 +1,94 @@
 """Contact force loops: one parallel pass over sphere pairs, one over sphere-wall pairs.
 
-Each slot computes its geometry (Yade's Ig2_Sphere_Sphere_ScGeom / Ig2_Facet_Sphere_ScGeom),
-applies the contact law and writes its force and torques to ``out``; nothing is accumulated
-here, so the loops are race-free and the per-body sums (in the integrator) happen in a fixed
-order whatever the thread count.
+Each slot computes its geometry (Yade's Ig2_Sphere_Sphere_ScGeom(6D) /
+Ig2_Facet_Sphere_ScGeom(6D)), applies the contact law of its material pair and writes its
+force and torques to ``out``; nothing is accumulated here, so the loops are race-free and the
+per-body sums (in the integrator) happen in a fixed order whatever the thread count.
 
-Contact life cycle (Yade's): a pair becomes a contact when the overlap ``un >= 0``; it stays
-one while ``un >= 0`` and is erased, with its history, as soon as ``un < 0``.
+Contact life cycle (Yade's): a pair becomes a contact when the overlap ``un >= 0``; the law
+decides when it ends (CundallStrack: as soon as ``un < 0``; CohesionMoment: see
+:mod:`.cohesive`). A contact's history is erased with it.
 """
 import math
 
 from numba import njit, prange
 
+from .cohesive import cohesion_moment_force
 from .frictional import frame_motion, frictional_force
-from .materials import MIX_TAN_PHI, contact_stiffness
-from .state import ACTIVE, O_FORCE, O_TORQUE_A, O_TORQUE_B
+from .materials import (
+    ETA_ROLL,
+    ETA_TWIST,
+    LAW_CUNDALL_STRACK,
+    MIX_ALPHA_KR,
+    MIX_ALPHA_KTW,
+    MIX_BONDABLE,
+    MIX_FRAGILE,
+    MIX_LAW,
+    MIX_MOMENT_LAW,
+    MIX_NORMAL_COHESION,
+    MIX_SHEAR_COHESION,
+    MIX_TAN_PHI,
+    contact_stiffness,
+)
+from .state import (
+    ACTIVE,
+    BONDED,
+    H_ADHESION_N,
+    H_ADHESION_S,
+    H_ROLL,
+    N_HIST,
+    O_FORCE,
+    O_TORQUE_A,
+    O_TORQUE_B,
+)
 from .vec import JIT, add, cross, dot, load3, scale, sub
+
+
+@njit(**JIT)
+def bond_contact(mats, mix, ma, ra, mb, rb, hist, flags, k):
+    """Bond contact ``k`` if both materials are cohesive: adhesions ``C min(Ra, Rb)^2`` with
+    the smaller cohesions (Yade's setCohesionNow). Returns 1 if a bond was set."""
+    if mix[ma, mb, MIX_BONDABLE] == 0.0:
+        return 0
+    r = min(ra, rb)
+    flags[k] |= BONDED
+    hist[k, H_ADHESION_N] = mix[ma, mb, MIX_NORMAL_COHESION] * r * r
+    hist[k, H_ADHESION_S] = mix[ma, mb, MIX_SHEAR_COHESION] * r * r
+    return 1
+
+
+@njit(**JIT)
+def _open_contact(hist, flags, k):
+    """A fresh contact: ACTIVE, no history."""
+    flags[k] = ACTIVE
+    for c in range(H_ROLL, N_HIST):
+        hist[k, c] = 0.0
+
+
+@njit(**JIT)
+def contact_law(mats, mix, ma, ra, mb, rb, hist, flags, k, fresh, un, n, shear_inc, orth, twist,
+                dw, settings):
+    """Apply the law of the material pair (ma, mb) with reference radii (ra, rb) [m].
+
+    Returns ``(keep, f, m, broken)``: survival, force on body a [N], moment ``m`` [N m]
+    (a receives ``-m``, b ``+m``), bonds broken (0 or 1).
+    """
+    kn, ks = contact_stiffness(mats, ma, ra, mb, rb)
+    tan_phi = mix[ma, mb, MIX_TAN_PHI]
+    if mix[ma, mb, MIX_LAW] == LAW_CUNDALL_STRACK:
+        if un < 0.0:
+            return False, (0.0, 0.0, 0.0), (0.0, 0.0, 0.0), 0
+        fn, fs = frictional_force(hist, k, fresh, kn, ks, tan_phi, un, n, shear_inc, orth, twist)
+        return True, (-fn * n[0] - fs[0], -fn * n[1] - fs[1], -fn * n[2] - fs[2]), \
+            (0.0, 0.0, 0.0), 0
+    kr = ra * rb * ks * mix[ma, mb, MIX_ALPHA_KR]
+    ktw = ra * rb * ks * mix[ma, mb, MIX_ALPHA_KTW]
+    max_roll = min(mats[ma, ETA_ROLL] * ra, mats[mb, ETA_ROLL] * rb)
+    max_twist = min(mats[ma, ETA_TWIST] * ra, mats[mb, ETA_TWIST] * rb)
+    return cohesion_moment_force(
+        hist, flags, k, fresh, kn, ks, tan_phi, kr, ktw, max_roll, max_twist,
+        mix[ma, mb, MIX_MOMENT_LAW] > 0.0, mix[ma, mb, MIX_FRAGILE] > 0.0,
+        settings.always_moment, settings.unp_max, un, n, shear_inc, orth, twist, dw, settings.dt)
 
 
 @njit(**JIT)
@@ -27,87 +100,123 @@ def _store_out(out, k, f, ta, tb):
 
 
 @njit(parallel=True, **JIT)
-def sphere_pair_forces(bodies, spheres, mats, mix, pairs, dt):
-    """Forces of every sphere-sphere slot of ``pairs`` (velocities at t - dt/2, positions at t)."""
-    pos = spheres.pos
-    rad = spheres.radius
-    flags = pairs.flags
-    hist = pairs.hist
+def sphere_pair_forces(bodies, spheres, mats, mix, pairs, settings):
+    """Forces of every sphere-sphere slot of ``pairs`` (velocities at t - dt/2, positions at t).
+
+    Returns ``(bonds_broken, bonds_created)`` in this step.
+    """
+    dt = settings.dt
+    pos, rad, vel, mat, owner = spheres.pos, spheres.radius, spheres.vel, spheres.material, spheres.body
+    angvel = bodies.angvel
+    flags, hist, out = pairs.flags, pairs.hist, pairs.out
+    sa, sb = pairs.a, pairs.b
+    broken = 0
+    created = 0
     for k in prange(pairs.n[0]):
-        i = pairs.a[k]
-        j = pairs.b[k]
+        i = sa[k]
+        j = sb[k]
         d = sub(load3(pos, j), load3(pos, i))
         dist2 = dot(d, d)
         ri = rad[i]
         rj = rad[j]
-        active = flags[k] & ACTIVE
-        if not active and dist2 > (ri + rj) * (ri + rj):
+        fresh = (flags[k] & ACTIVE) == 0
+        if fresh and dist2 > (ri + rj) * (ri + rj):
             continue
+        mi = mat[i]
+        mj = mat[j]
+        if fresh:
+            _open_contact(hist, flags, k)
+            if settings.bond_new_contacts:
+                created += bond_contact(mats, mix, mi, ri, mj, rj, hist, flags, k)
         dist = math.sqrt(dist2)
         un = ri + rj - dist
-        if un < 0.0:
-            flags[k] = 0
-            continue
-        fresh = not active
-        if fresh:
-            flags[k] = ACTIVE
         n = scale(1.0 / dist, d)
-        wi = load3(bodies.angvel, spheres.body[i])
-        wj = load3(bodies.angvel, spheres.body[j])
+        wi = load3(angvel, owner[i])
+        wj = load3(angvel, owner[j])
         orth, twist = frame_motion(hist, k, fresh, n, add(wi, wj), dt)
         # incident velocity with Yade's avoidGranularRatcheting correction
         alpha = (ri + rj) / (ri + rj - un)
-        dv = sub(load3(spheres.vel, j), load3(spheres.vel, i))
-        v_rel = sub(sub(scale(alpha, dv), cross(wj, scale(rj, n))), cross(wi, scale(ri, n)))
-        vt = sub(v_rel, scale(dot(n, v_rel), n))
-        mi = spheres.material[i]
-        mj = spheres.material[j]
-        kn, ks = contact_stiffness(mats, mi, ri, mj, rj)
-        fn, fs = frictional_force(
-            hist, k, fresh, kn, ks, mix[mi, mj, MIX_TAN_PHI], un, n, scale(dt, vt), orth, twist
-        )
-        f = (-fn * n[0] - fs[0], -fn * n[1] - fs[1], -fn * n[2] - fs[2])
+        v_rel = sub(sub(scale(alpha, sub(load3(vel, j), load3(vel, i))), cross(wj, scale(rj, n))),
+                    cross(wi, scale(ri, n)))
+        shear_inc = scale(dt, sub(v_rel, scale(dot(n, v_rel), n)))
+        keep, f, m, b = contact_law(mats, mix, mi, ri, mj, rj, hist, flags, k, fresh, un, n,
+                                    shear_inc, orth, twist, sub(wj, wi), settings)
+        broken += b
+        if not keep:
+            flags[k] = 0
+            continue
         nf = cross(n, f)
-        _store_out(pairs.out, k, f, scale(ri - 0.5 * un, nf), scale(rj - 0.5 * un, nf))
+        _store_out(out, k, f, sub(scale(ri - 0.5 * un, nf), m), add(scale(rj - 0.5 * un, nf), m))
+    return broken, created
 
 
 @njit(parallel=True, **JIT)
-def sphere_wall_forces(bodies, spheres, walls, mats, mix, wall_contacts, dt):
+def sphere_wall_forces(bodies, spheres, walls, mats, mix, wall_contacts, settings):
     """Forces of every sphere-wall slot. The wall is Yade's body 1 with reference radius 2R;
-    ``out`` holds the force and torque on the sphere."""
-    flags = wall_contacts.flags
-    hist = wall_contacts.hist
+    ``out`` holds the force and torque on the sphere. Returns ``(bonds_broken, 0)``."""
+    dt = settings.dt
+    pos, rad, vel, mat, owner = spheres.pos, spheres.radius, spheres.vel, spheres.material, spheres.body
+    angvel = bodies.angvel
+    flags, hist, out = wall_contacts.flags, wall_contacts.hist, wall_contacts.out
+    sa, sb = wall_contacts.a, wall_contacts.b
+    broken = 0
     for k in prange(wall_contacts.n[0]):
-        s = wall_contacts.a[k]
-        w = wall_contacts.b[k]
+        s = sa[k]
+        w = sb[k]
         nw = load3(walls.normal, w)
-        dist = dot(sub(load3(spheres.pos, s), load3(walls.point, w)), nw)
+        dist = dot(sub(load3(pos, s), load3(walls.point, w)), nw)
         if dist < 0.0:  # two-sided: the normal points from the plane to the sphere
             nw = scale(-1.0, nw)
             dist = -dist
-        r = spheres.radius[s]
-        active = flags[k] & ACTIVE
-        if not active and dist > r:
+        r = rad[s]
+        fresh = (flags[k] & ACTIVE) == 0
+        if fresh and dist > r:
             continue
-        un = r - dist
-        if un < 0.0:
-            flags[k] = 0
-            continue
-        fresh = not active
         if fresh:
-            flags[k] = ACTIVE
-        ws = load3(bodies.angvel, spheres.body[s])
+            _open_contact(hist, flags, k)
+        un = r - dist
+        ws = load3(angvel, owner[s])
         orth, twist = frame_motion(hist, k, fresh, nw, ws, dt)
         arm = r - 0.5 * un
-        v_rel = sub(load3(spheres.vel, s), cross(ws, scale(arm, nw)))
-        vt = sub(v_rel, scale(dot(nw, v_rel), nw))
-        mw = walls.material[w]
-        ms = spheres.material[s]
-        kn, ks = contact_stiffness(mats, mw, 2.0 * r, ms, r)
-        fn, fs = frictional_force(
-            hist, k, fresh, kn, ks, mix[mw, ms, MIX_TAN_PHI], un, nw,
-            scale(dt, vt), orth, twist,
-        )
-        f_wall = (-fn * nw[0] - fs[0], -fn * nw[1] - fs[1], -fn * nw[2] - fs[2])
-        _store_out(wall_contacts.out, k, scale(-1.0, f_wall), scale(arm, cross(nw, f_wall)),
+        v_rel = sub(load3(vel, s), cross(ws, scale(arm, nw)))
+        shear_inc = scale(dt, sub(v_rel, scale(dot(nw, v_rel), nw)))
+        keep, f_wall, m, b = contact_law(mats, mix, walls.material[w], 2.0 * r, mat[s], r, hist,
+                                         flags, k, fresh, un, nw, shear_inc, orth, twist, ws,
+                                         settings)
+        broken += b
+        if not keep:
+            flags[k] = 0
+            continue
+        _store_out(out, k, scale(-1.0, f_wall), add(scale(arm, cross(nw, f_wall)), m),
                    (0.0, 0.0, 0.0))
+    return broken, 0
+
+
+@njit(parallel=True, **JIT)
+def bond_existing_contacts(spheres, walls, mats, mix, lst, with_walls):
+    """Bond every active contact of ``lst`` whose materials are both cohesive (Yade's
+    setCohesionNow). ``with_walls``: ``lst`` holds sphere-wall slots. Returns bonds set."""
+    rad, mat = spheres.radius, spheres.material
+    flags, hist, sa, sb = lst.flags, lst.hist, lst.a, lst.b
+    count = 0
+    for k in prange(lst.n[0]):
+        if flags[k] & ACTIVE:
+            s = sa[k]
+            if with_walls:
+                count += bond_contact(mats, mix, walls.material[sb[k]], 2.0 * rad[s], mat[s],
+                                      rad[s], hist, flags, k)
+            else:
+                t = sb[k]
+                count += bond_contact(mats, mix, mat[s], rad[s], mat[t], rad[t], hist, flags, k)
+    return count
+
+
+@njit(**JIT)
+def count_bonds(lst):
+    """Number of bonded contacts in ``lst``."""
+    c = 0
+    for k in range(lst.n[0]):
+        if lst.flags[k] & BONDED:
+            c += 1
+    return c
+

@@ -1,4 +1,10 @@
-"""Materials and their combination rules (Yade's Ip2_FrictMat_FrictMat_FrictPhys semantics).
+"""Materials and their combination rules (Yade's Ip2 functors).
+
+Two kinds, as in Yade:
+    * ``"frict"``: ``FrictMat``; a contact between two of them (or with any frict material)
+      follows Ip2_FrictMat_FrictMat_FrictPhys + Law2_ScGeom_FrictPhys_CundallStrack;
+    * ``"cohfrict"``: ``CohFrictMat``; a contact between two of them follows
+      Ip2_CohFrictMat_CohFrictMat_CohFrictPhys + Law2_ScGeom6D_CohFrictPhys_CohesionMoment.
 
 All quantities are SI. ``poisson`` follows Yade: it is the ratio ``ks/kn`` of one particle,
 not an elastic Poisson ratio.
@@ -15,46 +21,91 @@ from numba import njit
 
 from .vec import JIT
 
+MATERIAL_KINDS = ("frict", "cohfrict")
+
 # material table columns
-YOUNG, POISSON, FRICTION_ANGLE, DENSITY = 0, 1, 2, 3
-N_MAT_COLUMNS = 4
+(YOUNG, POISSON, FRICTION_ANGLE, DENSITY, KIND, IS_COHESIVE, NORMAL_COHESION, SHEAR_COHESION,
+ FRAGILE, ETA_ROLL, ETA_TWIST, ALPHA_KR, ALPHA_KTW, MOMENT_LAW) = range(14)
+N_MAT_COLUMNS = 14
+
 # pair table columns
-MIX_TAN_PHI = 0
-N_MIX_COLUMNS = 1
+(MIX_TAN_PHI, MIX_LAW, MIX_BONDABLE, MIX_NORMAL_COHESION, MIX_SHEAR_COHESION, MIX_FRAGILE,
+ MIX_ALPHA_KR, MIX_ALPHA_KTW, MIX_MOMENT_LAW) = range(9)
+N_MIX_COLUMNS = 9
+
+# contact laws (values of MIX_LAW)
+LAW_CUNDALL_STRACK, LAW_COHESION_MOMENT = 0, 1
 
 
 @dataclass(frozen=True)
 class Material:
-    """A frictional material (Yade ``FrictMat``).
+    """A particle or wall material.
 
     Attributes:
         young: contact modulus E [Pa]; a particle's normal spring is ``2 E R``.
         poisson: ratio ks/kn of the particle's springs [-] (Yade's ``poisson``).
         friction_angle: inter-particle friction angle [rad].
         density: particle density [kg/m3].
+        kind: ``"frict"`` (FrictMat) or ``"cohfrict"`` (CohFrictMat).
+        is_cohesive: (cohfrict) contacts of two cohesive materials can be bonded.
+        normal_cohesion, shear_cohesion: (cohfrict) bond strengths Cn, Cs [Pa]; a bond holds
+            ``Cn min(R1, R2)^2`` [N] in tension and ``Cs min(R1, R2)^2 + Fn tan(phi)`` in shear.
+            Must be >= 0 (Yade's negative defaults are not accepted).
+        fragile: (cohfrict) a bond breaks at its strength (else shear is perfectly plastic).
+        eta_roll, eta_twist: (cohfrict) rolling / twisting friction [-]: the moment is capped
+            at ``eta R |Fn|``; a negative value means no cap (elastic moment, Yade's default).
+        alpha_kr, alpha_ktw: (cohfrict) rolling / twisting stiffness factors [-]:
+            ``kr = alpha ks R1 R2`` [N m/rad].
+        moment_law: (cohfrict) carry rolling and twisting moments.
     """
 
     young: float
     poisson: float
     friction_angle: float
     density: float
+    kind: str = "frict"
+    is_cohesive: bool = True
+    normal_cohesion: float = 0.0
+    shear_cohesion: float = 0.0
+    fragile: bool = True
+    eta_roll: float = -1.0
+    eta_twist: float = -1.0
+    alpha_kr: float = 2.0
+    alpha_ktw: float = 2.0
+    moment_law: bool = False
 
     def __post_init__(self):
+        def fail(name, allowed):
+            raise ValueError(f"Material.{name} must be {allowed}, got {getattr(self, name)!r}")
+
         for name in ("young", "density"):
             if not getattr(self, name) > 0:
-                raise ValueError(f"Material.{name} must be > 0, got {getattr(self, name)!r}")
+                fail(name, "> 0")
         if not self.poisson >= 0:
-            raise ValueError(f"Material.poisson (ks/kn) must be >= 0, got {self.poisson!r}")
+            fail("poisson", ">= 0 (it is the ratio ks/kn)")
         if not 0 <= self.friction_angle < math.pi / 2:
-            raise ValueError(
-                f"Material.friction_angle must be in [0, pi/2) rad, got {self.friction_angle!r}"
-            )
+            fail("friction_angle", "in [0, pi/2) rad")
+        if self.kind not in MATERIAL_KINDS:
+            fail("kind", f"one of {MATERIAL_KINDS}")
+        for name in ("normal_cohesion", "shear_cohesion", "alpha_kr", "alpha_ktw"):
+            if not getattr(self, name) >= 0:
+                fail(name, ">= 0")
+        for name in ("eta_roll", "eta_twist"):
+            if not math.isfinite(getattr(self, name)):
+                fail(name, "finite (negative = no cap)")
 
     def row(self):
         """This material as one row of the material table."""
         r = np.zeros(N_MAT_COLUMNS)
         r[YOUNG], r[POISSON] = self.young, self.poisson
         r[FRICTION_ANGLE], r[DENSITY] = self.friction_angle, self.density
+        r[KIND] = MATERIAL_KINDS.index(self.kind)
+        r[IS_COHESIVE] = float(self.is_cohesive)
+        r[NORMAL_COHESION], r[SHEAR_COHESION] = self.normal_cohesion, self.shear_cohesion
+        r[FRAGILE] = float(self.fragile)
+        r[ETA_ROLL], r[ETA_TWIST] = self.eta_roll, self.eta_twist
+        r[ALPHA_KR], r[ALPHA_KTW] = self.alpha_kr, self.alpha_ktw
+        r[MOMENT_LAW] = float(self.moment_law)
         return r
 
 
@@ -63,13 +114,30 @@ def material_table(materials):
     return np.array([m.row() for m in materials], dtype=np.float64).reshape(-1, N_MAT_COLUMNS)
 
 
+def _harmonic(a, b):
+    return 0.0 if a <= 0 or b <= 0 else 2.0 * a * b / (a + b)
+
+
 def mix_table(table):
-    """``(n, n, N_MIX_COLUMNS)`` pair table: ``tan(min(phi_a, phi_b))``."""
+    """``(n, n, N_MIX_COLUMNS)`` pair table (Yade's Ip2 combination rules): tan of the
+    smaller friction angle; the law (CohesionMoment only when both are cohfrict); bondable
+    when both are cohesive; the smaller cohesions; fragile if either is; harmonic means of
+    the alphas; moment law only when both have it."""
     n = table.shape[0]
     mix = np.zeros((n, n, N_MIX_COLUMNS))
     for a in range(n):
         for b in range(n):
-            mix[a, b, MIX_TAN_PHI] = math.tan(min(table[a, FRICTION_ANGLE], table[b, FRICTION_ANGLE]))
+            ta, tb = table[a], table[b]
+            coh = ta[KIND] == 1 and tb[KIND] == 1
+            mix[a, b, MIX_TAN_PHI] = math.tan(min(ta[FRICTION_ANGLE], tb[FRICTION_ANGLE]))
+            mix[a, b, MIX_LAW] = LAW_COHESION_MOMENT if coh else LAW_CUNDALL_STRACK
+            mix[a, b, MIX_BONDABLE] = float(coh and ta[IS_COHESIVE] > 0 and tb[IS_COHESIVE] > 0)
+            mix[a, b, MIX_NORMAL_COHESION] = min(ta[NORMAL_COHESION], tb[NORMAL_COHESION])
+            mix[a, b, MIX_SHEAR_COHESION] = min(ta[SHEAR_COHESION], tb[SHEAR_COHESION])
+            mix[a, b, MIX_FRAGILE] = float(ta[FRAGILE] > 0 or tb[FRAGILE] > 0)
+            mix[a, b, MIX_ALPHA_KR] = _harmonic(ta[ALPHA_KR], tb[ALPHA_KR])
+            mix[a, b, MIX_ALPHA_KTW] = _harmonic(ta[ALPHA_KTW], tb[ALPHA_KTW])
+            mix[a, b, MIX_MOMENT_LAW] = float(coh and ta[MOMENT_LAW] > 0 and tb[MOMENT_LAW] > 0)
     return mix
 
 

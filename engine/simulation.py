@@ -3,8 +3,11 @@ import numba
 import numpy as np
 
 from . import diagnostics
+from .forces import bond_existing_contacts, count_bonds
 from .stepper import run_steps
 from .state import (
+    C_BONDS_BROKEN,
+    C_BONDS_CREATED,
     C_ITER,
     C_NEED_REBUILD,
     C_REBUILDS,
@@ -38,10 +41,16 @@ class Simulation:
             sphere moved more than ``skin / 2``.
         sort_interval: Morton-sort particles every this many rebuilds (0 = never).
         threads: Numba threads for this simulation's steps (default: Numba's setting).
+        always_use_moment_law: rolling/twisting moments on unbonded cohesive-law contacts too.
+        bond_new_contacts: bond cohesive contacts as they form (Yade's
+            setCohesionOnNewContacts); see :meth:`set_cohesion_now` for the usual way.
+        unp_max: plastic tensile displacement limit of non-fragile bonds [m] (< 0: unlimited;
+            Yade's default 0 breaks a non-fragile bond at its first tensile yield).
     """
 
     def __init__(self, scene, dt=None, timestep_factor=0.1, gravity=(0.0, 0.0, 0.0),
-                 damping=0.2, damp_gravity=True, skin=None, sort_interval=10, threads=None):
+                 damping=0.2, damp_gravity=True, skin=None, sort_interval=10, threads=None,
+                 always_use_moment_law=False, bond_new_contacts=False, unp_max=0.0):
         self.scene = scene
         if dt is None:
             dt = timestep_factor * self.pwave_timestep()
@@ -53,6 +62,9 @@ class Simulation:
         self.skin = float(0.3 * rmin if skin is None else skin)
         self.sort_interval = int(sort_interval)
         self.threads = threads
+        self.always_use_moment_law = bool(always_use_moment_law)
+        self.bond_new_contacts = bool(bond_new_contacts)
+        self.unp_max = float(unp_max)
 
     # --- settings -------------------------------------------------------------------------
     def settings(self):
@@ -60,7 +72,8 @@ class Simulation:
         g = self.gravity
         return Settings(self.dt, self.damping, float(g[0]), float(g[1]), float(g[2]),
                         int(self.damp_gravity), self.skin, 2.0 * rmax + self.skin,
-                        self.sort_interval)
+                        self.sort_interval, int(self.always_use_moment_law),
+                        int(self.bond_new_contacts), self.unp_max)
 
     # --- running --------------------------------------------------------------------------
     def run(self, n_steps):
@@ -111,6 +124,18 @@ class Simulation:
                 return steps, unbalanced, True
         return steps, unbalanced, False
 
+    def set_cohesion_now(self, with_walls=False):
+        """Bond every existing contact between cohesive materials (Yade's setCohesionNow):
+        adhesions ``Cn min(R1, R2)^2`` and ``Cs min(R1, R2)^2``. Sphere pairs only unless
+        ``with_walls``. Returns the number of bonds set."""
+        sc = self.scene
+        n = int(bond_existing_contacts(sc.spheres, sc.walls, sc.materials, sc.mix, sc.pairs, False))
+        if with_walls:
+            n += int(bond_existing_contacts(sc.spheres, sc.walls, sc.materials, sc.mix,
+                                            sc.wall_contacts, True))
+        sc.counters[C_BONDS_CREATED] += n
+        return n
+
     def request_rebuild(self):
         """Force a neighbour-list rebuild before the next step."""
         self.scene.counters[C_NEED_REBUILD] = 1
@@ -140,6 +165,18 @@ class Simulation:
 
     def kinetic_energy(self):
         return diagnostics.kinetic_energy(self.scene.bodies)
+
+    @property
+    def bonds_created(self):
+        return int(self.scene.counters[C_BONDS_CREATED])
+
+    @property
+    def bonds_broken(self):
+        return int(self.scene.counters[C_BONDS_BROKEN])
+
+    def n_bonds(self):
+        """Intact bonds (sphere-sphere, sphere-wall)."""
+        return int(count_bonds(self.scene.pairs)), int(count_bonds(self.scene.wall_contacts))
 
     def n_contacts(self):
         """Active (sphere-sphere, sphere-wall) contacts."""

@@ -45,6 +45,8 @@ C_REBUILDS = 1  # neighbour-list rebuilds
 C_NEED_REBUILD = 2  # 1 when the next step must rebuild
 C_REQUIRED = 3  # slots needed when a list overflowed
 C_SORTS = 4  # spatial sorts done
+C_BONDS_CREATED = 5  # cohesive bonds set
+C_BONDS_BROKEN = 6  # cohesive bonds broken (in tension or shear)
 N_COUNTERS = 8
 
 RADIX = 1 << 16  # digit range of the spatial radix sort
@@ -159,7 +161,10 @@ class Settings(NamedTuple):
     damp_gravity: 1 to damp gravity with the contact forces (Yade's default);
     skin [m]: Verlet distance; a rebuild happens when a sphere moved more than skin/2;
     cell_size [m]: at least 2 r_max + skin; sort_interval: Morton sort every that many rebuilds
-    (0 = never).
+    (0 = never); always_moment: apply the moment law to unbonded cohesive-law contacts too
+    (Yade's always_use_moment_law); bond_new_contacts: bond contacts as they form (Yade's
+    setCohesionOnNewContacts); unp_max [m]: largest plastic tensile displacement of a
+    non-fragile bond (< 0: unlimited; Yade's default 0 breaks it at the first yield).
     """
 
     dt: float
@@ -171,6 +176,9 @@ class Settings(NamedTuple):
     skin: float
     cell_size: float
     sort_interval: int
+    always_moment: int
+    bond_new_contacts: int
+    unp_max: float
 
 
 def empty_contacts(capacity, n_spheres):

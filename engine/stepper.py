@@ -4,7 +4,7 @@ from numba import njit
 from .forces import sphere_pair_forces, sphere_wall_forces
 from .integrator import integrate
 from .neighbours import rebuild
-from .state import C_ITER, C_NEED_REBUILD, DIVERGED, OK
+from .state import C_BONDS_BROKEN, C_BONDS_CREATED, C_ITER, C_NEED_REBUILD, DIVERGED, OK
 from .vec import JIT
 
 
@@ -25,8 +25,11 @@ def run_steps(bodies, spheres, walls, mats, mix, pairs, wall_contacts, hbuf, wor
                              counters)
             if status != OK:
                 return step, status
-        sphere_pair_forces(bodies, spheres, mats, mix, pairs, settings.dt)
-        sphere_wall_forces(bodies, spheres, walls, mats, mix, wall_contacts, settings.dt)
+        broken, created = sphere_pair_forces(bodies, spheres, mats, mix, pairs, settings)
+        broken_walls, _ = sphere_wall_forces(bodies, spheres, walls, mats, mix, wall_contacts,
+                                             settings)
+        counters[C_BONDS_BROKEN] += broken + broken_walls
+        counters[C_BONDS_CREATED] += created
         integrate(bodies, spheres, pairs, wall_contacts, settings)
         counters[C_ITER] += 1
         clock[0] += settings.dt

@@ -1,0 +1,242 @@
+"""The cohesive-frictional law (Yade's CohFrictPhys + CohesionMoment, incremental moments).
+
+Contacts are loaded kinematically: bodies with ``dynamic=False`` move with their prescribed
+velocity and angular velocity, so every displacement increment is known exactly and the
+forces can be compared with the law's closed form.
+"""
+import math
+
+import numpy as np
+import pytest
+
+from soilbin.engine import Material, SceneBuilder, Simulation
+from soilbin.engine.materials import (
+    MIX_ALPHA_KR,
+    MIX_FRAGILE,
+    MIX_LAW,
+    MIX_NORMAL_COHESION,
+    MIX_SHEAR_COHESION,
+    MIX_TAN_PHI,
+    LAW_COHESION_MOMENT,
+    LAW_CUNDALL_STRACK,
+    mix_table,
+    material_table,
+)
+from soilbin.engine.state import ACTIVE, BONDED, H_ADHESION_N, H_ADHESION_S, H_ROLL, H_SHEAR
+
+E, NU, PHI, RHO = 1e7, 0.3, math.radians(30.0), 1000.0
+R = 0.01
+DT = 1e-5
+
+
+def coh(**kw):
+    base = dict(young=E, poisson=NU, friction_angle=PHI, density=RHO, kind="cohfrict",
+                normal_cohesion=1e5, shear_cohesion=1e5)
+    base.update(kw)
+    return Material(**base)
+
+
+def kinematic_pair(material, gap, vel_b=(0, 0, 0), angvel_b=(0, 0, 0), r_b=R, material_b=None):
+    """Sphere a fixed at the origin, sphere b at distance R + r_b - gap on +x, both moved only
+    by their prescribed velocities."""
+    b = SceneBuilder()
+    ma = b.add_material(material)
+    mb = ma if material_b is None else b.add_material(material_b)
+    b.add_sphere((0, 0, 0), R, ma, dynamic=False)
+    b.add_sphere((R + r_b - gap, 0, 0), r_b, mb, velocity=vel_b, angular_velocity=angvel_b,
+                 dynamic=False)
+    sim = Simulation(b.build(), dt=DT, damping=0.0, sort_interval=0)
+    sim.run(1)  # contact forms
+    return sim
+
+
+def force_on_b(sim):
+    return sim.scene.bodies.force[1].copy()
+
+
+def test_bonded_pair_breaks_in_tension_at_normal_adhesion():
+    v = 1e-3  # m/s: 1e-8 m per step, a force increment of kn * 1e-8 = 1e-3 N per step
+    sim = kinematic_pair(coh(), gap=1e-4, vel_b=(v, 0, 0))
+    assert sim.set_cohesion_now() == 1
+    kn = E * R  # equal spheres
+    adhesion = 1e5 * R * R  # Cn min(R)^2, no pi
+    assert sim.scene.pairs.hist[0, H_ADHESION_N] == pytest.approx(adhesion, rel=1e-12)
+    step_increment = kn * v * DT
+    tension = []
+    while sim.bonds_broken == 0 and sim.iteration < 40_000:
+        sim.run(1)
+        tension.append(-force_on_b(sim)[0])  # b is pulled back towards a: -x
+    assert sim.bonds_broken == 1, "the bond never broke"
+    peak = max(tension)
+    # no rupture below the strength, rupture within one step's force increment above it
+    assert adhesion - step_increment <= peak <= adhesion
+    assert sim.n_contacts() == (0, 0)  # fragile: the contact is erased
+
+
+def test_unbonded_cohesive_contact_has_no_tension():
+    sim = kinematic_pair(coh(), gap=1e-5, vel_b=(1e-3, 0, 0))
+    sim.run(1200)  # 1.2e-5 m: past separation
+    assert sim.n_contacts() == (0, 0)
+    assert sim.bonds_broken == 0
+
+
+def test_bonded_pair_in_shear_breaks_at_adhesion_plus_friction():
+    gap = 1e-4
+    v = 1e-2  # shear increment ks v dt = 3e-3 N per step; strength 2 N + 5.8 N friction
+    sim = kinematic_pair(coh(shear_cohesion=2e4), gap=gap, vel_b=(0, v, 0))
+    sim.set_cohesion_now()
+    kn, ks = E * R, NU * E * R
+    strength = 2e4 * R * R
+    pos = sim.scene.bodies.pos
+    shear = []
+    broke_at = None
+    for step in range(20_000):
+        # normal force from the geometry the step sees (b slides, so the overlap shrinks a bit)
+        fn = kn * (2 * R - np.linalg.norm(pos[1] - pos[0]))
+        sim.run(1)
+        shear.append(np.linalg.norm(sim.scene.pairs.hist[0, H_SHEAR:H_SHEAR + 3]))
+        if sim.bonds_broken and broke_at is None:
+            broke_at = step
+            # the breaking step caps the shear force at the frictional value
+            assert shear[-1] == pytest.approx(fn * math.tan(PHI), rel=1e-9)
+            # no rupture below the strength, rupture within one shear increment above it
+            limit = strength + fn * math.tan(PHI)
+            assert limit - ks * v * DT <= shear[-2] <= limit
+        if broke_at is not None and step > broke_at + 100:
+            break
+    assert broke_at is not None
+    # after breakage: Coulomb friction only
+    assert shear[-1] == pytest.approx(fn * math.tan(PHI), rel=1e-9)
+    assert sim.scene.pairs.flags[0] & BONDED == 0
+    # separation erases the now frictional contact
+    sim.scene.bodies.vel[1] = (1e-2, 0, 0)
+    sim.run(2_000)
+    assert sim.n_contacts() == (0, 0)
+
+
+def test_rolling_moment_grows_with_kr_then_caps_at_eta_r_fn():
+    eta = 0.1
+    w = 0.2  # rad/s about z: bending, no twist; kr w dt = 1.2e-5 N m per step, cap 0.01
+    gap = 1e-4
+    sim = kinematic_pair(coh(eta_roll=eta, moment_law=True), gap=gap, angvel_b=(0, 0, w))
+    sim.set_cohesion_now()
+    ks = NU * E * R
+    kr = 2.0 * ks * R * R  # alpha_kr = 2, equal radii
+    fn = E * R * gap
+    cap = eta * R * fn
+    moments = []
+    for _ in range(3000):
+        sim.run(1)
+        moments.append(sim.scene.pairs.hist[0, H_ROLL + 2])
+    moments = np.array(moments)
+    elastic = np.abs(moments) < cap * (1 - 1e-9)
+    n_el = int(np.argmin(elastic))  # first capped step
+    assert 10 < n_el < len(moments) - 10
+    steps = np.arange(1, n_el + 1)
+    # elastic part: M = -kr * (relative rotation); relative rotation = w dt per step
+    np.testing.assert_allclose(moments[:n_el], -kr * w * DT * steps, rtol=1e-9)
+    np.testing.assert_allclose(np.abs(moments[n_el:]), cap, rtol=1e-12)
+    # unloading: reverse the rotation, the moment leaves the cap elastically
+    sim.scene.bodies.angvel[1] = (0, 0, -w)
+    after = []
+    for _ in range(5):
+        sim.run(1)
+        after.append(sim.scene.pairs.hist[0, H_ROLL + 2])
+    np.testing.assert_allclose(np.diff([moments[-1]] + after), kr * w * DT, rtol=1e-9)
+
+
+def test_moment_law_off_for_unbonded_contacts_unless_always():
+    mat = coh(eta_roll=0.1, moment_law=True)
+    for always, expect_moment in ((False, False), (True, True)):
+        sim = kinematic_pair(mat, gap=1e-4, angvel_b=(0, 0, 0.05))
+        sim.always_use_moment_law = always
+        sim.run(50)
+        has = np.any(sim.scene.pairs.hist[0, H_ROLL:H_ROLL + 3] != 0)
+        assert has == expect_moment
+
+
+def test_combination_rules_of_unequal_materials():
+    a = coh(normal_cohesion=3e5, shear_cohesion=1e5, friction_angle=math.radians(20),
+            alpha_kr=2.0, eta_roll=0.2, fragile=False, moment_law=True)
+    b = coh(young=2e7, poisson=0.2, normal_cohesion=1e5, shear_cohesion=4e5,
+            friction_angle=math.radians(35), alpha_kr=6.0, eta_roll=0.05, fragile=True,
+            moment_law=True)
+    mix = mix_table(material_table([a, b]))
+    assert mix[0, 1, MIX_LAW] == LAW_COHESION_MOMENT
+    assert mix[0, 1, MIX_TAN_PHI] == pytest.approx(math.tan(math.radians(20)))
+    assert mix[0, 1, MIX_NORMAL_COHESION] == 1e5 and mix[0, 1, MIX_SHEAR_COHESION] == 1e5
+    assert mix[0, 1, MIX_ALPHA_KR] == pytest.approx(2 * 2.0 * 6.0 / 8.0)  # harmonic
+    assert mix[0, 1, MIX_FRAGILE] == 1.0  # fragile if either is
+    # radii matter for adhesion (smaller radius) and the rolling cap (smaller eta R)
+    r_b = 0.02
+    sim = kinematic_pair(a, gap=1e-4, r_b=r_b, material_b=b, angvel_b=(0, 0, 0.05))
+    sim.set_cohesion_now()
+    hist = sim.scene.pairs.hist[0]
+    assert hist[H_ADHESION_N] == pytest.approx(1e5 * R**2)
+    assert hist[H_ADHESION_S] == pytest.approx(1e5 * R**2)
+    # a frictional partner makes the contact frictional (CundallStrack)
+    frict = Material(young=E, poisson=NU, friction_angle=PHI, density=RHO)
+    assert mix_table(material_table([a, frict]))[0, 1, MIX_LAW] == LAW_CUNDALL_STRACK
+    # the rolling cap uses min(eta_a R_a, eta_b R_b) = min(0.2*0.01, 0.05*0.02) = 0.001 m
+    moments = []
+    for _ in range(4000):
+        sim.run(1)
+        moments.append(np.linalg.norm(sim.scene.pairs.hist[0, H_ROLL:H_ROLL + 3]))
+    ea, eb = E * R, 2e7 * r_b
+    kn = 2 * ea * eb / (ea + eb)
+    fn = kn * 1e-4
+    assert max(moments) == pytest.approx(min(0.2 * R, 0.05 * r_b) * fn, rel=1e-6)
+
+
+def test_negative_cohesion_is_a_configuration_error():
+    with pytest.raises(ValueError, match="normal_cohesion"):
+        coh(normal_cohesion=-1.0)
+    with pytest.raises(ValueError, match="shear_cohesion"):
+        coh(shear_cohesion=-1.0)
+
+
+def _chain(shear_cohesion, n=5):
+    """Horizontal chain of n bonded spheres along x, sphere 0 clamped, gravity -z."""
+    mat = coh(normal_cohesion=1e9, shear_cohesion=shear_cohesion, moment_law=True,
+              eta_roll=-1.0, eta_twist=-1.0, young=1e8)
+    b = SceneBuilder()
+    m = b.add_material(mat)
+    d = 2 * R - 1e-9  # touching: a pre-load would ring through the chain into tension, and a
+    # bond in tension loses shear strength (Cs R^2 + Fn tan(phi) with Fn < 0)
+    for k in range(n):
+        b.add_sphere((k * d, 0, 0), R, m, dynamic=(k > 0))
+    sim = Simulation(b.build(), damping=0.8, sort_interval=0)
+    sim.run(1)
+    assert sim.set_cohesion_now() == n - 1
+    return sim
+
+
+def test_bonded_chain_holds_when_strong_and_breaks_at_the_clamp_when_weak():
+    mass = RHO * 4 / 3 * math.pi * R**3
+    n = 5
+    # by hand: the clamp bond carries the weight of the 4 free spheres as shear (no normal
+    # force in the cantilever), so it breaks when (n-1) m g > Cs R^2
+    g_break_strong = 2.0 * 9.81
+    strong = _chain(g_break_strong * (n - 1) * mass / R**2)
+    strong.gravity = np.array([0, 0, -9.81])
+    strong.run(20_000)
+    assert strong.bonds_broken == 0
+    assert strong.n_bonds()[0] == n - 1
+    # weak chain: ramp gravity slowly and record the value at which the clamp breaks
+    g_predicted = 5.0
+    weak = _chain(g_predicted * (n - 1) * mass / R**2)
+    g = 0.0
+    while weak.bonds_broken == 0 and g < 2 * g_predicted:
+        g += 0.02
+        weak.gravity = np.array([0, 0, -g])
+        weak.run(200)
+    assert weak.bonds_broken >= 1
+    # quasi-static ramp: the break happens within 5 % of the hand value (the chain sags a
+    # little, which adds a small normal force at the clamp, and the ramp step is 0.4 %)
+    assert g == pytest.approx(g_predicted, rel=0.05)
+    pairs = weak.scene.pairs
+    ident = weak.scene.spheres.ident
+    intact = {tuple(sorted((int(ident[pairs.a[k]]), int(ident[pairs.b[k]]))))
+              for k in range(pairs.n[0])
+              if pairs.flags[k] & BONDED and pairs.flags[k] & ACTIVE}
+    assert intact == {(1, 2), (2, 3), (3, 4)}  # only the clamp bond broke
