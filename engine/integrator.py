@@ -34,37 +34,32 @@ from .vec import (
 
 
 @njit(**JIT)
+def _add_slot(out, k, sign, torque_col, f, t):
+    """``f + sign * out[k, force]`` and ``t + out[k, torque_col]``."""
+    return (
+        (f[0] + sign * out[k, O_FORCE], f[1] + sign * out[k, O_FORCE + 1],
+         f[2] + sign * out[k, O_FORCE + 2]),
+        (t[0] + out[k, torque_col], t[1] + out[k, torque_col + 1], t[2] + out[k, torque_col + 2]),
+    )
+
+
+@njit(**JIT)
 def sphere_force(s, pairs, wall_contacts):
-    """Total contact force and torque ``(f, t)`` on sphere ``s`` from the last force pass."""
-    fx = fy = fz = tx = ty = tz = 0.0
-    out = pairs.out
+    """Total contact force and torque ``(f, t)`` on sphere ``s`` from the last force pass:
+    slots where ``s`` is a, slots where it is b (force reversed), then its wall slots."""
+    f = (0.0, 0.0, 0.0)
+    t = (0.0, 0.0, 0.0)
     for k in range(pairs.row[s], pairs.row[s + 1]):
         if pairs.flags[k] & ACTIVE:
-            fx += out[k, O_FORCE]
-            fy += out[k, O_FORCE + 1]
-            fz += out[k, O_FORCE + 2]
-            tx += out[k, O_TORQUE_A]
-            ty += out[k, O_TORQUE_A + 1]
-            tz += out[k, O_TORQUE_A + 2]
+            f, t = _add_slot(pairs.out, k, 1.0, O_TORQUE_A, f, t)
     for q in range(pairs.tr_row[s], pairs.tr_row[s + 1]):
         k = pairs.tr_slot[q]
         if pairs.flags[k] & ACTIVE:
-            fx -= out[k, O_FORCE]
-            fy -= out[k, O_FORCE + 1]
-            fz -= out[k, O_FORCE + 2]
-            tx += out[k, O_TORQUE_B]
-            ty += out[k, O_TORQUE_B + 1]
-            tz += out[k, O_TORQUE_B + 2]
-    wout = wall_contacts.out
+            f, t = _add_slot(pairs.out, k, -1.0, O_TORQUE_B, f, t)
     for k in range(wall_contacts.row[s], wall_contacts.row[s + 1]):
         if wall_contacts.flags[k] & ACTIVE:
-            fx += wout[k, O_FORCE]
-            fy += wout[k, O_FORCE + 1]
-            fz += wout[k, O_FORCE + 2]
-            tx += wout[k, O_TORQUE_A]
-            ty += wout[k, O_TORQUE_A + 1]
-            tz += wout[k, O_TORQUE_A + 2]
-    return (fx, fy, fz), (tx, ty, tz)
+            f, t = _add_slot(wall_contacts.out, k, 1.0, O_TORQUE_A, f, t)
+    return f, t
 
 
 @njit(**JIT)
