@@ -192,22 +192,25 @@ def sphere_wall_forces(bodies, spheres, walls, mats, mix, wall_contacts, setting
     return broken, 0
 
 
+PARTNER_SPHERE, PARTNER_FEATURE = 0, 1
+
+
 @njit(parallel=True, **JIT)
-def bond_existing_contacts(spheres, walls, mats, mix, lst, with_walls):
+def bond_existing_contacts(spheres, mats, mix, lst, partner_material, partner_kind):
     """Bond every active contact of ``lst`` whose materials are both cohesive (Yade's
-    setCohesionNow). ``with_walls``: ``lst`` holds sphere-wall slots. Returns bonds set."""
-    rad, mat = spheres.radius, spheres.material
+    setCohesionNow). ``partner_material`` gives the material of ``b`` (a sphere with
+    PARTNER_SPHERE, a wall or triangle with PARTNER_FEATURE, whose reference radius is 2R).
+    Returns the bonds set."""
+    rad = spheres.radius
     flags, hist, sa, sb = lst.flags, lst.hist, lst.a, lst.b
     count = 0
     for k in prange(lst.n[0]):
         if flags[k] & ACTIVE:
             s = sa[k]
-            if with_walls:
-                count += bond_contact(mats, mix, walls.material[sb[k]], 2.0 * rad[s], mat[s],
-                                      rad[s], hist, flags, k)
-            else:
-                t = sb[k]
-                count += bond_contact(mats, mix, mat[s], rad[s], mat[t], rad[t], hist, flags, k)
+            ma = spheres.material[s]
+            mb = partner_material[sb[k]]
+            rb = rad[sb[k]] if partner_kind == PARTNER_SPHERE else 2.0 * rad[s]
+            count += bond_contact(mats, mix, mb, rb, ma, rad[s], hist, flags, k)
     return count
 
 

@@ -44,9 +44,9 @@ def _add_slot(out, k, sign, torque_col, f, t):
 
 
 @njit(**JIT)
-def sphere_force(s, pairs, wall_contacts):
+def sphere_force(s, pairs, wall_contacts, tool_contacts):
     """Total contact force and torque ``(f, t)`` on sphere ``s`` from the last force pass:
-    slots where ``s`` is a, slots where it is b (force reversed), then its wall slots."""
+    slots where ``s`` is a, slots where it is b (force reversed), its wall and tool slots."""
     f = (0.0, 0.0, 0.0)
     t = (0.0, 0.0, 0.0)
     for k in range(pairs.row[s], pairs.row[s + 1]):
@@ -59,6 +59,9 @@ def sphere_force(s, pairs, wall_contacts):
     for k in range(wall_contacts.row[s], wall_contacts.row[s + 1]):
         if wall_contacts.flags[k] & ACTIVE:
             f, t = _add_slot(wall_contacts.out, k, 1.0, O_TORQUE_A, f, t)
+    for k in range(tool_contacts.row[s], tool_contacts.row[s + 1]):
+        if tool_contacts.flags[k] & ACTIVE:
+            f, t = _add_slot(tool_contacts.out, k, 1.0, O_TORQUE_A, f, t)
     return f, t
 
 
@@ -132,7 +135,7 @@ def leapfrog_aspherical(q, angmom, torque, inertia, dt):
 
 
 @njit(parallel=True, **JIT)
-def integrate(bodies, spheres, pairs, wall_contacts, settings):
+def integrate(bodies, spheres, pairs, wall_contacts, tool_contacts, settings):
     """Advance every body by one step and move its member spheres; fills ``bodies.disp``."""
     dt = settings.dt
     lam = settings.damping
@@ -150,7 +153,7 @@ def integrate(bodies, spheres, pairs, wall_contacts, settings):
         first = first_all[b]
         last = first + count_all[b]
         for s in range(first, last):
-            fs, ts = sphere_force(s, pairs, wall_contacts)
+            fs, ts = sphere_force(s, pairs, wall_contacts, tool_contacts)
             f = add(f, fs)
             t = add(add(t, ts), cross(sub(load3(spos, s), xb), fs))
         store3(force, b, f)

@@ -15,6 +15,7 @@ from .sorting import spatial_sort
 from .state import (
     ACTIVE,
     C_NEED_REBUILD,
+    C_NEED_TOOL_REBUILD,
     C_REBUILDS,
     C_REQUIRED,
     C_SORTS,
@@ -113,7 +114,7 @@ def _pair_pass(spheres, skin, lo, h, nx, ny, nz, work, row, pairs_b, fill):
 
 
 @njit(**JIT)
-def _prefix(row, n):
+def prefix_sum(row, n):
     row[0] = 0
     for i in range(n):
         row[i + 1] += row[i]
@@ -147,7 +148,7 @@ def _wall_pass(spheres, walls, skin, row, wb, fill):
 
 
 @njit(**JIT)
-def _save_history(lst, hbuf, n_keys, symmetric, counts):
+def save_history(lst, hbuf, n_keys, symmetric, counts):
     """Copy the active slots of ``lst`` into ``hbuf``, in CSR rows by the smaller index.
 
     With ``symmetric`` (sphere pairs) a slot stored as (a, b) with a > b (after a spatial
@@ -188,7 +189,7 @@ def _save_history(lst, hbuf, n_keys, symmetric, counts):
 
 
 @njit(parallel=True, **JIT)
-def _restore_history(lst, hbuf, n_keys):
+def restore_history(lst, hbuf, n_keys):
     """Give every new slot of ``lst`` the history its (a, b) pair had, or none."""
     row, a, b, flags, hist = lst.row, lst.a, lst.b, lst.flags, lst.hist
     hrow, hb, hflags, hhist = hbuf.row, hbuf.b, hbuf.flags, hbuf.hist
@@ -205,7 +206,7 @@ def _restore_history(lst, hbuf, n_keys):
 
 
 @njit(**JIT)
-def _history_lost(lst, hbuf):
+def history_lost(lst, hbuf):
     """Number of saved active contacts that found no slot in the new list (must be 0)."""
     found = 0
     for k in range(lst.n[0]):
@@ -249,35 +250,39 @@ def rebuild(bodies, spheres, walls, pairs, wall_contacts, hbuf, work, settings, 
             wall_contacts.a[k] = inv[wall_contacts.a[k]]
         counters[C_SORTS] += 1
     _bin_spheres(spheres.pos, ns, lo, h, nx, ny, nz, work)
+    for c in range(3):
+        work.grid[c] = lo[c]
+    work.grid[3] = h
+    work.dims[0], work.dims[1], work.dims[2] = nx, ny, nz
     # counts
     skin = settings.skin
     _pair_pass(spheres, skin, lo, h, nx, ny, nz, work, work.counts, pairs.b, False)
-    _prefix(work.counts, ns)
+    prefix_sum(work.counts, ns)
     n_pairs = work.counts[ns]
     if n_pairs > pairs.a.shape[0] or n_pairs > hbuf.a.shape[0]:
         counters[C_REQUIRED] = n_pairs
         return PAIR_OVERFLOW
     _wall_pass(spheres, walls, skin, wall_contacts.row, wall_contacts.b, False)
-    _prefix(wall_contacts.row, ns)
+    prefix_sum(wall_contacts.row, ns)
     n_walls = wall_contacts.row[ns]
     if n_walls > wall_contacts.a.shape[0]:
         counters[C_REQUIRED] = n_walls
         return WALL_OVERFLOW
     # sphere pairs: save history, fill, restore
-    _save_history(pairs, hbuf, ns, True, work.ibuf)
+    save_history(pairs, hbuf, ns, True, work.ibuf)
     for i in range(ns + 1):
         pairs.row[i] = work.counts[i]
     pairs.n[0] = n_pairs
     _pair_pass(spheres, skin, lo, h, nx, ny, nz, work, pairs.row, pairs.b, True)
-    _restore_history(pairs, hbuf, ns)
-    lost = _history_lost(pairs, hbuf)
+    restore_history(pairs, hbuf, ns)
+    lost = history_lost(pairs, hbuf)
     _transpose(pairs, ns, work.ibuf)
     # sphere-wall pairs
-    _save_history(wall_contacts, hbuf, ns, False, work.ibuf)
+    save_history(wall_contacts, hbuf, ns, False, work.ibuf)
     wall_contacts.n[0] = n_walls
     _wall_pass(spheres, walls, skin, wall_contacts.row, wall_contacts.b, True)
-    _restore_history(wall_contacts, hbuf, ns)
-    lost += _history_lost(wall_contacts, hbuf)
+    restore_history(wall_contacts, hbuf, ns)
+    lost += history_lost(wall_contacts, hbuf)
     if lost != 0:
         raise RuntimeError("neighbour rebuild lost active contacts (skin too small?)")
     for s in range(ns):
@@ -287,4 +292,5 @@ def rebuild(bodies, spheres, walls, pairs, wall_contacts, hbuf, work, settings, 
         bodies.disp[b] = 0.0
     counters[C_REBUILDS] += 1
     counters[C_NEED_REBUILD] = 0
+    counters[C_NEED_TOOL_REBUILD] = 1
     return OK

@@ -15,6 +15,7 @@ import numpy as np
 
 from .massprops import clump_mass_properties, matrix_from_quaternion, principal_frame
 from .materials import Material, material_table, mix_table
+from .mesh import Mesh, empty_mesh, make_mesh
 from .state import (
     ASPHERICAL,
     C_NEED_REBUILD,
@@ -23,9 +24,11 @@ from .state import (
     Bodies,
     ContactList,
     Spheres,
+    ToolBins,
     Walls,
     Workspace,
     empty_contacts,
+    empty_tool_bins,
     empty_workspace,
 )
 
@@ -34,8 +37,8 @@ from .state import (
 class Scene:
     """Everything the kernels need, plus the counters of the run so far.
 
-    ``pairs`` and ``wall_contacts`` are replaced by larger lists when they overflow, so read
-    them from the scene, not from a copy.
+    The contact lists are replaced by larger ones when they overflow, so read them from the
+    scene, not from a copy. ``mesh`` is the tool (a mesh without triangles when there is none).
     """
 
     bodies: Bodies
@@ -43,10 +46,13 @@ class Scene:
     walls: Walls
     materials: np.ndarray
     mix: np.ndarray
+    mesh: Mesh
     pairs: ContactList
     wall_contacts: ContactList
+    tool_contacts: ContactList
     history_buffer: ContactList
     workspace: Workspace
+    tool_bins: ToolBins
     counters: np.ndarray
     clock: np.ndarray
 
@@ -78,6 +84,7 @@ class SceneBuilder:
         self._materials = []
         self._bodies = []
         self._walls = []
+        self._mesh = None
 
     def add_material(self, material: Material) -> int:
         """Register a material; returns its index."""
@@ -154,6 +161,13 @@ class SceneBuilder:
             ids.append(self.add_wall(hi, (0, 0, -1), material))
         return ids
 
+    def set_tool(self, vertices, triangles, material=0, origin=(0, 0, 0), velocity=(0, 0, 0)):
+        """The scene's tool: a rigid triangle mesh (vertices (nv, 3) [m] relative to
+        ``origin``, triangles (nt, 3)) translating at ``velocity`` [m/s]."""
+        if not 0 <= material < len(self._materials):
+            raise ValueError(f"tool material index {material} not registered")
+        self._mesh = make_mesh(vertices, triangles, material, origin, velocity)
+
     def build(self) -> Scene:
         """Lay the collected objects out as arrays."""
         if not self._materials:
@@ -210,11 +224,15 @@ class SceneBuilder:
         counters = np.zeros(N_COUNTERS, np.int64)
         counters[C_NEED_REBUILD] = 1
         capacity = 8 * ns + 16
+        max_cells = 4 * ns + 64
+        mesh = self._mesh if self._mesh is not None else empty_mesh()
         return Scene(
             bodies=bodies, spheres=spheres, walls=walls, materials=mats, mix=mix_table(mats),
-            pairs=empty_contacts(capacity, ns), wall_contacts=empty_contacts(ns + 16, ns),
+            mesh=mesh, pairs=empty_contacts(capacity, ns),
+            wall_contacts=empty_contacts(ns + 16, ns), tool_contacts=empty_contacts(256, ns),
             history_buffer=empty_contacts(capacity, ns),
-            workspace=empty_workspace(nb, ns, max_cells=4 * ns + 64),
+            workspace=empty_workspace(nb, ns, max_cells),
+            tool_bins=empty_tool_bins(max_cells, 64 * len(mesh.triangles) + 64),
             counters=counters, clock=np.zeros(1),
         )
 

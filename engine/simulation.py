@@ -3,7 +3,7 @@ import numba
 import numpy as np
 
 from . import diagnostics
-from .forces import bond_existing_contacts, count_bonds
+from .forces import PARTNER_FEATURE, PARTNER_SPHERE, bond_existing_contacts, count_bonds
 from .stepper import run_steps
 from .state import (
     C_BONDS_BROKEN,
@@ -12,13 +12,16 @@ from .state import (
     C_NEED_REBUILD,
     C_REBUILDS,
     C_REQUIRED,
+    ACTIVE,
+    BIN_OVERFLOW,
     DIVERGED,
     OK,
     PAIR_OVERFLOW,
+    TOOL_OVERFLOW,
     WALL_OVERFLOW,
-    ACTIVE,
     Settings,
     empty_contacts,
+    empty_tool_bins,
     grown_contacts,
 )
 
@@ -46,11 +49,13 @@ class Simulation:
             setCohesionOnNewContacts); see :meth:`set_cohesion_now` for the usual way.
         unp_max: plastic tensile displacement limit of non-fragile bonds [m] (< 0: unlimited;
             Yade's default 0 breaks a non-fragile bond at its first tensile yield).
+        tool_skin: Verlet distance of the sphere-tool list [m] (default: ``skin``).
     """
 
     def __init__(self, scene, dt=None, timestep_factor=0.1, gravity=(0.0, 0.0, 0.0),
                  damping=0.2, damp_gravity=True, skin=None, sort_interval=10, threads=None,
-                 always_use_moment_law=False, bond_new_contacts=False, unp_max=0.0):
+                 always_use_moment_law=False, bond_new_contacts=False, unp_max=0.0,
+                 tool_skin=None):
         self.scene = scene
         if dt is None:
             dt = timestep_factor * self.pwave_timestep()
@@ -65,6 +70,7 @@ class Simulation:
         self.always_use_moment_law = bool(always_use_moment_law)
         self.bond_new_contacts = bool(bond_new_contacts)
         self.unp_max = float(unp_max)
+        self.tool_skin = float(self.skin if tool_skin is None else tool_skin)
 
     # --- settings -------------------------------------------------------------------------
     def settings(self):
@@ -73,7 +79,7 @@ class Simulation:
         return Settings(self.dt, self.damping, float(g[0]), float(g[1]), float(g[2]),
                         int(self.damp_gravity), self.skin, 2.0 * rmax + self.skin,
                         self.sort_interval, int(self.always_use_moment_law),
-                        int(self.bond_new_contacts), self.unp_max)
+                        int(self.bond_new_contacts), self.unp_max, self.tool_skin)
 
     # --- running --------------------------------------------------------------------------
     def run(self, n_steps):
@@ -84,9 +90,10 @@ class Simulation:
         settings = self.settings()
         left = int(n_steps)
         while left > 0:
-            done, status = run_steps(sc.bodies, sc.spheres, sc.walls, sc.materials, sc.mix,
-                                     sc.pairs, sc.wall_contacts, sc.history_buffer, sc.workspace,
-                                     settings, sc.counters, sc.clock, left)
+            done, status = run_steps(sc.bodies, sc.spheres, sc.walls, sc.mesh, sc.materials,
+                                     sc.mix, sc.pairs, sc.wall_contacts, sc.tool_contacts,
+                                     sc.history_buffer, sc.workspace, sc.tool_bins, settings,
+                                     sc.counters, sc.clock, left)
             left -= done
             if status == OK:
                 continue
@@ -99,9 +106,14 @@ class Simulation:
                 sc.pairs = grown_contacts(sc.pairs, capacity)
             elif status == WALL_OVERFLOW:
                 sc.wall_contacts = grown_contacts(sc.wall_contacts, capacity)
+            elif status == TOOL_OVERFLOW:
+                sc.tool_contacts = grown_contacts(sc.tool_contacts, capacity)
+            elif status == BIN_OVERFLOW:
+                sc.tool_bins = empty_tool_bins(sc.tool_bins.start.shape[0] - 1, capacity)
             else:
                 raise RuntimeError(f"unknown stepper status {status}")
-            need = max(sc.pairs.a.shape[0], sc.wall_contacts.a.shape[0])
+            need = max(sc.pairs.a.shape[0], sc.wall_contacts.a.shape[0],
+                       sc.tool_contacts.a.shape[0])
             if sc.history_buffer.a.shape[0] < need:
                 sc.history_buffer = empty_contacts(need, sc.n_spheres)
 
@@ -124,15 +136,20 @@ class Simulation:
                 return steps, unbalanced, True
         return steps, unbalanced, False
 
-    def set_cohesion_now(self, with_walls=False):
+    def set_cohesion_now(self, with_walls=False, with_tool=False):
         """Bond every existing contact between cohesive materials (Yade's setCohesionNow):
-        adhesions ``Cn min(R1, R2)^2`` and ``Cs min(R1, R2)^2``. Sphere pairs only unless
-        ``with_walls``. Returns the number of bonds set."""
+        adhesions ``Cn min(R1, R2)^2`` and ``Cs min(R1, R2)^2`` (R = 2R on the wall or tool
+        side). Sphere pairs only unless ``with_walls`` / ``with_tool``. Returns bonds set."""
         sc = self.scene
-        n = int(bond_existing_contacts(sc.spheres, sc.walls, sc.materials, sc.mix, sc.pairs, False))
+        n = int(bond_existing_contacts(sc.spheres, sc.materials, sc.mix, sc.pairs,
+                                       sc.spheres.material, PARTNER_SPHERE))
         if with_walls:
-            n += int(bond_existing_contacts(sc.spheres, sc.walls, sc.materials, sc.mix,
-                                            sc.wall_contacts, True))
+            n += int(bond_existing_contacts(sc.spheres, sc.materials, sc.mix, sc.wall_contacts,
+                                            sc.walls.material, PARTNER_FEATURE))
+        if with_tool:
+            n += int(bond_existing_contacts(sc.spheres, sc.materials, sc.mix, sc.tool_contacts,
+                                            np.full(len(sc.mesh.triangles), sc.mesh.material[0]),
+                                            PARTNER_FEATURE))
         sc.counters[C_BONDS_CREATED] += n
         return n
 
@@ -175,11 +192,13 @@ class Simulation:
         return int(self.scene.counters[C_BONDS_BROKEN])
 
     def n_bonds(self):
-        """Intact bonds (sphere-sphere, sphere-wall)."""
-        return int(count_bonds(self.scene.pairs)), int(count_bonds(self.scene.wall_contacts))
+        """Intact bonds (sphere-sphere, sphere-wall, sphere-tool)."""
+        sc = self.scene
+        return (int(count_bonds(sc.pairs)), int(count_bonds(sc.wall_contacts)),
+                int(count_bonds(sc.tool_contacts)))
 
     def n_contacts(self):
-        """Active (sphere-sphere, sphere-wall) contacts."""
-        pairs, walls = self.scene.pairs, self.scene.wall_contacts
-        return (int(np.count_nonzero(pairs.flags[: pairs.n[0]] & ACTIVE)),
-                int(np.count_nonzero(walls.flags[: walls.n[0]] & ACTIVE)))
+        """Active (sphere-sphere, sphere-wall, sphere-tool) contacts."""
+        sc = self.scene
+        return tuple(int(np.count_nonzero(lst.flags[: lst.n[0]] & ACTIVE))
+                     for lst in (sc.pairs, sc.wall_contacts, sc.tool_contacts))

@@ -8,17 +8,21 @@ from pathlib import Path
 
 import numpy as np
 
+from .mesh import Mesh
 from .scene import Scene
-from .state import Bodies, ContactList, Spheres, Walls, Workspace
+from .state import Bodies, ContactList, Spheres, ToolBins, Walls, Workspace
 
 _GROUPS = {
     "bodies": Bodies,
     "spheres": Spheres,
     "walls": Walls,
+    "mesh": Mesh,
     "pairs": ContactList,
     "wall_contacts": ContactList,
+    "tool_contacts": ContactList,
     "history_buffer": ContactList,
     "workspace": Workspace,
+    "tool_bins": ToolBins,
 }
 _PLAIN = ("materials", "mix", "counters", "clock")
 

@@ -47,12 +47,14 @@ C_REQUIRED = 3  # slots needed when a list overflowed
 C_SORTS = 4  # spatial sorts done
 C_BONDS_CREATED = 5  # cohesive bonds set
 C_BONDS_BROKEN = 6  # cohesive bonds broken (in tension or shear)
-N_COUNTERS = 8
+C_TOOL_REBUILDS = 7  # rebuilds of the sphere-tool list
+C_NEED_TOOL_REBUILD = 8  # 1 when the next step must rebuild the sphere-tool list
+N_COUNTERS = 12
 
 RADIX = 1 << 16  # digit range of the spatial radix sort
 
 # status codes returned by the stepper
-OK, PAIR_OVERFLOW, WALL_OVERFLOW, DIVERGED = 0, 1, 2, 3
+OK, PAIR_OVERFLOW, WALL_OVERFLOW, DIVERGED, TOOL_OVERFLOW, BIN_OVERFLOW = 0, 1, 2, 3, 4, 5
 
 
 class Bodies(NamedTuple):
@@ -137,7 +139,8 @@ class Workspace(NamedTuple):
 
     cell_start (max_cells + 1,), cell_items (ns,), sphere_cell (ns,), counts (ns + 1,),
     key, key2, perm, perm2, inv (max(nb, ns),), ibuf (max(nb, ns) + 1,) int64; fbuf (max(nb, ns), 4) float64;
-    radix (RADIX + 1,) int64 digit counts of the radix sort.
+    radix (RADIX + 1,) int64 digit counts of the radix sort; grid (4,) origin and cell size
+    [m] of the last sphere binning, dims (3,) its cell counts.
     """
 
     cell_start: np.ndarray
@@ -152,6 +155,17 @@ class Workspace(NamedTuple):
     ibuf: np.ndarray
     fbuf: np.ndarray
     radix: np.ndarray
+    grid: np.ndarray
+    dims: np.ndarray
+
+
+class ToolBins(NamedTuple):
+    """Triangles binned in the sphere cell grid: cell ``c`` holds
+    ``items[start[c]:start[c+1]]``; ``n[0]`` items used."""
+
+    start: np.ndarray
+    items: np.ndarray
+    n: np.ndarray
 
 
 class Settings(NamedTuple):
@@ -164,7 +178,8 @@ class Settings(NamedTuple):
     (0 = never); always_moment: apply the moment law to unbonded cohesive-law contacts too
     (Yade's always_use_moment_law); bond_new_contacts: bond contacts as they form (Yade's
     setCohesionOnNewContacts); unp_max [m]: largest plastic tensile displacement of a
-    non-fragile bond (< 0: unlimited; Yade's default 0 breaks it at the first yield).
+    non-fragile bond (< 0: unlimited; Yade's default 0 breaks it at the first yield);
+    tool_skin [m]: Verlet distance of the sphere-tool list.
     """
 
     dt: float
@@ -179,6 +194,7 @@ class Settings(NamedTuple):
     always_moment: int
     bond_new_contacts: int
     unp_max: float
+    tool_skin: float
 
 
 def empty_contacts(capacity, n_spheres):
@@ -224,4 +240,11 @@ def empty_workspace(n_bodies, n_spheres, max_cells):
         ibuf=np.zeros(m + 1, np.int64),
         fbuf=np.zeros((m, 4)),
         radix=np.zeros(RADIX + 1, np.int64),
+        grid=np.zeros(4),
+        dims=np.zeros(3, np.int64),
     )
+
+
+def empty_tool_bins(max_cells, capacity):
+    return ToolBins(start=np.zeros(max_cells + 1, np.int64),
+                    items=np.zeros(max(int(capacity), 16), np.int64), n=np.zeros(1, np.int64))
