@@ -16,7 +16,7 @@ when every triangle around it sees the sphere at that vertex.
 from typing import NamedTuple
 
 import numpy as np
-from numba import njit
+from numba import njit, prange
 
 from .vec import JIT, dot, sub
 
@@ -46,6 +46,7 @@ class Mesh(NamedTuple):
     material: np.ndarray
     force: np.ndarray
     torque: np.ndarray
+    impulse: np.ndarray
     ref: np.ndarray
 
 
@@ -84,7 +85,7 @@ def make_mesh(vertices, triangles, material=0, origin=(0, 0, 0), velocity=(0, 0,
                 edge_tri=edge_tri, vert_start=vert_start, vert_tri=vert_tri,
                 origin=np.asarray(origin, float).copy(), velocity=np.asarray(velocity, float).copy(),
                 material=np.array([material], np.int64), force=np.zeros(3), torque=np.zeros(3),
-                ref=np.zeros(4))
+                impulse=np.zeros(6), ref=np.zeros(4))
 
 
 def empty_mesh():
@@ -94,7 +95,7 @@ def empty_mesh():
                 edge_tri=np.zeros(0, np.int64), vert_start=np.zeros(1, np.int64),
                 vert_tri=np.zeros(0, np.int64), origin=np.zeros(3), velocity=np.zeros(3),
                 material=np.zeros(1, np.int64), force=np.zeros(3), torque=np.zeros(3),
-                ref=np.zeros(4))
+                impulse=np.zeros(6), ref=np.zeros(4))
 
 
 @njit(**JIT)
@@ -209,3 +210,20 @@ def owns_contact(mesh, t, region, p):
             if r2 < VERTEX_A or _region_vertex(mesh, t2, r2) != v:
                 return False
     return True
+
+
+@njit(parallel=True, **JIT)
+def distances_to_mesh(mesh, points):
+    """Distance [m] from each world point (n, 3) to the mesh (n,)."""
+    n = points.shape[0]
+    out = np.empty(n)
+    for i in prange(n):
+        p = (points[i, 0] - mesh.origin[0], points[i, 1] - mesh.origin[1],
+             points[i, 2] - mesh.origin[2])
+        best = np.inf
+        for t in range(mesh.triangles.shape[0]):
+            q, _ = triangle_closest(mesh, t, p)
+            d = sub(p, q)
+            best = min(best, dot(d, d))
+        out[i] = np.sqrt(best)
+    return out

@@ -234,8 +234,10 @@ def _transpose(pairs, ns, counts):
 
 
 @njit(**JIT)
-def rebuild(bodies, spheres, walls, pairs, wall_contacts, hbuf, work, settings, counters):
-    """Rebuild both Verlet lists (and sort spatially when due). Returns a status code."""
+def rebuild(bodies, spheres, walls, pairs, wall_contacts, tool_contacts, hbuf, work, settings,
+            counters):
+    """Rebuild the sphere-pair and sphere-wall Verlet lists (and sort spatially when due;
+    the sphere-tool list is then remapped and must be rebuilt next). Returns a status code."""
     ns = spheres.radius.shape[0]
     nb = bodies.mass.shape[0]
     max_cells = work.cell_start.shape[0] - 1
@@ -248,6 +250,8 @@ def rebuild(bodies, spheres, walls, pairs, wall_contacts, hbuf, work, settings, 
             pairs.b[k] = inv[pairs.b[k]]
         for k in range(wall_contacts.n[0]):
             wall_contacts.a[k] = inv[wall_contacts.a[k]]
+        for k in range(tool_contacts.n[0]):
+            tool_contacts.a[k] = inv[tool_contacts.a[k]]
         counters[C_SORTS] += 1
     _bin_spheres(spheres.pos, ns, lo, h, nx, ny, nz, work)
     for c in range(3):

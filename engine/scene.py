@@ -9,7 +9,7 @@ Example::
     b.add_clump([[0.5, 0.5, 0.5], [0.52, 0.5, 0.5]], [0.02, 0.02], soil)
     scene = b.build()
 """
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 
 import numpy as np
 
@@ -17,6 +17,7 @@ from .massprops import clump_mass_properties, matrix_from_quaternion, principal_
 from .materials import Material, material_table, mix_table
 from .mesh import Mesh, empty_mesh, make_mesh
 from .state import (
+    ACTIVE,
     ASPHERICAL,
     C_NEED_REBUILD,
     DYNAMIC,
@@ -236,3 +237,59 @@ class SceneBuilder:
             counters=counters, clock=np.zeros(1),
         )
 
+
+
+def _renumber(ident):
+    """Ids 0..n-1 in the order of the given ids."""
+    new = np.empty_like(ident)
+    new[np.argsort(ident, kind="stable")] = np.arange(len(ident))
+    return new
+
+
+def remove_bodies(scene: Scene, remove) -> Scene:
+    """A copy of ``scene`` without the bodies flagged in ``remove`` (nb,) bool.
+
+    Surviving bodies and spheres keep their order and are renumbered 0..n-1 (``ident``); the
+    surviving contacts keep their history; the lists are rebuilt at the next step.
+    """
+    remove = np.asarray(remove, bool)
+    keep_b = ~remove
+    b = scene.bodies
+    keep_s = keep_b[scene.spheres.body]
+    new_body = np.cumsum(keep_b) - 1
+    new_sphere = np.where(keep_s, np.cumsum(keep_s) - 1, -1)
+    count = b.count[keep_b]
+    first = np.concatenate([[0], np.cumsum(count)[:-1]]).astype(np.int64)
+    bodies = Bodies(**{f: getattr(b, f)[keep_b].copy() for f in Bodies._fields})
+    bodies = bodies._replace(first=first, ident=_renumber(bodies.ident))
+    sp = scene.spheres
+    spheres = Spheres(**{f: getattr(sp, f)[keep_s].copy() for f in Spheres._fields})
+    spheres = spheres._replace(body=new_body[sp.body[keep_s]], ident=_renumber(spheres.ident))
+    ns, nb = spheres.radius.shape[0], bodies.mass.shape[0]
+
+    def carry(lst, b_is_sphere):
+        n = int(lst.n[0])
+        a = new_sphere[lst.a[:n]]
+        ok = (a >= 0) & ((lst.flags[:n] & ACTIVE) != 0)
+        bb = lst.b[:n]
+        if b_is_sphere:
+            bb = new_sphere[bb]
+            ok &= bb >= 0
+        new = empty_contacts(lst.a.shape[0], ns)
+        m = int(ok.sum())
+        new.a[:m], new.b[:m] = a[ok], bb[ok]
+        new.flags[:m], new.hist[:m], new.out[:m] = lst.flags[:n][ok], lst.hist[:n][ok], lst.out[:n][ok]
+        new.n[0] = m
+        return new
+
+    counters = scene.counters.copy()
+    counters[C_NEED_REBUILD] = 1
+    return replace(
+        scene, bodies=bodies, spheres=spheres, pairs=carry(scene.pairs, True),
+        wall_contacts=carry(scene.wall_contacts, False),
+        tool_contacts=carry(scene.tool_contacts, False),
+        history_buffer=empty_contacts(scene.history_buffer.a.shape[0], ns),
+        workspace=empty_workspace(nb, ns, max_cells=4 * ns + 64),
+        tool_bins=empty_tool_bins(4 * ns + 64, scene.tool_bins.items.shape[0]),
+        counters=counters,
+    )

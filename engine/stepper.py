@@ -51,8 +51,8 @@ def run_steps(bodies, spheres, walls, mesh, mats, mix, pairs, wall_contacts, too
     largest = _largest_displacement(bodies)
     for step in range(n_steps):
         if counters[C_NEED_REBUILD]:
-            status = rebuild(bodies, spheres, walls, pairs, wall_contacts, hbuf, work, settings,
-                             counters)
+            status = rebuild(bodies, spheres, walls, pairs, wall_contacts, tool_contacts, hbuf,
+                             work, settings, counters)
             if status != OK:
                 return step, status
             largest = 0.0
@@ -74,6 +74,8 @@ def run_steps(bodies, spheres, walls, mesh, mats, mix, pairs, wall_contacts, too
         if has_tool:
             sum_tool_load(mesh, tool_contacts)
             for c in range(3):
+                mesh.impulse[c] += settings.dt * mesh.force[c]
+                mesh.impulse[3 + c] += settings.dt * mesh.torque[c]
                 mesh.origin[c] += settings.dt * mesh.velocity[c]
         counters[C_ITER] += 1
         clock[0] += settings.dt

@@ -1,0 +1,77 @@
+# soilbin campaign: the study of Tamas et al. (soil bin, NARIC Godollo) and its DEM model.
+# SI units (m, s, kg, Pa); angles in degrees where the key ends in _deg.
+# Validate with:  soilbin validate experiments.yaml
+name: paper
+description: >
+  Three sweeps (100, 230, 300 mm) at 0.5, 1 and 2 m/s, 0.15 m deep, in sandy soil modelled
+  with clumps of 2-4 spheres: frictional model (dry soil, 2 % moisture) and cohesive model
+  (wet soil, 15 % moisture); Table 1 parameters of the study.
+
+base:
+  bin: {length: 2.0, width: 1.0, height: 1.0}
+  particles:
+    count: 20000                # clumps (each replaces one 20-24 mm sphere)
+    radius_min: 0.020
+    radius_max: 0.024
+    density: 2600.0
+    ratios: {pair: 0.05, triangle: 0.90, tetrahedron: 0.05}
+    mass_rule: union            # true union volume (Yade's default double-counts overlaps)
+  contact:
+    young: 2.0e5                # Pa, Yade's "young"
+    poisson: 0.4                # Yade's "poisson" = ks/kn
+    friction_angle_deg: 30.0
+    eta_roll: 0.001             # rolling friction (both models)
+    eta_twist: -1.0             # negative: no twisting cap
+    rolling_on_frictional: true
+  walls: {young: 2.0e5, poisson: 0.4, friction_angle_deg: 30.0}
+  tool_material: {young: 2.0e5, poisson: 0.4, friction_angle_deg: 30.0}
+  settling: {damping: 0.8, unbalanced_force: 0.001, max_steps: 200000, check_every: 500}
+  recording:
+    sample_interval: 0.005      # s between force samples (each the mean over the interval)
+    run_in: 0.3                 # m of travel before the steady window
+    end_margin: 0.1             # m of travel after it
+    front_clearance: 0.05       # m between the start wall and the tool
+    sections: [0.35, 0.5, 0.65] # surface-profile sections, as fractions of the bin length
+  depth: 0.15
+  timestep_factor: 0.1          # dt = 0.1 x P-wave time step
+  seed: 1
+
+presets:
+  paper: {}                     # the study's scale: 2 x 1 x 1 m bin, 20,000 clumps
+  smoke:                        # same particles, a small bin: CI and quick looks
+    bin: {length: 0.8, width: 0.5, height: 0.45}
+    particles: {count: 1500}
+    settling: {unbalanced_force: 0.01, max_steps: 60000}
+    recording: {run_in: 0.12, end_margin: 0.04, sample_interval: 0.005}
+
+tools:
+  small:  {type: sweep, width: 0.100, chord: 0.035}
+  medium: {type: sweep, width: 0.230, chord: 0.060}
+  large:  {type: sweep, width: 0.300, chord: 0.070}
+
+models:
+  friction: {law: frict, moisture_pct: 2}
+  cohesion: {law: cohfrict, normal_cohesion: 2.0e3, shear_cohesion: 1.0e3, moisture_pct: 15}
+
+campaign:
+  tools: [small, medium, large]
+  speeds: [0.5, 1.0, 2.0]
+  models: [friction, cohesion]
+
+studies:
+  young_modulus:
+    parameter: base.contact.young
+    values: [5.0e4, 1.0e5, 2.0e5, 5.0e5, 1.0e6, 1.0e7]
+    tools: [medium]
+    speeds: [2.0]
+    models: [cohesion]
+  clump_ratio:
+    parameter: base.particles.ratios
+    values:
+      - {sphere: 1.0, pair: 0.0, triangle: 0.0, tetrahedron: 0.0}
+      - {pair: 0.05, triangle: 0.90, tetrahedron: 0.05}
+      - {pair: 0.3333333333333333, triangle: 0.3333333333333333, tetrahedron: 0.3333333333333334}
+      - {pair: 0.0, triangle: 0.0, tetrahedron: 1.0}
+    tools: [medium]
+    speeds: [2.0]
+    models: [cohesion]

@@ -1,0 +1,340 @@
+"""The campaign configuration (``experiments.yaml``): a pydantic schema and run resolution.
+
+Units are SI throughout (m, s, kg, Pa); angles are given in degrees in the file (``*_deg``).
+A run is fully described by a :class:`RunSpec`: the base model with the preset's overrides,
+one tool, one soil model and one speed. Errors name the file, the key path, the value and
+what is allowed.
+"""
+import copy
+import math
+from pathlib import Path
+from typing import Annotated, Literal, Optional, Union
+
+import yaml
+from pydantic import BaseModel, ConfigDict, Field, ValidationError, field_validator, model_validator
+
+BUILTIN_TEMPLATES = ("sphere", "pair", "triangle", "tetrahedron")
+PositiveFloat = Annotated[float, Field(gt=0)]
+NonNegFloat = Annotated[float, Field(ge=0)]
+
+
+class ConfigError(ValueError):
+    """A configuration file is invalid; the message names file, key path and allowed values."""
+
+
+class Strict(BaseModel):
+    model_config = ConfigDict(extra="forbid", frozen=True)
+
+
+class BinSize(Strict):
+    length: PositiveFloat = 2.0
+    width: PositiveFloat = 1.0
+    height: PositiveFloat = 1.0
+
+
+class Template(Strict):
+    """A clump shape: member radii and centres in relative units (scaled to equal volume)."""
+
+    radii: list[PositiveFloat]
+    centers: list[tuple[float, float, float]]
+
+    @model_validator(mode="after")
+    def _same_length(self):
+        if len(self.radii) != len(self.centers) or not self.radii:
+            raise ValueError("a template needs one centre per radius (at least one)")
+        return self
+
+
+class Particles(Strict):
+    count: Annotated[int, Field(ge=1)] = 20000
+    radius_min: PositiveFloat = 0.020
+    radius_max: PositiveFloat = 0.024
+    density: PositiveFloat = 2600.0
+    ratios: dict[str, NonNegFloat] = {"pair": 0.05, "triangle": 0.90, "tetrahedron": 0.05}
+    templates: dict[str, Template] = {}
+    mass_rule: Literal["union", "yade"] = "union"
+
+    @model_validator(mode="after")
+    def _check(self):
+        if self.radius_min > self.radius_max:
+            raise ValueError(f"radius_min {self.radius_min} > radius_max {self.radius_max}")
+        total = sum(self.ratios.values())
+        if not math.isclose(total, 1.0, abs_tol=1e-9):
+            raise ValueError(f"ratios must sum to 1, they sum to {total:g}")
+        known = set(BUILTIN_TEMPLATES) | set(self.templates)
+        unknown = sorted(set(self.ratios) - known)
+        if unknown:
+            raise ValueError(f"unknown clump templates {unknown}; allowed: {sorted(known)}")
+        return self
+
+
+class Contact(Strict):
+    """Soil contact parameters (Table 1 of the study)."""
+
+    young: PositiveFloat = 2.0e5
+    poisson: NonNegFloat = 0.4  # Yade's ks/kn
+    friction_angle_deg: Annotated[float, Field(ge=0, lt=90)] = 30.0
+    eta_roll: float = 0.001
+    eta_twist: float = -1.0
+    rolling_on_frictional: bool = True  # the study lists etaRoll for both models
+
+
+class WallMaterial(Strict):
+    young: PositiveFloat = 2.0e5
+    poisson: NonNegFloat = 0.4
+    friction_angle_deg: Annotated[float, Field(ge=0, lt=90)] = 30.0
+
+
+class Settling(Strict):
+    damping: Annotated[float, Field(ge=0, lt=1)] = 0.8
+    unbalanced_force: PositiveFloat = 0.001
+    max_steps: Annotated[int, Field(ge=1)] = 200_000
+    check_every: Annotated[int, Field(ge=1)] = 500
+
+
+class Recording(Strict):
+    sample_interval: PositiveFloat = 0.005  # s
+    run_in: NonNegFloat = 0.3  # m of travel before the steady window
+    end_margin: NonNegFloat = 0.1  # m of travel after it
+    front_clearance: NonNegFloat = 0.05  # m between the bin's start wall and the tool
+    sections: list[Annotated[float, Field(gt=0, lt=1)]] = [0.35, 0.5, 0.65]  # x / length
+
+
+class Base(Strict):
+    """The base model; every preset overrides parts of it."""
+
+    bin: BinSize = BinSize()
+    particles: Particles = Particles()
+    contact: Contact = Contact()
+    walls: WallMaterial = WallMaterial()
+    tool_material: WallMaterial = WallMaterial()
+    settling: Settling = Settling()
+    recording: Recording = Recording()
+    depth: PositiveFloat = 0.15
+    timestep_factor: Annotated[float, Field(gt=0, le=1)] = 0.1
+    seed: Annotated[int, Field(ge=0)] = 1
+
+
+class SweepTool(Strict):
+    type: Literal["sweep"] = "sweep"
+    width: PositiveFloat
+    wing_angle_deg: Annotated[float, Field(gt=0, lt=90)] = 35.0
+    rake_angle_deg: Annotated[float, Field(ge=0, lt=90)] = 20.0
+    chord: PositiveFloat = 0.06
+    shank_thickness: PositiveFloat = 0.025
+    shank_length: PositiveFloat = 0.05
+
+
+class StlTool(Strict):
+    type: Literal["stl"]
+    file: str
+    units: Literal["m", "mm", "cm", "in"] = "m"
+    scale: PositiveFloat = 1.0
+    rotate_deg: tuple[float, float, float] = (0.0, 0.0, 0.0)
+    width: Optional[PositiveFloat] = None  # for tables; default: the mesh's lateral extent
+
+
+Tool = Annotated[Union[SweepTool, StlTool], Field(discriminator="type")]
+
+
+class SoilModel(Strict):
+    law: Literal["frict", "cohfrict"]
+    normal_cohesion: NonNegFloat = 0.0  # Pa
+    shear_cohesion: NonNegFloat = 0.0  # Pa
+    moisture_pct: Optional[NonNegFloat] = None
+
+    @model_validator(mode="after")
+    def _cohesion_needs_law(self):
+        if self.law == "frict" and (self.normal_cohesion or self.shear_cohesion):
+            raise ValueError("cohesion values need law: cohfrict")
+        return self
+
+
+class Campaign(Strict):
+    tools: list[str]
+    speeds: list[PositiveFloat]
+    models: list[str]
+
+
+class Measured(Strict):
+    file: str
+    conditions: dict[float, str]  # moisture % -> model name
+
+
+class Study(Strict):
+    parameter: str  # key path into a run, e.g. contact.young
+    values: list
+    tools: list[str] = ["medium"]
+    speeds: list[PositiveFloat] = [2.0]
+    models: list[str] = ["cohesion"]
+    preset: Optional[str] = None
+
+
+class Experiments(Strict):
+    name: str
+    description: str = ""
+    base: Base = Base()
+    presets: dict[str, dict] = {"paper": {}}
+    tools: dict[str, Tool]
+    models: dict[str, SoilModel]
+    campaign: Campaign
+    measured: Optional[Measured] = None
+    studies: dict[str, Study] = {}
+
+    @field_validator("name")
+    @classmethod
+    def _safe_name(cls, v):
+        if not v or any(c in v for c in "/\\ ") or v.startswith("."):
+            raise ValueError("must be a non-empty folder name without spaces or slashes")
+        return v
+
+
+class RunSpec(Strict):
+    """Everything one run depends on (the preset's overrides already applied)."""
+
+    campaign: str
+    preset: str
+    tool_name: str
+    tool: Tool
+    model_name: str
+    model: SoilModel
+    speed: PositiveFloat
+    base: Base
+
+
+# --- loading -----------------------------------------------------------------------------
+
+def _format_error(path, err: ValidationError, prefix=()):
+    lines = []
+    for e in err.errors():
+        loc = ".".join(str(p) for p in (*prefix, *e["loc"]) if not str(p).startswith("function-"))
+        value = e.get("input")
+        shown = repr(value) if not isinstance(value, dict) else "{...}"
+        lines.append(f"{path}: {loc}: {e['msg']} (got {shown})")
+    return "\n".join(lines)
+
+
+def _merge(base: dict, override: dict, where=""):
+    out = copy.deepcopy(base)
+    for key, value in override.items():
+        if isinstance(value, dict) and isinstance(out.get(key), dict):
+            out[key] = _merge(out[key], value, f"{where}{key}.")
+        else:
+            out[key] = value
+    return out
+
+
+def load_experiments(path) -> Experiments:
+    """Read and validate an experiments file (raises :class:`ConfigError`)."""
+    path = Path(path)
+    try:
+        raw = yaml.safe_load(path.read_text())
+    except FileNotFoundError:
+        raise ConfigError(f"{path}: file not found") from None
+    except yaml.YAMLError as e:
+        raise ConfigError(f"{path}: not valid YAML: {e}") from None
+    if not isinstance(raw, dict):
+        raise ConfigError(f"{path}: the top level must be a mapping of keys")
+    try:
+        exp = Experiments.model_validate(raw)
+    except ValidationError as e:
+        raise ConfigError(_format_error(path, e)) from None
+    _check_semantics(path, exp)
+    return exp
+
+
+def _check_semantics(path, exp: Experiments):
+    problems = []
+
+    def need(ok, key, msg):
+        if not ok:
+            problems.append(f"{path}: {key}: {msg}")
+
+    for i, t in enumerate(exp.campaign.tools):
+        need(t in exp.tools, f"campaign.tools.{i}", f"unknown tool {t!r}; allowed: {sorted(exp.tools)}")
+    for i, m in enumerate(exp.campaign.models):
+        need(m in exp.models, f"campaign.models.{i}",
+             f"unknown model {m!r}; allowed: {sorted(exp.models)}")
+    for name, study in exp.studies.items():
+        for t in study.tools:
+            need(t in exp.tools, f"studies.{name}.tools", f"unknown tool {t!r}; allowed: {sorted(exp.tools)}")
+        for m in study.models:
+            need(m in exp.models, f"studies.{name}.models",
+                 f"unknown model {m!r}; allowed: {sorted(exp.models)}")
+        if study.preset is not None:
+            need(study.preset in exp.presets, f"studies.{name}.preset",
+                 f"unknown preset {study.preset!r}; allowed: {sorted(exp.presets)}")
+    if exp.measured is not None:
+        for moisture, model in exp.measured.conditions.items():
+            need(model in exp.models, f"measured.conditions.{moisture:g}",
+                 f"unknown model {model!r}; allowed: {sorted(exp.models)}")
+    for name, tool in exp.tools.items():
+        if isinstance(tool, StlTool):
+            stl = (path.parent / tool.file)
+            need(stl.is_file(), f"tools.{name}.file", f"STL file not found: {stl}")
+    if problems:
+        raise ConfigError("\n".join(problems))
+    for preset in exp.presets:
+        base = resolve_base(exp, preset, path)
+        for name in exp.campaign.tools:
+            _check_tool_fits(path, f"tools.{name}", exp.tools[name], base, preset)
+
+
+def _check_tool_fits(path, key, tool, base: Base, preset):
+    width = tool.width
+    if width is not None and width >= base.bin.width:
+        raise ConfigError(f"{path}: {key}.width: {width} m is not narrower than the bin "
+                          f"({base.bin.width} m, preset {preset!r}); allowed: < bin width")
+    if base.depth >= base.bin.height:
+        raise ConfigError(f"{path}: presets.{preset}.depth: {base.depth} m reaches below the "
+                          f"bin floor (height {base.bin.height} m); allowed: < bin height")
+
+
+def resolve_base(exp: Experiments, preset: str, path="experiments.yaml") -> Base:
+    """The base model with preset ``preset``'s overrides applied and validated."""
+    if preset not in exp.presets:
+        raise ConfigError(f"{path}: presets: unknown preset {preset!r}; "
+                          f"allowed: {sorted(exp.presets)}")
+    merged = _merge(exp.base.model_dump(), exp.presets[preset] or {})
+    try:
+        return Base.model_validate(merged)
+    except ValidationError as e:
+        raise ConfigError(_format_error(path, e, ("presets", preset))) from None
+
+
+def resolve_run(exp: Experiments, preset, tool, speed, model, overrides=None) -> RunSpec:
+    """The :class:`RunSpec` of one condition; ``overrides`` maps key paths (``base.contact.young``,
+    ``model.shear_cohesion``...) to values (used by studies)."""
+    spec = dict(campaign=exp.name, preset=preset, tool_name=tool,
+                tool=exp.tools[tool].model_dump(), model_name=model,
+                model=exp.models[model].model_dump(), speed=float(speed),
+                base=resolve_base(exp, preset).model_dump())
+    for key, value in (overrides or {}).items():
+        set_path(spec, key, value)
+    try:
+        return RunSpec.model_validate(spec)
+    except ValidationError as e:
+        raise ConfigError(_format_error("run", e)) from None
+
+
+def set_path(tree: dict, key: str, value):
+    """Set ``tree[a][b][c] = value`` for ``key = "a.b.c"`` (the path must exist)."""
+    parts = key.split(".")
+    node = tree
+    for i, p in enumerate(parts[:-1]):
+        if not isinstance(node, dict) or p not in node:
+            raise ConfigError(f"parameter path {key!r}: no key {p!r} at "
+                              f"{'.'.join(parts[:i]) or 'top level'}; allowed: "
+                              f"{sorted(node) if isinstance(node, dict) else []}")
+        node = node[p]
+    if not isinstance(node, dict) or parts[-1] not in node:
+        raise ConfigError(f"parameter path {key!r}: no key {parts[-1]!r}; allowed: "
+                          f"{sorted(node) if isinstance(node, dict) else []}")
+    node[parts[-1]] = value
+
+
+def get_path(tree: dict, key: str):
+    node = tree
+    for p in key.split("."):
+        node = node[p]
+    return node

@@ -1,0 +1,53 @@
+"""One run of a campaign: its identity, its execution, its file."""
+import hashlib
+import json
+import time
+from pathlib import Path
+
+from soilbin.engine import ENGINE_VERSION
+
+from .bed import settled_bed
+from .storage import pass_dataset, write_atomic
+from .tillage import run_pass, tool_geometry
+
+RESULTS = Path("results")
+
+
+def physics_parameters(spec) -> dict:
+    """The normalised parameters a run's result depends on (labels excluded)."""
+    d = spec.model_dump(mode="json")
+    return {k: d[k] for k in ("tool", "model", "speed", "base")}
+
+
+def run_id(spec) -> str:
+    """Hash of the normalised physics parameters plus the engine version."""
+    text = json.dumps(dict(p=physics_parameters(spec), engine=ENGINE_VERSION), sort_keys=True)
+    return hashlib.sha256(text.encode()).hexdigest()[:16]
+
+
+def run_name(spec) -> str:
+    return f"{spec.tool_name}_v{spec.speed:g}_{spec.model_name}_{run_id(spec)[:8]}"
+
+
+def run_path(spec, results=RESULTS) -> Path:
+    return Path(results) / spec.campaign / spec.preset / "runs" / f"{run_name(spec)}.nc"
+
+
+def bed_cache(results=RESULTS) -> Path:
+    return Path(results) / ".beds"
+
+
+def execute_run(spec, results=RESULTS, config_dir=".", on_settle=None, on_pass=None):
+    """Settle (or load) the bed, run the pass, write the netCDF; returns (path, dataset)."""
+    t0 = time.perf_counter()
+    scene, bed = settled_bed(spec.base, bed_cache(results), on_settle)
+    vertices, triangles = tool_geometry(spec.tool, config_dir)
+    result = run_pass(scene, spec.base, spec.model, vertices, triangles, spec.speed, on_pass)
+    rid = run_id(spec)
+    attrs = dict(bed.as_attrs(), tool=spec.tool_name, model=spec.model_name, speed=spec.speed,
+                 preset=spec.preset, campaign=spec.campaign, seed=spec.base.seed,
+                 run_wall_time=time.perf_counter() - t0)
+    ds = pass_dataset(result, spec.model_dump(mode="json"), rid, attrs)
+    path = run_path(spec, results)
+    write_atomic(ds, path)
+    return path, ds

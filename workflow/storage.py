@@ -1,0 +1,107 @@
+"""Run results as netCDF (CF-style attributes), written atomically.
+
+A run file holds the force series on the time and travel axes, the profiles, and as
+attributes every scalar, the full parameters as JSON, the run id and the provenance. A file
+counts as a finished run only when it carries ``run_complete = 1`` and the expected run id.
+"""
+import json
+import os
+import platform
+import subprocess
+from importlib import metadata
+from pathlib import Path
+
+import numba
+import numpy as np
+import xarray as xr
+
+from soilbin.engine import ENGINE_VERSION
+
+UNITS = dict(time="s", travel="m", draught="N", lateral_force="N", vertical_force="N",
+             kinetic_energy="J", tool_work="J", profile_before="m", profile_after="m",
+             profile_y="m", section_x="m")
+LONG_NAMES = dict(
+    time="simulated time at the end of each sampling interval",
+    travel="tool travel from its start position",
+    draught="draught force: mean resisting force along the travel over the interval (-Fx)",
+    lateral_force="mean lateral force on the tool (Fy)",
+    vertical_force="mean vertical force on the tool (Fz)",
+    kinetic_energy="kinetic energy of the soil particles",
+    tool_work="cumulative work done by the tool on the soil",
+    bonds_broken="cumulative cohesive bonds broken",
+    steady="sample inside the steady window",
+    profile_before="surface height across the bin before the pass",
+    profile_after="surface height across the bin after the pass",
+    profile_y="lateral position of the profile bins", section_x="position of the sections",
+)
+
+
+def git_revision(root=None):
+    root = Path(root or Path(__file__).resolve().parent.parent)
+    try:
+        return subprocess.run(["git", "-C", str(root), "rev-parse", "--short", "HEAD"],
+                              capture_output=True, text=True, timeout=5).stdout.strip() or "unknown"
+    except (OSError, subprocess.SubprocessError):
+        return "unknown"
+
+
+def provenance():
+    """Library versions and the code revision (attributes of every file)."""
+    try:
+        version = metadata.version("soilbin")
+    except metadata.PackageNotFoundError:
+        version = "unknown"
+    return dict(soilbin_version=version, engine_version=ENGINE_VERSION, git_revision=git_revision(),
+                numba_version=numba.__version__, numpy_version=np.__version__,
+                xarray_version=xr.__version__, python_version=platform.python_version())
+
+
+def pass_dataset(result, params: dict, run_id: str, extra_attrs=None):
+    """The xarray Dataset of one run."""
+    r = result
+    ds = xr.Dataset(
+        dict(
+            draught=("sample", r.draught), lateral_force=("sample", r.force[:, 1]),
+            vertical_force=("sample", r.force[:, 2]), kinetic_energy=("sample", r.kinetic_energy),
+            tool_work=("sample", r.tool_work), bonds_broken=("sample", r.bonds_broken),
+            steady=("sample", r.steady.astype(np.int8)),
+            profile_before=(("section", "y"), r.profile_before),
+            profile_after=(("section", "y"), r.profile_after),
+        ),
+        coords=dict(time=("sample", r.time), travel=("sample", r.travel),
+                    section_x=("section", r.sections_x), profile_y=("y", r.profile_y)),
+    )
+    for name in list(ds.data_vars) + list(ds.coords):
+        if name in UNITS:
+            ds[name].attrs["units"] = UNITS[name]
+        if name in LONG_NAMES:
+            ds[name].attrs["long_name"] = LONG_NAMES[name]
+    attrs = {k: (float(v) if isinstance(v, (float, np.floating)) else v) for k, v in r.scalars.items()}
+    attrs.update(extra_attrs or {})
+    attrs.update(provenance())
+    attrs.update(parameters=json.dumps(params, sort_keys=True), run_id=run_id, run_complete=1,
+                 Conventions="CF-1.8")
+    ds.attrs.update({k: (int(v) if isinstance(v, (bool, np.bool_)) else v) for k, v in attrs.items()})
+    return ds
+
+
+def write_atomic(ds, path):
+    """Write ``ds`` to ``path`` through a temporary file and a rename."""
+    path = Path(path)
+    path.parent.mkdir(parents=True, exist_ok=True)
+    tmp = path.with_name(f".{path.name}.{os.getpid()}.tmp")
+    try:
+        ds.to_netcdf(tmp, engine="netcdf4")
+        os.replace(tmp, path)
+    finally:
+        if tmp.exists():
+            tmp.unlink()
+
+
+def is_complete(path, run_id):
+    """Whether ``path`` is a finished run with id ``run_id`` (a truncated file is not)."""
+    try:
+        with xr.open_dataset(path, engine="netcdf4") as ds:
+            return int(ds.attrs.get("run_complete", 0)) == 1 and ds.attrs.get("run_id") == run_id
+    except (OSError, ValueError, RuntimeError, KeyError):
+        return False

@@ -1,0 +1,204 @@
+"""One virtual soil-bin run: place the tool in the settled bed, drag it, record.
+
+Sequence (DESIGN sec. 4, the study's Yade procedure):
+1. surface height of the settled bed (:func:`.bed.surface_height`);
+2. the tool's lowest point at ``depth`` below it, its rear end ``front_clearance`` from the
+   start wall, centred across the bin; clumps that overlap the tool are removed (their number
+   and mass are recorded);
+3. the soil model: for the cohesive model the soil becomes a CohFrictMat and every existing
+   sphere-sphere contact is bonded (Yade's setCohesionNow); rolling resistance (etaRoll) on
+   both models, on unbonded contacts too (``rolling_on_frictional``);
+4. local damping 0; the tool moves at constant speed along +x until its nose is
+   ``front_clearance`` from the far wall;
+5. recorders: mean tool force over every sampling interval against time and travel (draught
+   = -Fx, the force resisting the motion), the steady window between ``run_in`` and
+   ``travel - end_margin``, surface profiles across the bin before and after at fixed sections,
+   vertical displacement of the clumps in the tool's path, bonds, energy terms.
+"""
+import time
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from soilbin.engine import Material, Simulation
+from soilbin.engine.materials import material_table, mix_table
+from soilbin.engine.mesh import distances_to_mesh, make_mesh
+from soilbin.engine.scene import remove_bodies
+
+from .bed import GRAVITY, SOIL, surface_height, wall_material
+from .stl import read_stl
+from .sweep import SweepGeometry, sweep_mesh
+
+
+def tool_geometry(tool, config_dir="."):
+    """Vertices (nv, 3) and triangles (nt, 3) of a tool config in the tool frame (SI)."""
+    if tool.type == "sweep":
+        g = SweepGeometry(width=tool.width, wing_angle=np.radians(tool.wing_angle_deg),
+                          rake_angle=np.radians(tool.rake_angle_deg), chord=tool.chord,
+                          shank_thickness=tool.shank_thickness, shank_length=tool.shank_length)
+        return sweep_mesh(g)
+    from pathlib import Path
+
+    return read_stl(Path(config_dir) / tool.file, units=tool.units, scale=tool.scale,
+                    rotate_deg=tool.rotate_deg)
+
+
+def tool_width(vertices):
+    return float(vertices[:, 1].max() - vertices[:, 1].min())
+
+
+def soil_model_material(base, model):
+    """The soil material of a run's soil model (SI)."""
+    c = base.contact
+    common = dict(young=c.young, poisson=c.poisson, friction_angle=np.radians(c.friction_angle_deg),
+                  density=base.particles.density)
+    if model.law == "cohfrict" or c.rolling_on_frictional:
+        return Material(**common, kind="cohfrict", is_cohesive=model.law == "cohfrict",
+                        normal_cohesion=model.normal_cohesion, shear_cohesion=model.shear_cohesion,
+                        eta_roll=c.eta_roll, eta_twist=c.eta_twist, moment_law=True)
+    return Material(**common)
+
+
+@dataclass
+class PassResult:
+    """What a run recorded (SI). Series have one value per sampling interval."""
+
+    time: np.ndarray
+    travel: np.ndarray
+    force: np.ndarray  # (n, 3) mean force on the tool [N]
+    kinetic_energy: np.ndarray
+    tool_work: np.ndarray  # cumulative work done by the tool on the soil [J]
+    bonds_broken: np.ndarray
+    steady: np.ndarray  # (n,) bool
+    profile_y: np.ndarray
+    sections_x: np.ndarray
+    profile_before: np.ndarray  # (n_sections, n_y)
+    profile_after: np.ndarray
+    scalars: dict = field(default_factory=dict)
+
+    @property
+    def draught(self):
+        return -self.force[:, 0]
+
+
+def _profiles(scene, xs, y_edges, half_width):
+    """Surface height [m] (highest sphere top) in y bins at sections x = xs (NaN if empty)."""
+    pos, rad = scene.spheres.pos, scene.spheres.radius
+    out = np.full((len(xs), len(y_edges) - 1), np.nan)
+    for i, x in enumerate(xs):
+        sel = np.abs(pos[:, 0] - x) < half_width
+        j = np.digitize(pos[sel, 1], y_edges) - 1
+        ok = (j >= 0) & (j < len(y_edges) - 1)
+        tops = np.full(len(y_edges) - 1, -np.inf)
+        np.maximum.at(tops, j[ok], (pos[sel, 2] + rad[sel])[ok])
+        out[i] = np.where(np.isfinite(tops), tops, np.nan)
+    return out
+
+
+def prepare_pass(scene, base, model, vertices, triangles, speed):
+    """Place the tool, remove overlapping clumps, apply the soil model.
+
+    Returns ``(scene, placement)`` where ``placement`` holds the surface height, the tool
+    origin, the travel [m] and the removed clumps (count, mass [kg]).
+    """
+    surface = surface_height(scene, base)
+    rec = base.recording
+    origin = np.array([rec.front_clearance - vertices[:, 0].min(),
+                       base.bin.width / 2.0 - 0.5 * (vertices[:, 1].max() + vertices[:, 1].min()),
+                       surface - base.depth - vertices[:, 2].min()])
+    travel = (base.bin.length - rec.front_clearance) - (origin[0] + vertices[:, 0].max())
+    if travel <= rec.run_in + rec.end_margin:
+        raise ValueError(f"the bin ({base.bin.length} m) leaves {travel:.3f} m of travel for "
+                         f"this tool: not more than run_in + end_margin "
+                         f"({rec.run_in + rec.end_margin} m)")
+    # materials: soil (model), walls, tool
+    mats = [soil_model_material(base, model), wall_material(base.walls, base.particles.density),
+            wall_material(base.tool_material, base.particles.density)]
+    table = material_table(mats)
+    scene.materials = table
+    scene.mix = mix_table(table)
+    scene.mesh = make_mesh(vertices, triangles, material=2, origin=origin,
+                           velocity=(speed, 0.0, 0.0))
+    d = distances_to_mesh(scene.mesh, scene.spheres.pos)
+    overlap_sphere = d < scene.spheres.radius
+    remove = np.zeros(scene.n_bodies, bool)
+    remove[scene.spheres.body[overlap_sphere]] = True
+    removed_mass = float(scene.bodies.mass[remove].sum())
+    scene = remove_bodies(scene, remove)
+    placement = dict(surface_height=surface, tool_origin=origin, travel=float(travel),
+                     removed_clumps=int(remove.sum()), removed_mass=removed_mass)
+    return scene, placement
+
+
+def run_pass(scene, base, model, vertices, triangles, speed, progress=None):
+    """Drag the tool through the settled bed ``scene``; returns a :class:`PassResult`.
+
+    ``progress(fraction_done)`` is called after every sample.
+    """
+    t0 = time.perf_counter()
+    rec = base.recording
+    scene, place = prepare_pass(scene, base, model, vertices, triangles, speed)
+    c = base.contact
+    sim = Simulation(scene, timestep_factor=base.timestep_factor, gravity=GRAVITY, damping=0.0,
+                     always_use_moment_law=c.rolling_on_frictional)
+    sim.run(1)  # lists, contacts with the placed tool
+    bonds = sim.set_cohesion_now() if model.law == "cohfrict" else 0
+    width = tool_width(vertices)
+    half = base.particles.radius_max
+    y_edges = np.arange(0.0, base.bin.width + 1e-12, 2.0 * half)
+    xs = np.asarray(rec.sections) * base.bin.length
+    before = _profiles(scene, xs, y_edges, half)
+    order = scene.body_order()
+    z0 = scene.bodies.pos[order, 2].copy()
+    y0 = scene.bodies.pos[order, 1].copy()
+    x0 = scene.bodies.pos[order, 0].copy()
+    steps_per_sample = max(1, int(round(rec.sample_interval / sim.dt)))
+    n_samples = int(np.ceil(place["travel"] / (speed * sim.dt * steps_per_sample)))
+    mesh = scene.mesh
+    out = dict(time=[], travel=[], force=[], ke=[], work=[], broken=[])
+    work = 0.0
+    x_start = mesh.origin[0]
+    for i in range(n_samples):
+        mesh.impulse[:] = 0.0
+        sim.run(steps_per_sample)
+        mesh = sim.scene.mesh
+        elapsed = steps_per_sample * sim.dt
+        mean_force = mesh.impulse[:3] / elapsed
+        work += -mean_force[0] * speed * elapsed
+        out["time"].append(sim.time)
+        out["travel"].append(mesh.origin[0] - x_start)
+        out["force"].append(mean_force.copy())
+        out["ke"].append(sim.kinetic_energy())
+        out["work"].append(work)
+        out["broken"].append(sim.bonds_broken)
+        if progress is not None:
+            progress((i + 1) / n_samples)
+    travel = np.array(out["travel"])
+    steady = (travel >= rec.run_in) & (travel <= place["travel"] - rec.end_margin)
+    after = _profiles(scene, xs, y_edges, half)
+    order = scene.body_order()
+    dz = scene.bodies.pos[order, 2] - z0
+    cy = mesh.origin[1] + 0.5 * (vertices[:, 1].max() + vertices[:, 1].min())
+    path = ((np.abs(y0 - cy) < width / 2) & (x0 > x_start) & (x0 < mesh.origin[0])
+            & (z0 > place["surface_height"] - base.depth - 2 * half))
+    draught = -np.array(out["force"])[:, 0]
+    scalars = dict(
+        surface_height=place["surface_height"], travel_total=place["travel"],
+        removed_clumps=place["removed_clumps"], removed_mass=place["removed_mass"],
+        bonds_created=bonds, bonds_broken=sim.bonds_broken, steps=sim.iteration, dt=sim.dt,
+        steps_per_sample=steps_per_sample, wall_time=time.perf_counter() - t0,
+        draught_mean=float(draught[steady].mean()) if steady.any() else np.nan,
+        draught_std=float(draught[steady].std(ddof=1)) if steady.sum() > 1 else np.nan,
+        draught_n=int(steady.sum()), tool_width=width,
+        n_clumps=scene.n_bodies, n_spheres=scene.n_spheres,
+        uplift_mean=float(dz[path].mean()) if path.any() else np.nan,
+        uplift_max=float(dz[path].max()) if path.any() else np.nan,
+        uplift_p95=float(np.percentile(dz[path], 95)) if path.any() else np.nan,
+        uplift_n=int(path.sum()),
+        work_per_metre=float(work / max(travel[-1], 1e-12)),
+    )
+    return PassResult(time=np.array(out["time"]), travel=travel, force=np.array(out["force"]),
+                      kinetic_energy=np.array(out["ke"]), tool_work=np.array(out["work"]),
+                      bonds_broken=np.array(out["broken"]), steady=steady,
+                      profile_y=0.5 * (y_edges[1:] + y_edges[:-1]), sections_x=xs,
+                      profile_before=before, profile_after=after, scalars=scalars)
