@@ -1,0 +1,177 @@
+"""The soil-bin scenario: generation, clumps, sweeps, STL, placement, a short run."""
+import math
+from pathlib import Path
+
+import numpy as np
+import pytest
+import xarray as xr
+import yaml
+
+from soilbin.engine import SceneBuilder
+from soilbin.engine.mesh import distances_to_mesh
+from soilbin.engine.packing import (
+    add_clumps_for_spheres,
+    default_templates,
+    sphere_cloud,
+    template_counts,
+    unit_clump,
+)
+from soilbin.workflow.config import load_experiments, resolve_run
+from soilbin.workflow.stl import read_stl, write_stl
+from soilbin.workflow.sweep import SWEEPS, SweepGeometry, sweep_mesh, wing_points
+
+ROOT = Path(__file__).resolve().parents[2]
+
+
+def test_cloud_has_no_overlaps_and_respects_radius_bounds():
+    rng = np.random.default_rng(3)
+    c, r = sphere_cloud(2000, 0.020, 0.024, (0, 0, 0), (0.8, 0.5, 0.45), rng)
+    assert r.min() >= 0.020 and r.max() <= 0.024
+    from scipy.spatial import cKDTree
+
+    pairs = cKDTree(c).query_pairs(2 * 0.024)
+    gaps = [np.linalg.norm(c[i] - c[j]) - r[i] - r[j] for i, j in pairs]
+    assert min(gaps) > 0.0
+    assert c[:, 0].min() - r.max() >= 0 and c[:, 0].max() + r.max() <= 0.8
+
+
+@pytest.mark.parametrize("n", [1, 10, 11, 999, 20000])
+def test_template_counts_sum_to_n(n):
+    counts = template_counts(n, [0.05, 0.90, 0.05])
+    assert counts.sum() == n
+    assert np.all(np.abs(counts - n * np.array([0.05, 0.9, 0.05])) < 1)
+
+
+def test_n10_with_paper_ratios_does_not_overshoot():
+    # Yade rounds each count (1 + 9 + 1 = 11 > 10) and crashes; largest remainder gives 10
+    assert template_counts(10, [0.05, 0.90, 0.05]).tolist() in ([1, 9, 0], [0, 9, 1], [0, 10, 0])
+
+
+@pytest.mark.parametrize("template", default_templates(), ids=lambda t: t.name)
+def test_clump_volume_equals_the_replaced_sphere(template):
+    b = SceneBuilder()
+    from soilbin.engine import Material
+
+    m = b.add_material(Material(young=2e5, poisson=0.4, friction_angle=0.5, density=2600.0))
+    rng = np.random.default_rng(0)
+    radii = np.array([0.020, 0.022, 0.024])
+    centers = np.array([[0.1, 0.1, 0.1], [0.3, 0.1, 0.1], [0.5, 0.1, 0.1]])
+    add_clumps_for_spheres(b, centers, radii, m, 2600.0, [template], [1.0], rng)
+    scene = b.build()
+    sphere_mass = 2600.0 * 4 / 3 * math.pi * radii**3
+    np.testing.assert_allclose(scene.bodies.mass, sphere_mass, rtol=1e-12)
+    # the union volume of the scaled members equals the sphere volume within 0.5 %
+    from soilbin.engine.massprops import clump_mass_properties
+
+    for i in range(3):
+        sl = slice(scene.bodies.first[i], scene.bodies.first[i] + scene.bodies.count[i])
+        vol, com, _ = clump_mass_properties(scene.spheres.radius[sl], scene.spheres.pos[sl], 1.0)
+        assert vol == pytest.approx(4 / 3 * math.pi * radii[i] ** 3, rel=5e-3)
+        # centred on the sphere it replaces (to the column quadrature's 1e-4 r resolution)
+        np.testing.assert_allclose(com, centers[i], atol=1e-4 * radii[i])
+
+
+def test_member_radius_range_of_the_paper_particles():
+    units = {t.name: unit_clump(t) for t in default_templates()}
+    r_lo = min(u.radii.min() for u in units.values()) * (4 / 3 * math.pi) ** (1 / 3) * 0.020
+    r_hi = max(u.radii.max() for u in units.values()) * (4 / 3 * math.pi) ** (1 / 3) * 0.024
+    # documented range of our templates (the study's clumps gave 10.88-19.26 mm)
+    assert 0.012 < r_lo < r_hi < 0.0195
+
+
+@pytest.mark.parametrize("name", ["small", "medium", "large"])
+def test_sweep_width_and_angles_match_parameters(name):
+    g = SWEEPS[name]
+    v, _ = sweep_mesh(g)
+    assert v[:, 1].max() - v[:, 1].min() == pytest.approx(g.width, abs=1e-15)
+    assert v[:, 2].min() == 0.0
+    nose, tip, trail_tip, _ = wing_points(g, 1.0)
+    edge = tip - nose
+    assert math.atan2(edge[1], -edge[0]) == pytest.approx(g.wing_angle, abs=1e-12)
+    rise = trail_tip - tip
+    assert np.dot(rise, edge) == pytest.approx(0.0, abs=1e-15)  # chord normal to the edge
+    assert np.linalg.norm(rise) == pytest.approx(g.chord, rel=1e-12)
+    assert math.asin(rise[2] / np.linalg.norm(rise)) == pytest.approx(g.rake_angle, abs=1e-12)
+
+
+def test_sweep_rejects_impossible_geometry():
+    with pytest.raises(ValueError, match="wing_angle"):
+        SweepGeometry(width=0.2, wing_angle=0.0)
+    with pytest.raises(ValueError, match="chord"):
+        SweepGeometry(width=0.05, chord=0.2)
+
+
+@pytest.mark.parametrize("binary", [True, False])
+def test_stl_write_then_read_returns_the_same_triangles(tmp_path, binary):
+    v, t = sweep_mesh(SWEEPS["medium"])
+    path = tmp_path / "tool.stl"
+    write_stl(path, v, t, binary=binary)
+    v2, t2 = read_stl(path)
+    assert len(t2) == len(t)
+    # STL stores float32: the triangles agree to float32 rounding
+    np.testing.assert_allclose(v2[t2], v[t], atol=1e-7)
+    v3, _ = read_stl(path, units="mm", shift=(1.0, 0, 0))
+    np.testing.assert_allclose(v3.min(axis=0), v2.min(axis=0) * 1e-3 + [1.0, 0, 0], atol=1e-9)
+    with pytest.raises(ValueError, match="units"):
+        read_stl(path, units="furlong")
+
+
+def tiny_config(tmp_path):
+    """experiments.yaml with a tiny preset for fast end-to-end tests."""
+    raw = yaml.safe_load((ROOT / "experiments.yaml").read_text())
+    raw["presets"]["tiny"] = {
+        "bin": {"length": 0.6, "width": 0.35, "height": 0.35},
+        "particles": {"count": 500},
+        "settling": {"unbalanced_force": 0.05, "max_steps": 20000, "check_every": 500},
+        "depth": 0.08,
+        "recording": {"run_in": 0.05, "end_margin": 0.02, "sample_interval": 0.004},
+    }
+    raw["campaign"]["tools"] = ["small", "medium"]
+    path = tmp_path / "experiments.yaml"
+    path.write_text(yaml.safe_dump(raw))
+    return path
+
+
+@pytest.fixture(scope="module")
+def tiny_run(tmp_path_factory):
+    from soilbin.workflow.bed import settled_bed
+    from soilbin.workflow.tillage import prepare_pass, tool_geometry
+
+    tmp = tmp_path_factory.mktemp("tiny")
+    exp = load_experiments(tiny_config(tmp))
+    spec = resolve_run(exp, "tiny", "medium", 2.0, "cohesion")
+    scene, info = settled_bed(spec.base, tmp / "beds")
+    return tmp, exp, spec, scene, info
+
+
+def test_tool_placement_removes_overlaps_and_sets_the_depth(tiny_run):
+    from soilbin.workflow.tillage import prepare_pass, tool_geometry
+
+    _, _, spec, scene, info = tiny_run
+    v, t = tool_geometry(spec.tool)
+    placed, place = prepare_pass(scene, spec.base, spec.model, v, t, spec.speed)
+    d = distances_to_mesh(placed.mesh, placed.spheres.pos)
+    assert np.all(d >= placed.spheres.radius)
+    assert place["removed_clumps"] > 0
+    lowest = placed.mesh.origin[2] + placed.mesh.vertices[:, 2].min()
+    assert lowest == pytest.approx(place["surface_height"] - spec.base.depth, abs=1e-12)
+    assert place["surface_height"] == pytest.approx(info.surface_height, abs=1e-12)
+
+
+def test_short_run_writes_a_file_whose_axes_match_its_claims(tiny_run):
+    from soilbin.workflow.run import execute_run
+
+    tmp, _, spec, _, _ = tiny_run
+    path, _ = execute_run(spec, tmp / "results")
+    with xr.open_dataset(path) as ds:
+        a = ds.attrs
+        assert a["run_complete"] == 1
+        step = a["steps_per_sample"] * a["dt"]
+        np.testing.assert_allclose(np.diff(ds.time.values), step, rtol=1e-9)
+        np.testing.assert_allclose(np.diff(ds.travel.values), spec.speed * step, rtol=1e-9)
+        assert ds.draught.attrs["units"] == "N"
+        steady = ds.steady.values.astype(bool)
+        assert a["draught_n"] == steady.sum() > 3
+        assert a["draught_mean"] == pytest.approx(float(ds.draught.values[steady].mean()))
+        assert a["draught_mean"] > 0
+        assert ds.profile_after.shape == ds.profile_before.shape
