@@ -70,13 +70,13 @@ def test_bonded_pair_breaks_in_tension_at_normal_adhesion():
     peak = max(tension)
     # no rupture below the strength, rupture within one step's force increment above it
     assert adhesion - step_increment <= peak <= adhesion
-    assert sim.n_contacts() == (0, 0)  # fragile: the contact is erased
+    assert sum(sim.n_contacts()) == 0  # fragile: the contact is erased
 
 
 def test_unbonded_cohesive_contact_has_no_tension():
     sim = kinematic_pair(coh(), gap=1e-5, vel_b=(1e-3, 0, 0))
     sim.run(1200)  # 1.2e-5 m: past separation
-    assert sim.n_contacts() == (0, 0)
+    assert sum(sim.n_contacts()) == 0
     assert sim.bonds_broken == 0
 
 
@@ -111,7 +111,7 @@ def test_bonded_pair_in_shear_breaks_at_adhesion_plus_friction():
     # separation erases the now frictional contact
     sim.scene.bodies.vel[1] = (1e-2, 0, 0)
     sim.run(2_000)
-    assert sim.n_contacts() == (0, 0)
+    assert sum(sim.n_contacts()) == 0
 
 
 def test_rolling_moment_grows_with_kr_then_caps_at_eta_r_fn():
