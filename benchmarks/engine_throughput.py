@@ -22,6 +22,7 @@ import numpy as np
 
 from soilbin.engine import ENGINE_VERSION, Material, SceneBuilder, Simulation
 from soilbin.engine.packing import add_clumps_for_spheres, default_templates, sphere_cloud
+from soilbin.engine.snapshot import FORMAT as SNAPSHOT_FORMAT
 from soilbin.engine.snapshot import load_scene, save_scene
 
 CACHE = Path(__file__).resolve().parent / ".cache"
@@ -40,7 +41,7 @@ def footprint(n_clumps):
 
 def bed_file(n_clumps, seed, threshold):
     key = json.dumps(dict(n=n_clumps, seed=seed, soil=SOIL, r=(R_MIN, R_MAX), tol=threshold,
-                          engine=ENGINE_VERSION), sort_keys=True)
+                          engine=ENGINE_VERSION, format=SNAPSHOT_FORMAT), sort_keys=True)
     return CACHE / f"bed-{n_clumps}-{hashlib.sha256(key.encode()).hexdigest()[:12]}.npz"
 
 

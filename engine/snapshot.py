@@ -25,6 +25,11 @@ _GROUPS = {
     "tool_bins": ToolBins,
 }
 _PLAIN = ("materials", "mix", "counters", "clock")
+FORMAT = 2  # bump when the scene layout changes; caches key on it
+
+
+class SnapshotFormatError(ValueError):
+    """The file was written by an engine with another scene layout."""
 
 
 def save_scene(path, scene: Scene, **metadata):
@@ -38,6 +43,7 @@ def save_scene(path, scene: Scene, **metadata):
         arrays[name] = getattr(scene, name)
     for key, value in metadata.items():
         arrays[f"meta.{key}"] = np.asarray(value)
+    arrays["format"] = np.asarray(FORMAT)
     path.parent.mkdir(parents=True, exist_ok=True)
     tmp = path.with_name(f".{path.name}.{os.getpid()}.tmp")
     with open(tmp, "wb") as fh:
@@ -48,6 +54,10 @@ def save_scene(path, scene: Scene, **metadata):
 def load_scene(path):
     """Read a scene written by :func:`save_scene`; returns ``(scene, metadata)``."""
     with np.load(path, allow_pickle=False) as data:
+        found = int(data["format"]) if "format" in data.files else 1
+        if found != FORMAT:
+            raise SnapshotFormatError(f"{path}: scene snapshot format {found}, this engine "
+                                      f"reads format {FORMAT}; delete the file to rebuild it")
         parts = {}
         for group, cls in _GROUPS.items():
             parts[group] = cls(**{f: np.array(data[f"{group}.{f}"]) for f in cls._fields})

@@ -21,6 +21,7 @@ from scipy.spatial import cKDTree
 
 from soilbin.engine import ENGINE_VERSION, Material, SceneBuilder, Simulation
 from soilbin.engine.packing import SPHERE, ClumpTemplate, add_clumps_for_spheres, default_templates, sphere_cloud
+from soilbin.engine.snapshot import FORMAT as SNAPSHOT_FORMAT
 from soilbin.engine.snapshot import load_scene, save_scene
 
 GRAVITY = (0.0, 0.0, -9.81)
@@ -58,7 +59,8 @@ def bed_key(base) -> str:
     relevant = dict(bin=base.bin.model_dump(), particles=base.particles.model_dump(),
                     contact=dict(young=c.young, poisson=c.poisson, phi=c.friction_angle_deg),
                     walls=base.walls.model_dump(), settling=base.settling.model_dump(),
-                    timestep_factor=base.timestep_factor, seed=base.seed, engine=ENGINE_VERSION)
+                    timestep_factor=base.timestep_factor, seed=base.seed, engine=ENGINE_VERSION,
+                    snapshot_format=SNAPSHOT_FORMAT)
     text = json.dumps(relevant, sort_keys=True, default=str)
     return hashlib.sha256(text.encode()).hexdigest()[:16]
 
