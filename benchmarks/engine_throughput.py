@@ -7,9 +7,10 @@ the number of clumps so that every bed is about as deep as the paper's (20,000 c
 ``benchmarks/.cache``; the timing runs then continue from the cached state with local
 damping 0 (the tool-pass setting), after a JIT warm-up, and time only the steps.
 
-Prints one JSON line per (clumps, threads)::
+Prints one JSON line per (clumps, law, threads)::
 
-    python benchmarks/engine_throughput.py --clumps 2000 5000 20000 --threads 1 2
+    python benchmarks/engine_throughput.py --clumps 2000 5000 20000 --threads 1 2 \
+        --law frictional cohesive
 """
 import argparse
 import hashlib
@@ -21,6 +22,7 @@ import numba
 import numpy as np
 
 from soilbin.engine import ENGINE_VERSION, Material, SceneBuilder, Simulation
+from soilbin.engine.materials import material_table, mix_table
 from soilbin.engine.packing import add_clumps_for_spheres, default_templates, sphere_cloud
 from soilbin.engine.snapshot import FORMAT as SNAPSHOT_FORMAT
 from soilbin.engine.snapshot import load_scene, save_scene
@@ -74,10 +76,26 @@ def settled_bed(n_clumps, seed=1, threshold=0.01, max_steps=60_000):
     return path
 
 
-def measure(path, threads, steps, warmup=100):
-    """Time ``steps`` steps of the cached bed with ``threads`` Numba threads."""
+def use_cohesive_law(scene):
+    """Switch the bed to the study's cohesive model (CohFrictMat, Cn = 2 kPa, Cs = 1 kPa,
+    etaRoll = 0.001, moment law); the caller then bonds the existing contacts."""
+    soil = Material(**SOIL, kind="cohfrict", normal_cohesion=2e3, shear_cohesion=1e3,
+                    eta_roll=0.001, moment_law=True)
+    scene.materials = material_table([soil])
+    scene.mix = mix_table(scene.materials)
+
+
+def measure(path, threads, steps, law="frictional", warmup=100):
+    """Time ``steps`` steps of the cached bed with ``threads`` Numba threads and the
+    ``frictional`` or ``cohesive`` law."""
     scene, _ = load_scene(path)
-    sim = Simulation(scene, gravity=GRAVITY, damping=0.0, threads=threads)
+    if law == "cohesive":
+        use_cohesive_law(scene)
+    sim = Simulation(scene, gravity=GRAVITY, damping=0.0, threads=threads,
+                     always_use_moment_law=law == "cohesive")
+    if law == "cohesive":
+        sim.run(1)
+        sim.set_cohesion_now()
     sim.run(warmup)
     rebuilds0 = sim.rebuilds
     t0 = time.perf_counter()
@@ -85,7 +103,8 @@ def measure(path, threads, steps, warmup=100):
     seconds = time.perf_counter() - t0
     n_spheres = scene.n_spheres
     contacts = sum(sim.n_contacts())
-    return dict(clumps=scene.n_bodies, spheres=n_spheres, contacts=contacts, threads=threads,
+    return dict(law=law, clumps=scene.n_bodies, spheres=n_spheres, contacts=contacts,
+                bonds=sum(sim.n_bonds()), threads=threads,
                 steps=steps, rebuilds=sim.rebuilds - rebuilds0,
                 ms_per_step=round(1e3 * seconds / steps, 3),
                 sphere_steps_per_s=round(n_spheres * steps / seconds))
@@ -97,13 +116,16 @@ def main(argv=None):
     p.add_argument("--threads", type=int, nargs="+", default=[1, 2])
     p.add_argument("--steps", type=int, default=500)
     p.add_argument("--seed", type=int, default=1)
+    p.add_argument("--law", nargs="+", default=["frictional"], choices=["frictional", "cohesive"],
+                   help="contact laws to time (cohesive: bonded bed, rolling resistance)")
     args = p.parse_args(argv)
     for n in args.clumps:
         path = settled_bed(n, args.seed)
-        for threads in args.threads:
-            if threads > numba.config.NUMBA_NUM_THREADS:
-                continue
-            print(json.dumps(measure(path, threads, args.steps)), flush=True)
+        for law in args.law:
+            for threads in args.threads:
+                if threads > numba.config.NUMBA_NUM_THREADS:
+                    continue
+                print(json.dumps(measure(path, threads, args.steps, law)), flush=True)
 
 
 if __name__ == "__main__":

@@ -3,10 +3,12 @@
 A rebuild (``rebuild``) runs when a sphere has moved more than half the skin since the last
 one. It optionally reorders particles in Morton order, bins spheres into cells of size
 ``>= 2 r_max + skin``, lists every pair of spheres of different bodies closer than
-``r_a + r_b + skin`` (``a < b``, rows in CSR by ``a``), lists sphere-wall pairs closer than
+``r_a + r_b + skin`` once (in the CSR row of the sphere whose half-stencil search found it,
+so ``a`` may be larger than ``b``), lists sphere-wall pairs closer than
 ``r + skin``, and carries the history of every active contact over to its new slot. The
-lists are built in two passes (count, then fill) so that slots are deterministic whatever the
-thread count; overflow is reported, never raised, and the caller grows the lists.
+lists are built by a per-sphere search into a buffer, a prefix sum and a copy, so that slots
+are deterministic whatever the thread count; overflow is reported, never raised, and the
+caller grows the lists.
 """
 import numpy as np
 from numba import njit, prange
@@ -21,6 +23,7 @@ from .state import (
     C_SORTS,
     H_VECTOR_END,
     N_HIST,
+    CANDIDATE_OVERFLOW,
     OK,
     PAIR_OVERFLOW,
     WALL_OVERFLOW,
@@ -75,42 +78,68 @@ def _bin_spheres(pos, n, lo, h, nx, ny, nz, work):
         work.cell_items[start[c]] = i
 
 
+# the 13 neighbour cells "after" a cell (lexicographic in z, y, x): with the cell itself
+# (partners of higher index only) every pair of neighbouring cells is visited once
+_FORWARD = ((1, 0, 0), (-1, 1, 0), (0, 1, 0), (1, 1, 0), (-1, -1, 1), (0, -1, 1), (1, -1, 1),
+            (-1, 0, 1), (0, 0, 1), (1, 0, 1), (-1, 1, 1), (0, 1, 1), (1, 1, 1))
+
+
+@njit(**JIT)
+def _offer(j, i, xi, yi, zi, ri, bi, pos, rad, body, skin, out, k, cap):
+    """Append ``j`` to ``out[i, k]`` (if ``k < cap``) when it is a candidate partner of
+    ``i``; returns the new count."""
+    if body[j] == bi:
+        return k
+    dx = pos[j, 0] - xi
+    dy = pos[j, 1] - yi
+    dz = pos[j, 2] - zi
+    cut = ri + rad[j] + skin
+    if dx * dx + dy * dy + dz * dz < cut * cut:
+        if k < cap:
+            out[i, k] = j
+        return k + 1
+    return k
+
+
 @njit(parallel=True, **JIT)
-def _pair_pass(spheres, skin, lo, h, nx, ny, nz, work, row, pairs_b, fill):
-    """Count (``fill`` False: counts into ``row[i+1]``) or write (``fill`` True) candidate
-    partners ``j > i`` of every sphere ``i``."""
+def _pair_search(spheres, skin, nx, ny, nz, work, counts):
+    """Candidate partners of every sphere ``i`` (half stencil: same cell with a higher index,
+    and the 13 forward cells) into ``work.candidates[i]``; their number into
+    ``counts[i + 1]`` (it may exceed the buffer: the caller then grows it and searches again).
+    A pair is stored once, in the row of the sphere that found it."""
     n = spheres.radius.shape[0]
-    pos = spheres.pos
-    rad = spheres.radius
-    body = spheres.body
-    start = work.cell_start
-    items = work.cell_items
-    cell = work.sphere_cell
+    pos, rad, body = spheres.pos, spheres.radius, spheres.body
+    start, items, cell = work.cell_start, work.cell_items, work.sphere_cell
+    out = work.candidates
+    cap = out.shape[1]
     for i in prange(n):
         c = cell[i]
         iz = c // (nx * ny)
         iy = (c - iz * nx * ny) // nx
         ix = c - nx * (iy + ny * iz)
         xi, yi, zi, ri, bi = pos[i, 0], pos[i, 1], pos[i, 2], rad[i], body[i]
-        k = row[i] if fill else 0
-        for z in range(max(iz - 1, 0), min(iz + 2, nz)):
-            for y in range(max(iy - 1, 0), min(iy + 2, ny)):
-                for x in range(max(ix - 1, 0), min(ix + 2, nx)):
-                    cc = x + nx * (y + ny * z)
-                    for q in range(start[cc], start[cc + 1]):
-                        j = items[q]
-                        if j <= i or body[j] == bi:
-                            continue
-                        dx = pos[j, 0] - xi
-                        dy = pos[j, 1] - yi
-                        dz = pos[j, 2] - zi
-                        cut = ri + rad[j] + skin
-                        if dx * dx + dy * dy + dz * dz < cut * cut:
-                            if fill:
-                                pairs_b[k] = j
-                            k += 1
-        if not fill:
-            row[i + 1] = k
+        k = 0
+        for q in range(start[c], start[c + 1]):
+            j = items[q]
+            if j > i:
+                k = _offer(j, i, xi, yi, zi, ri, bi, pos, rad, body, skin, out, k, cap)
+        for o in _FORWARD:
+            x, y, z = ix + o[0], iy + o[1], iz + o[2]
+            if x < 0 or x >= nx or y < 0 or y >= ny or z < 0 or z >= nz:
+                continue
+            cc = x + nx * (y + ny * z)
+            for q in range(start[cc], start[cc + 1]):
+                k = _offer(items[q], i, xi, yi, zi, ri, bi, pos, rad, body, skin, out, k, cap)
+        counts[i + 1] = k
+
+
+@njit(parallel=True, **JIT)
+def _pair_fill(work, row, pairs_b, n):
+    """Copy the candidates found by :func:`_pair_search` into their CSR rows."""
+    cand = work.candidates
+    for i in prange(n):
+        for k in range(row[i], row[i + 1]):
+            pairs_b[k] = cand[i, k - row[i]]
 
 
 @njit(**JIT)
@@ -189,18 +218,28 @@ def save_history(lst, hbuf, n_keys, symmetric, counts):
 
 
 @njit(parallel=True, **JIT)
-def restore_history(lst, hbuf, n_keys):
-    """Give every new slot of ``lst`` the history its (a, b) pair had, or none."""
+def restore_history(lst, hbuf, n_keys, symmetric):
+    """Give every new slot of ``lst`` (rows by ``a``) the history its pair had, or none.
+
+    With ``symmetric`` a slot (a, b) with a > b finds its history under key b and takes it
+    with the vector columns' signs flipped (see :func:`save_history`).
+    """
     row, a, b, flags, hist = lst.row, lst.a, lst.b, lst.flags, lst.hist
     hrow, hb, hflags, hhist = hbuf.row, hbuf.b, hbuf.flags, hbuf.hist
     for i in prange(n_keys):
         for k in range(row[i], row[i + 1]):
             a[k] = i
             flags[k] = 0
-            for q in range(hrow[i], hrow[i + 1]):
-                if hb[q] == b[k]:
+            flip = symmetric and b[k] < i
+            key = b[k] if flip else i
+            other = i if flip else b[k]
+            for q in range(hrow[key], hrow[key + 1]):
+                if hb[q] == other:
                     flags[k] = hflags[q]
-                    for c in range(N_HIST):
+                    sign = -1.0 if flip else 1.0
+                    for c in range(H_VECTOR_END):
+                        hist[k, c] = sign * hhist[q, c]
+                    for c in range(H_VECTOR_END, N_HIST):
                         hist[k, c] = hhist[q, c]
                     break
 
@@ -258,9 +297,15 @@ def rebuild(bodies, spheres, walls, pairs, wall_contacts, tool_contacts, hbuf, w
         work.grid[c] = lo[c]
     work.grid[3] = h
     work.dims[0], work.dims[1], work.dims[2] = nx, ny, nz
-    # counts
+    # candidates (one search, buffered per sphere)
     skin = settings.skin
-    _pair_pass(spheres, skin, lo, h, nx, ny, nz, work, work.counts, pairs.b, False)
+    _pair_search(spheres, skin, nx, ny, nz, work, work.counts)
+    widest = 0
+    for i in range(ns):
+        widest = max(widest, work.counts[i + 1])
+    if widest > work.candidates.shape[1]:
+        counters[C_REQUIRED] = widest
+        return CANDIDATE_OVERFLOW
     prefix_sum(work.counts, ns)
     n_pairs = work.counts[ns]
     if n_pairs > pairs.a.shape[0] or n_pairs > hbuf.a.shape[0]:
@@ -277,15 +322,15 @@ def rebuild(bodies, spheres, walls, pairs, wall_contacts, tool_contacts, hbuf, w
     for i in range(ns + 1):
         pairs.row[i] = work.counts[i]
     pairs.n[0] = n_pairs
-    _pair_pass(spheres, skin, lo, h, nx, ny, nz, work, pairs.row, pairs.b, True)
-    restore_history(pairs, hbuf, ns)
+    _pair_fill(work, pairs.row, pairs.b, ns)
+    restore_history(pairs, hbuf, ns, True)
     lost = history_lost(pairs, hbuf)
     _transpose(pairs, ns, work.ibuf)
     # sphere-wall pairs
     save_history(wall_contacts, hbuf, ns, False, work.ibuf)
     wall_contacts.n[0] = n_walls
     _wall_pass(spheres, walls, skin, wall_contacts.row, wall_contacts.b, True)
-    restore_history(wall_contacts, hbuf, ns)
+    restore_history(wall_contacts, hbuf, ns, False)
     lost += history_lost(wall_contacts, hbuf)
     if lost != 0:
         raise RuntimeError("neighbour rebuild lost active contacts (skin too small?)")

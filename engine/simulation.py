@@ -14,6 +14,7 @@ from .state import (
     C_REQUIRED,
     ACTIVE,
     BIN_OVERFLOW,
+    CANDIDATE_OVERFLOW,
     DIVERGED,
     OK,
     PAIR_OVERFLOW,
@@ -110,6 +111,10 @@ class Simulation:
                 sc.tool_contacts = grown_contacts(sc.tool_contacts, capacity)
             elif status == BIN_OVERFLOW:
                 sc.tool_bins = empty_tool_bins(sc.tool_bins.start.shape[0] - 1, capacity)
+            elif status == CANDIDATE_OVERFLOW:
+                w = sc.workspace
+                sc.workspace = w._replace(candidates=np.zeros((w.candidates.shape[0], required + 4),
+                                                              np.int64))
             else:
                 raise RuntimeError(f"unknown stepper status {status}")
             need = max(sc.pairs.a.shape[0], sc.wall_contacts.a.shape[0],

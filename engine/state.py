@@ -54,7 +54,8 @@ N_COUNTERS = 12
 RADIX = 1 << 16  # digit range of the spatial radix sort
 
 # status codes returned by the stepper
-OK, PAIR_OVERFLOW, WALL_OVERFLOW, DIVERGED, TOOL_OVERFLOW, BIN_OVERFLOW = 0, 1, 2, 3, 4, 5
+(OK, PAIR_OVERFLOW, WALL_OVERFLOW, DIVERGED, TOOL_OVERFLOW, BIN_OVERFLOW,
+ CANDIDATE_OVERFLOW) = range(7)
 
 
 class Bodies(NamedTuple):
@@ -140,7 +141,8 @@ class Workspace(NamedTuple):
     cell_start (max_cells + 1,), cell_items (ns,), sphere_cell (ns,), counts (ns + 1,),
     key, key2, perm, perm2, inv (max(nb, ns),), ibuf (max(nb, ns) + 1,) int64; fbuf (max(nb, ns), 4) float64;
     radix (RADIX + 1,) int64 digit counts of the radix sort; grid (4,) origin and cell size
-    [m] of the last sphere binning, dims (3,) its cell counts.
+    [m] of the last sphere binning, dims (3,) its cell counts; candidates (ns, width) int64
+    candidate partners per sphere found by the pair search.
     """
 
     cell_start: np.ndarray
@@ -157,6 +159,7 @@ class Workspace(NamedTuple):
     radix: np.ndarray
     grid: np.ndarray
     dims: np.ndarray
+    candidates: np.ndarray
 
 
 class ToolBins(NamedTuple):
@@ -225,7 +228,7 @@ def grown_contacts(old, capacity):
     return new
 
 
-def empty_workspace(n_bodies, n_spheres, max_cells):
+def empty_workspace(n_bodies, n_spheres, max_cells, candidate_width=16):
     m = max(n_bodies, n_spheres, 1)
     return Workspace(
         cell_start=np.zeros(max_cells + 1, np.int64),
@@ -242,6 +245,7 @@ def empty_workspace(n_bodies, n_spheres, max_cells):
         radix=np.zeros(RADIX + 1, np.int64),
         grid=np.zeros(4),
         dims=np.zeros(3, np.int64),
+        candidates=np.zeros((max(n_spheres, 1), candidate_width), np.int64),
     )
 
 

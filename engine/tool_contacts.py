@@ -136,7 +136,7 @@ def rebuild_tool_list(spheres, mesh, tool_contacts, hbuf, work, bins, settings, 
         row[i] = work.counts[i]
     tool_contacts.n[0] = n
     _tool_pass(spheres, mesh, work, bins, settings.tool_skin, row, tool_contacts.b, True)
-    restore_history(tool_contacts, hbuf, ns)
+    restore_history(tool_contacts, hbuf, ns, False)
     if history_lost(tool_contacts, hbuf) != 0:
         raise RuntimeError("sphere-tool rebuild lost active contacts")
     for c in range(3):
