@@ -229,10 +229,11 @@ def restore_history(lst, hbuf, n_keys, symmetric):
     for i in prange(n_keys):
         for k in range(row[i], row[i + 1]):
             a[k] = i
+            ai = a[k]  # (int64: the prange index may be unsigned)
             flags[k] = 0
-            flip = symmetric and b[k] < i
-            key = b[k] if flip else i
-            other = i if flip else b[k]
+            flip = symmetric and b[k] < ai
+            key = b[k] if flip else ai
+            other = ai if flip else b[k]
             for q in range(hrow[key], hrow[key + 1]):
                 if hb[q] == other:
                     flags[k] = hflags[q]

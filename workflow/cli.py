@@ -46,6 +46,20 @@ def _simulate(args):
     return 0
 
 
+def _validate(args):
+    from .config import ConfigError, load_experiments
+
+    try:
+        exp = load_experiments(args.file)
+    except ConfigError as e:
+        print(f"error: {e}", file=sys.stderr)
+        return 2
+    n = len(exp.campaign.tools) * len(exp.campaign.speeds) * len(exp.campaign.models)
+    print(f"{args.file}: valid; campaign {exp.name!r}: {n} runs per preset "
+          f"({', '.join(exp.presets)}), studies: {', '.join(exp.studies) or 'none'}")
+    return 0
+
+
 def build_parser():
     parser = argparse.ArgumentParser(
         prog="soilbin",
@@ -81,6 +95,15 @@ def build_parser():
     sim.add_argument("--config", default="experiments.yaml", help="experiments file")
     sim.add_argument("--results", default="results", help="results folder (default results)")
     sim.set_defaults(func=_simulate)
+
+    val = sub.add_parser(
+        "validate", help="check an experiments file without running anything",
+        description="Validate an experiments file against the schema; errors name the file, "
+                    "the key path, the value and what is allowed. Exit status 2 when invalid.",
+        epilog="example: soilbin validate experiments.yaml",
+    )
+    val.add_argument("file", nargs="?", default="experiments.yaml")
+    val.set_defaults(func=_validate)
     return parser
 
 
