@@ -204,10 +204,17 @@ class RunSpec(Strict):
 
 # --- loading -----------------------------------------------------------------------------
 
+_UNION_TAGS = {"sweep", "stl"}  # discriminator values pydantic inserts into error locations
+
+
 def _format_error(path, err: ValidationError, prefix=()):
     lines = []
     for e in err.errors():
-        loc = ".".join(str(p) for p in (*prefix, *e["loc"]) if not str(p).startswith("function-"))
+        parts = [str(p) for p in (*prefix, *e["loc"])]
+        parts = [p for i, p in enumerate(parts)
+                 if not p.startswith("function-")
+                 and not (p in _UNION_TAGS and i >= 2 and parts[i - 2] == "tools")]
+        loc = ".".join(parts)
         value = e.get("input")
         shown = repr(value) if not isinstance(value, dict) else "{...}"
         lines.append(f"{path}: {loc}: {e['msg']} (got {shown})")
