@@ -141,6 +141,7 @@ def run_pass(scene, base, model, vertices, triangles, speed, progress=None):
     c = base.contact
     sim = Simulation(scene, timestep_factor=base.timestep_factor, gravity=GRAVITY, damping=0.0,
                      always_use_moment_law=c.rolling_on_frictional)
+    first_step = sim.iteration
     sim.run(1)  # lists, contacts with the placed tool
     bonds = sim.set_cohesion_now() if model.law == "cohfrict" else 0
     width = tool_width(vertices)
@@ -185,7 +186,8 @@ def run_pass(scene, base, model, vertices, triangles, speed, progress=None):
     scalars = dict(
         surface_height=place["surface_height"], travel_total=place["travel"],
         removed_clumps=place["removed_clumps"], removed_mass=place["removed_mass"],
-        bonds_created=bonds, bonds_broken=sim.bonds_broken, steps=sim.iteration, dt=sim.dt,
+        bonds_created=bonds, bonds_broken=sim.bonds_broken, steps=sim.iteration - first_step,
+        dt=sim.dt,
         steps_per_sample=steps_per_sample, wall_time=time.perf_counter() - t0,
         draught_mean=float(draught[steady].mean()) if steady.any() else np.nan,
         draught_std=float(draught[steady].std(ddof=1)) if steady.sum() > 1 else np.nan,
