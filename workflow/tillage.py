@@ -17,6 +17,7 @@ Sequence (DESIGN sec. 4, the study's Yade procedure):
 """
 import time
 from dataclasses import dataclass, field
+from pathlib import Path
 
 import numpy as np
 
@@ -37,8 +38,6 @@ def tool_geometry(tool, config_dir="."):
                           rake_angle=np.radians(tool.rake_angle_deg), chord=tool.chord,
                           shank_thickness=tool.shank_thickness, shank_length=tool.shank_length)
         return sweep_mesh(g)
-    from pathlib import Path
-
     return read_stl(Path(config_dir) / tool.file, units=tool.units, scale=tool.scale,
                     rotate_deg=tool.rotate_deg)
 
