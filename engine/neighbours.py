@@ -33,24 +33,24 @@ from .vec import JIT
 
 @njit(**JIT)
 def _grid(pos, n, cell_size, max_cells):
-    """Origin ``lo`` (3,) and dimensions of a cell grid over ``pos[:n]``; the cell size grows
-    when the bounding box would need more than ``max_cells`` cells."""
-    lo = np.empty(3)
-    hi = np.empty(3)
-    for c in range(3):
-        lo[c] = np.inf
-        hi[c] = -np.inf
+    """Origin ``lo`` (a 3-tuple) and dimensions of a cell grid over ``pos[:n]``; the cell size
+    grows when the bounding box would need more than ``max_cells`` cells."""
+    x0 = y0 = z0 = np.inf
+    x1 = y1 = z1 = -np.inf
     for i in range(n):
-        for c in range(3):
-            lo[c] = min(lo[c], pos[i, c])
-            hi[c] = max(hi[c], pos[i, c])
+        x0 = min(x0, pos[i, 0])
+        y0 = min(y0, pos[i, 1])
+        z0 = min(z0, pos[i, 2])
+        x1 = max(x1, pos[i, 0])
+        y1 = max(y1, pos[i, 1])
+        z1 = max(z1, pos[i, 2])
     h = cell_size
     while True:
-        nx = int((hi[0] - lo[0]) / h) + 1
-        ny = int((hi[1] - lo[1]) / h) + 1
-        nz = int((hi[2] - lo[2]) / h) + 1
+        nx = int((x1 - x0) / h) + 1
+        ny = int((y1 - y0) / h) + 1
+        nz = int((z1 - z0) / h) + 1
         if nx * ny * nz <= max_cells:
-            return lo, h, nx, ny, nz
+            return (x0, y0, z0), h, nx, ny, nz
         h *= 1.25
 
 
