@@ -114,10 +114,6 @@ def material_table(materials):
     return np.array([m.row() for m in materials], dtype=np.float64).reshape(-1, N_MAT_COLUMNS)
 
 
-def _harmonic(a, b):
-    return 0.0 if a <= 0 or b <= 0 else 2.0 * a * b / (a + b)
-
-
 def mix_table(table):
     """``(n, n, N_MIX_COLUMNS)`` pair table (Yade's Ip2 combination rules): tan of the
     smaller friction angle; the law (CohesionMoment only when both are cohfrict); bondable
@@ -135,8 +131,8 @@ def mix_table(table):
             mix[a, b, MIX_NORMAL_COHESION] = min(ta[NORMAL_COHESION], tb[NORMAL_COHESION])
             mix[a, b, MIX_SHEAR_COHESION] = min(ta[SHEAR_COHESION], tb[SHEAR_COHESION])
             mix[a, b, MIX_FRAGILE] = float(ta[FRAGILE] > 0 or tb[FRAGILE] > 0)
-            mix[a, b, MIX_ALPHA_KR] = _harmonic(ta[ALPHA_KR], tb[ALPHA_KR])
-            mix[a, b, MIX_ALPHA_KTW] = _harmonic(ta[ALPHA_KTW], tb[ALPHA_KTW])
+            mix[a, b, MIX_ALPHA_KR] = harmonic_springs(ta[ALPHA_KR], tb[ALPHA_KR])
+            mix[a, b, MIX_ALPHA_KTW] = harmonic_springs(ta[ALPHA_KTW], tb[ALPHA_KTW])
             mix[a, b, MIX_MOMENT_LAW] = float(coh and ta[MOMENT_LAW] > 0 and tb[MOMENT_LAW] > 0)
     return mix
 

@@ -96,12 +96,6 @@ def rotate(q, v):
 
 
 @njit(**JIT)
-def rotate_inverse(q, v):
-    """Rotate ``v`` by the conjugate of ``q`` (world to body frame)."""
-    return rotate((q[0], -q[1], -q[2], -q[3]), v)
-
-
-@njit(**JIT)
 def rotation_matrix_apply(q, v):
     """Rotate ``v`` with the rotation matrix of ``q``.
 
