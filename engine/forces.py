@@ -30,6 +30,7 @@ from .materials import (
     MIX_NORMAL_COHESION,
     MIX_SHEAR_COHESION,
     MIX_TAN_PHI,
+    MIX_VISCOUS_DAMPING,
     contact_stiffness,
 )
 from .state import (
@@ -37,18 +38,21 @@ from .state import (
     BONDED,
     E_ERASED,
     E_FRICTION,
+    E_VISCOUS,
     H_ADHESION_N,
     H_ADHESION_S,
     H_DISSIPATED,
     H_NORMAL,
     H_ROLL,
     H_SHEAR,
+    H_VISCOUS_N,
     N_HIST,
     O_FORCE,
     O_TORQUE_A,
     O_TORQUE_B,
 )
 from .vec import JIT, add, cross, dot, load3, scale, sub
+from .viscous import add_dashpots, dashpot_coefficients
 
 
 @njit(**JIT)
@@ -81,12 +85,16 @@ def end_contact(hist, flags, lost, k):
 
 
 @njit(inline="always", **JIT)
-def contact_law(mats, mix, ma, ra, mb, rb, hist, flags, k, fresh, un, n, shear_inc, orth, twist,
-                dw, settings, lost):
-    """Apply the law of the material pair (ma, mb) with reference radii (ra, rb) [m]. The
-    slot's plastic dissipation [J] goes to ``hist[k, H_DISSIPATED]``, the energy of ruptures
-    and erasures [J] to ``lost[k]`` (columns E_RUPTURE, E_ERASED). Inlined into the force
-    loops: a call per contact would cost a quarter of the loop's time.
+def contact_law(mats, mix, ma, ra, mb, rb, hist, flags, k, fresh, un, n, shear_inc, orth,
+                twist, dw, v_contact, m_eff, settings, lost):
+    """Apply the law of the material pair (ma, mb) with reference radii (ra, rb) [m], then the
+    pair's dashpots (:mod:`.viscous`) if its damping ratio is not 0. ``v_contact`` (3,)
+    [m/s] is the velocity of b against a at the contact point (the arms of the forces, no
+    ratcheting correction: the dashpots' work is then exact to O(dt)), ``m_eff`` [kg] the
+    contact's effective mass. The slot's plastic
+    dissipation [J] goes to ``hist[k, H_DISSIPATED]``, the energy of ruptures, erasures and
+    dashpots [J] to ``lost[k]`` (columns E_RUPTURE, E_ERASED, E_VISCOUS). Inlined into the
+    force loops: a call per contact would cost a quarter of the loop's time.
 
     Returns ``(keep, f, m, broken)``: survival, force on body a [N], moment ``m`` [N m]
     (a receives ``-m``, b ``+m``), bonds broken (0 or 1).
@@ -98,14 +106,25 @@ def contact_law(mats, mix, ma, ra, mb, rb, hist, flags, k, fresh, un, n, shear_i
             lost[k, E_ERASED] += stored_shear_energy(hist, k, ks)
             return False, (0.0, 0.0, 0.0), (0.0, 0.0, 0.0), 0
         fn, fs = frictional_force(hist, k, fresh, kn, ks, tan_phi, un, n, shear_inc, orth, twist)
-        return True, (-fn * n[0] - fs[0], -fn * n[1] - fs[1], -fn * n[2] - fs[2]), \
-            (0.0, 0.0, 0.0), 0
-    kr, ktw, max_roll, max_twist = moment_springs(mats, mix, ma, ra, mb, rb, ks)
-    return cohesion_moment_force(
-        hist, flags, k, fresh, kn, ks, tan_phi, kr, ktw, max_roll, max_twist,
-        mix[ma, mb, MIX_MOMENT_LAW] > 0.0, mix[ma, mb, MIX_FRAGILE] > 0.0,
-        settings.always_moment, settings.unp_max, un, n, shear_inc, orth, twist, dw, settings.dt,
-        lost)
+        f = (-fn * n[0] - fs[0], -fn * n[1] - fs[1], -fn * n[2] - fs[2])
+        keep = True
+        m = (0.0, 0.0, 0.0)
+        b = 0
+    else:
+        kr, ktw, max_roll, max_twist = moment_springs(mats, mix, ma, ra, mb, rb, ks)
+        keep, f, m, b = cohesion_moment_force(
+            hist, flags, k, fresh, kn, ks, tan_phi, kr, ktw, max_roll, max_twist,
+            mix[ma, mb, MIX_MOMENT_LAW] > 0.0, mix[ma, mb, MIX_FRAGILE] > 0.0,
+            settings.always_moment, settings.unp_max, un, n, shear_inc, orth, twist, dw,
+            settings.dt, lost)
+    beta = mix[ma, mb, MIX_VISCOUS_DAMPING]
+    if keep and beta > 0.0:
+        cn, cs = dashpot_coefficients(beta, m_eff, kn, ks)
+        f, fn_visc, dissipated = add_dashpots(f, n, v_contact, cn, cs, hist[k, H_ADHESION_S],
+                                              tan_phi, (flags[k] & BONDED) != 0, settings.dt)
+        hist[k, H_VISCOUS_N] = fn_visc
+        lost[k, E_VISCOUS] += dissipated
+    return keep, f, m, b
 
 
 @njit(**JIT)
@@ -128,7 +147,8 @@ def contact_elastic_energy(mats, mix, ma, ra, mb, rb, hist, flags, k, f_a, alway
     kn, _ = contact_stiffness(mats, ma, ra, mb, rb)
     n = (hist[k, H_NORMAL], hist[k, H_NORMAL + 1], hist[k, H_NORMAL + 2])
     fs = (hist[k, H_SHEAR], hist[k, H_SHEAR + 1], hist[k, H_SHEAR + 2])
-    fn = -dot(add(f_a, fs), n)  # f_a = -Fn n - Fs
+    # f_a = -(Fn + Fn_visc) n - Fs - Fs_visc, the shear dashpot being normal to n
+    fn = -dot(add(f_a, fs), n) - hist[k, H_VISCOUS_N]
     return spring_energy(fn * fn, kn) + history_energy(mats, mix, ma, ra, mb, rb, hist, flags,
                                                        k, always_moment)
 
@@ -151,7 +171,7 @@ def sphere_pair_forces(bodies, spheres, mats, mix, pairs, settings, lost):
     """
     dt = settings.dt
     pos, rad, vel, mat, owner = spheres.pos, spheres.radius, spheres.vel, spheres.material, spheres.body
-    angvel = bodies.angvel
+    angvel, mass = bodies.angvel, bodies.mass
     flags, hist, out = pairs.flags, pairs.hist, pairs.out
     sa, sb = pairs.a, pairs.b
     broken = 0
@@ -180,11 +200,15 @@ def sphere_pair_forces(bodies, spheres, mats, mix, pairs, settings, lost):
         orth, twist = frame_motion(hist, k, fresh, n, add(wi, wj), dt)
         # incident velocity with Yade's avoidGranularRatcheting correction
         alpha = (ri + rj) / (ri + rj - un)
-        v_rel = sub(sub(scale(alpha, sub(load3(vel, j), load3(vel, i))), cross(wj, scale(rj, n))),
-                    cross(wi, scale(ri, n)))
+        dv = sub(load3(vel, j), load3(vel, i))
+        v_rel = sub(sub(scale(alpha, dv), cross(wj, scale(rj, n))), cross(wi, scale(ri, n)))
         shear_inc = scale(dt, sub(v_rel, scale(dot(n, v_rel), n)))
+        v_contact = sub(sub(dv, cross(wj, scale(rj - 0.5 * un, n))),
+                        cross(wi, scale(ri - 0.5 * un, n)))
+        m_i, m_j = mass[owner[i]], mass[owner[j]]
         keep, f, m, b = contact_law(mats, mix, mi, ri, mj, rj, hist, flags, k, fresh, un, n,
-                                    shear_inc, orth, twist, sub(wj, wi), settings, lost)
+                                    shear_inc, orth, twist, sub(wj, wi), v_contact,
+                                    m_i * m_j / (m_i + m_j), settings, lost)
         broken += b
         if not keep:
             end_contact(hist, flags, lost, k)
@@ -201,7 +225,7 @@ def sphere_wall_forces(bodies, spheres, walls, mats, mix, wall_contacts, setting
     :func:`sphere_pair_forces`. Returns ``(bonds_broken, 0)``."""
     dt = settings.dt
     pos, rad, vel, mat, owner = spheres.pos, spheres.radius, spheres.vel, spheres.material, spheres.body
-    angvel = bodies.angvel
+    angvel, mass = bodies.angvel, bodies.mass
     flags, hist, out = wall_contacts.flags, wall_contacts.hist, wall_contacts.out
     sa, sb = wall_contacts.a, wall_contacts.b
     broken = 0
@@ -227,7 +251,7 @@ def sphere_wall_forces(bodies, spheres, walls, mats, mix, wall_contacts, setting
         shear_inc = scale(dt, sub(v_rel, scale(dot(nw, v_rel), nw)))
         keep, f_wall, m, b = contact_law(mats, mix, walls.material[w], 2.0 * r, mat[s], r, hist,
                                          flags, k, fresh, un, nw, shear_inc, orth, twist, ws,
-                                         settings, lost)
+                                         v_rel, mass[owner[s]], settings, lost)
         broken += b
         if not keep:
             end_contact(hist, flags, lost, k)

@@ -25,13 +25,13 @@ MATERIAL_KINDS = ("frict", "cohfrict")
 
 # material table columns
 (YOUNG, POISSON, FRICTION_ANGLE, DENSITY, KIND, IS_COHESIVE, NORMAL_COHESION, SHEAR_COHESION,
- FRAGILE, ETA_ROLL, ETA_TWIST, ALPHA_KR, ALPHA_KTW, MOMENT_LAW) = range(14)
-N_MAT_COLUMNS = 14
+ FRAGILE, ETA_ROLL, ETA_TWIST, ALPHA_KR, ALPHA_KTW, MOMENT_LAW, VISCOUS_DAMPING) = range(15)
+N_MAT_COLUMNS = 15
 
 # pair table columns
 (MIX_TAN_PHI, MIX_LAW, MIX_BONDABLE, MIX_NORMAL_COHESION, MIX_SHEAR_COHESION, MIX_FRAGILE,
- MIX_ALPHA_KR, MIX_ALPHA_KTW, MIX_MOMENT_LAW) = range(9)
-N_MIX_COLUMNS = 9
+ MIX_ALPHA_KR, MIX_ALPHA_KTW, MIX_MOMENT_LAW, MIX_VISCOUS_DAMPING) = range(10)
+N_MIX_COLUMNS = 10
 
 # contact laws (values of MIX_LAW)
 LAW_CUNDALL_STRACK, LAW_COHESION_MOMENT = 0, 1
@@ -57,6 +57,8 @@ class Material:
         alpha_kr, alpha_ktw: (cohfrict) rolling / twisting stiffness factors [-]:
             ``kr = alpha ks R1 R2`` [N m/rad].
         moment_law: (cohfrict) carry rolling and twisting moments.
+        viscous_damping: critical damping ratio beta of the contact dashpots [-] (an
+            extension, see :mod:`.viscous`; 0: none, as in Yade's FrictPhys and CohFrictPhys).
     """
 
     young: float
@@ -73,6 +75,7 @@ class Material:
     alpha_kr: float = 2.0
     alpha_ktw: float = 2.0
     moment_law: bool = False
+    viscous_damping: float = 0.0
 
     def __post_init__(self):
         def fail(name, allowed):
@@ -87,7 +90,8 @@ class Material:
             fail("friction_angle", "in [0, pi/2) rad")
         if self.kind not in MATERIAL_KINDS:
             fail("kind", f"one of {MATERIAL_KINDS}")
-        for name in ("normal_cohesion", "shear_cohesion", "alpha_kr", "alpha_ktw"):
+        for name in ("normal_cohesion", "shear_cohesion", "alpha_kr", "alpha_ktw",
+                     "viscous_damping"):
             if not getattr(self, name) >= 0:
                 fail(name, ">= 0")
         for name in ("eta_roll", "eta_twist"):
@@ -106,6 +110,7 @@ class Material:
         r[ETA_ROLL], r[ETA_TWIST] = self.eta_roll, self.eta_twist
         r[ALPHA_KR], r[ALPHA_KTW] = self.alpha_kr, self.alpha_ktw
         r[MOMENT_LAW] = float(self.moment_law)
+        r[VISCOUS_DAMPING] = self.viscous_damping
         return r
 
 
@@ -118,7 +123,8 @@ def mix_table(table):
     """``(n, n, N_MIX_COLUMNS)`` pair table (Yade's Ip2 combination rules): tan of the
     smaller friction angle; the law (CohesionMoment only when both are cohfrict); bondable
     when both are cohesive; the smaller cohesions; fragile if either is; harmonic means of
-    the alphas; moment law only when both have it."""
+    the alphas; moment law only when both have it; the larger damping ratio (a dashpot is the
+    soil's response: a steel tool with none still meets it)."""
     n = table.shape[0]
     mix = np.zeros((n, n, N_MIX_COLUMNS))
     for a in range(n):
@@ -134,6 +140,7 @@ def mix_table(table):
             mix[a, b, MIX_ALPHA_KR] = harmonic_springs(ta[ALPHA_KR], tb[ALPHA_KR])
             mix[a, b, MIX_ALPHA_KTW] = harmonic_springs(ta[ALPHA_KTW], tb[ALPHA_KTW])
             mix[a, b, MIX_MOMENT_LAW] = float(coh and ta[MOMENT_LAW] > 0 and tb[MOMENT_LAW] > 0)
+            mix[a, b, MIX_VISCOUS_DAMPING] = max(ta[VISCOUS_DAMPING], tb[VISCOUS_DAMPING])
     return mix
 
 

@@ -18,6 +18,7 @@ from .state import (
     E_FRICTION,
     E_RUPTURE,
     E_TOOL_WORK,
+    E_VISCOUS,
     N_SLOT_ENERGY,
     BIN_OVERFLOW,
     CANDIDATE_OVERFLOW,
@@ -244,8 +245,8 @@ class Simulation:
         return dict(kinetic=float(kinetic), gravity_potential=float(gravity),
                     elastic=float(springs - 0.5 * self.dt * power),
                     friction_dissipated=float(t[E_FRICTION]), bond_rupture=float(t[E_RUPTURE]),
-                    erased_elastic=float(t[E_ERASED]), damping_dissipated=float(t[E_DAMPING]),
-                    tool_work=float(t[E_TOOL_WORK]))
+                    erased_elastic=float(t[E_ERASED]), viscous_dissipated=float(t[E_VISCOUS]),
+                    damping_dissipated=float(t[E_DAMPING]), tool_work=float(t[E_TOOL_WORK]))
 
     def reset_energy(self):
         """Restart the cumulative energy terms of :meth:`energy` from zero."""

@@ -32,7 +32,8 @@ H_ADHESION_N = 12  # normal adhesion [N]
 H_ADHESION_S = 13  # shear adhesion [N]
 H_UNP = 14  # plastic normal displacement [m]
 H_DISSIPATED = 15  # plastic dissipation not yet in the energy totals [J] (0 between runs)
-N_HIST = 16
+H_VISCOUS_N = 16  # normal force of the dashpot in the last step [N] (compressive positive)
+N_HIST = 17
 
 # columns of the per-step contact output
 O_FORCE = 0  # force on sphere a [N]
@@ -57,10 +58,11 @@ N_COUNTERS = 12
 E_FRICTION = 0  # plastic dissipation: Coulomb sliding, rolling/twisting caps, tensile yield
 E_RUPTURE = 1  # elastic energy released by bonds breaking
 E_ERASED = 2  # elastic energy of the shear and moment springs of contacts erased on separation
-N_SLOT_ENERGY = 3
-E_DAMPING = 3  # local damping
-E_TOOL_WORK = 4  # work of the tool on the soil
-N_ENERGY = 5
+E_VISCOUS = 3  # contact dashpots (the viscous extension)
+N_SLOT_ENERGY = 4
+E_DAMPING = 4  # local damping
+E_TOOL_WORK = 5  # work of the tool on the soil
+N_ENERGY = 6
 
 RADIX = 1 << 16  # digit range of the spatial radix sort
 

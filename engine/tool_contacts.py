@@ -190,8 +190,8 @@ def sphere_tool_forces(bodies, spheres, mats, mix, mesh, tool_contacts, settings
         shear_inc = scale(settings.dt, sub(v_rel, scale(dot(n, v_rel), n)))
         orth, twist = frame_motion(hist, k, fresh, n, ws, settings.dt)
         keep, f_tool, m, b = contact_law(mats, mix, m_tool, 2.0 * r, mat[s], r, hist, flags, k,
-                                         fresh, un, n, shear_inc, orth, twist, ws, settings,
-                                         lost)
+                                         fresh, un, n, shear_inc, orth, twist, ws, v_rel,
+                                         bodies.mass[owner[s]], settings, lost)
         broken += b
         if not keep:
             end_contact(hist, flags, lost, k)

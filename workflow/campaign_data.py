@@ -25,6 +25,9 @@ SCALARS = dict(
     vertical_mean=("N", "steady-window mean vertical force on the tool (Fz)"),
     lateral_mean=("N", "steady-window mean lateral force on the tool (Fy)"),
     work_per_metre=("J m-1", "work done by the tool per metre of travel"),
+    dissipated_per_metre=("J m-1", "energy dissipated per metre of travel (friction, bond "
+                                   "rupture, erased springs, dashpots)"),
+    energy_imbalance=("1", "relative imbalance of the pass's energy ledger"),
     bonds_created=("1", "cohesive bonds set before the pass"),
     bonds_broken=("1", "cohesive bonds broken during the pass"),
     removed_clumps=("1", "clumps removed at tool placement"),
@@ -37,7 +40,7 @@ SCALARS = dict(
     steady_end=("m", "travel where the steady window ends"),
     run_wall_time=("s", "wall time of the run (settling included when it was not cached)"),
 )
-FORMAT = 3  # of the campaign file; a file of another format is rebuilt
+FORMAT = 4  # of the campaign file; a file of another format is rebuilt
 BATCHES = 5  # batch means for the standard error of a steady-window mean
 SERIES = dict(draught=("N", "draught against travel (bin means)"),
               vertical_force=("N", "vertical force against travel (bin means)"),

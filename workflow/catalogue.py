@@ -32,6 +32,9 @@ EXTENSIONS = {e.name: e for e in (
               "friction angle while the bed settles (lower: a denser, heavier packing), deg"),
     Extension("particle_size", "base.particles.size_scale", 0.6, 1.0, False,
               "particle radii relative to the study's 20-24 mm (more, finer clumps)"),
+    Extension("contact_damping", "base.contact.viscous_damping", 0.02, 0.9, True,
+              "critical damping ratio of normal and tangential contact dashpots during the "
+              "tool pass (a rate-dependent soil response), -"),
     Extension("bond_strength", "model.cohesion_scale", 0.3, 100.0, True,
               "factor on the normal and shear cohesion of the cohesive model", True),
 )}
@@ -42,12 +45,9 @@ CAUSES = {
     "scale": dict(cause="a uniform bias: the soil is too stiff/soft or too frictional "
                         "(contact stiffness, inter-particle friction)",
                   extensions=["contact_stiffness", "friction_angle"]),
-    # the remedy, contact dashpots (viscous damping as a fraction of critical), is not in the
-    # engine yet: improve reports that it has no extension to try for this effect
     "speed_linear": dict(cause="a rate-dependent soil response the rate-independent contact "
-                               "law lacks (viscous resistance of the soil); remedy: contact "
-                               "dashpots, not implemented yet",
-                         extensions=[]),
+                               "law lacks (viscous resistance of the soil)",
+                         extensions=["contact_damping"]),
     "speed_quadratic": dict(cause="wrong soil inertia: the bulk density of the packing, which "
                                   "sets the v^2 (acceleration) part of the draught",
                             extensions=["bed_density"]),

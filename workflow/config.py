@@ -85,6 +85,9 @@ class Contact(Strict):
     eta_roll: float = 0.001
     eta_twist: float = -1.0
     rolling_on_frictional: bool = True  # the study lists etaRoll for both models
+    # contact_damping extension: critical damping ratio of contact dashpots in the tool pass
+    # (engine/viscous.py); None: none, as in the study's Yade models
+    viscous_damping: Optional[Annotated[float, Field(ge=0, lt=1)]] = None
 
 
 class WallMaterial(Strict):

@@ -18,7 +18,9 @@ import xarray as xr
 from soilbin.engine import ENGINE_VERSION
 
 UNITS = dict(time="s", travel="m", draught="N", lateral_force="N", vertical_force="N",
-             kinetic_energy="J", tool_work="J", profile_before="m", profile_after="m",
+             kinetic_energy="J", tool_work="J", potential_energy_change="J",
+             elastic_energy_change="J", friction_dissipated="J", bond_rupture_energy="J",
+             erased_elastic="J", viscous_dissipated="J", profile_before="m", profile_after="m",
              profile_y="m", section_x="m", particle_x="m", particle_y="m", particle_z="m",
              particle_dz="m", particle_radius="m", particle_coordination="1")
 LONG_NAMES = dict(
@@ -29,6 +31,13 @@ LONG_NAMES = dict(
     vertical_force="mean vertical force on the tool (Fz)",
     kinetic_energy="kinetic energy of the soil particles",
     tool_work="cumulative work done by the tool on the soil",
+    potential_energy_change="change of the soil's gravitational potential energy",
+    elastic_energy_change="change of the energy stored in the contact springs",
+    friction_dissipated="cumulative plastic dissipation (Coulomb sliding, rolling and twisting "
+                        "caps, tensile yield)",
+    bond_rupture_energy="cumulative elastic energy released by breaking bonds",
+    erased_elastic="cumulative spring energy of contacts erased on separation",
+    viscous_dissipated="cumulative dissipation of the contact dashpots",
     bonds_broken="cumulative cohesive bonds broken",
     steady="sample inside the steady window",
     profile_before="surface height across the bin before the pass",
@@ -43,7 +52,7 @@ LONG_NAMES = dict(
 )
 
 
-RUN_FORMAT = 2  # of the run files: what they record; a file of another format is not done
+RUN_FORMAT = 3  # of the run files: what they record; a file of another format is not done
 
 
 def git_revision(root=None):
@@ -72,8 +81,9 @@ def pass_dataset(result, params: dict, run_id: str, extra_attrs=None):
     ds = xr.Dataset(
         dict(
             draught=("sample", r.draught), lateral_force=("sample", r.force[:, 1]),
-            vertical_force=("sample", r.force[:, 2]), kinetic_energy=("sample", r.kinetic_energy),
-            tool_work=("sample", r.tool_work), bonds_broken=("sample", r.bonds_broken),
+            vertical_force=("sample", r.force[:, 2]),
+            **{k: ("sample", v) for k, v in r.energy.items()},
+            bonds_broken=("sample", r.bonds_broken),
             steady=("sample", r.steady.astype(np.int8)),
             profile_before=(("section", "y"), r.profile_before),
             profile_after=(("section", "y"), r.profile_after),

@@ -24,8 +24,8 @@ RESPONSES = dict(
     draught_std=("N", "steady-window standard deviation of the draught"),
     draught_se=("N", "standard error of the steady-window mean (batch means)"),
     work_per_metre=("J m-1", "work done by the tool per metre of travel"),
-    dissipated_per_metre=("J m-1", "energy dissipated (friction, bond rupture, damping) per "
-                                   "metre of travel"),
+    dissipated_per_metre=("J m-1", "energy dissipated per metre of travel (friction, bond "
+                                   "rupture, erased springs, dashpots)"),
 )
 COSTS = dict(dt=("s", "time step"), steps=("1", "time steps of the pass"),
              wall_time=("s", "wall time of the pass"),
@@ -98,14 +98,6 @@ def study_specs(exp, study: Study, preset, where="experiments.yaml"):
             for tool in study.tools for speed in study.speeds for model in study.models]
 
 
-def _dissipated(attrs):
-    """Energy dissipated per metre of travel [J/m] from a run file's energy attributes."""
-    terms = [attrs.get(k) for k in ("energy_friction", "energy_bond_rupture", "energy_damping")]
-    if any(t is None for t in terms) or not attrs.get("travel_total"):
-        return np.nan
-    return float(sum(terms) / attrs["travel_total"])
-
-
 def study_dataset(name, study: Study, specs, results) -> xr.Dataset:
     """Gather the study's finished runs; responses of runs not done are NaN."""
     points = study_points(study)
@@ -122,12 +114,12 @@ def study_dataset(name, study: Study, specs, results) -> xr.Dataset:
             a = ds.attrs
             steady = ds.steady.values.astype(bool)
             data["draught_se"][at] = batch_mean_se(ds.draught.values[steady])
-        for k in ("draught_mean", "draught_std", "work_per_metre", "dt", "steps", "wall_time"):
+        for k in ("draught_mean", "draught_std", "work_per_metre", "dissipated_per_metre", "dt",
+                  "steps", "wall_time"):
             data[k][at] = a[k]
         data["bed_wall_time"][at] = a["bed_wall_time"]
         data["bed_steps"][at] = a["bed_steps"]
         data["run_wall_time"][at] = a["wall_time"] + a["bed_wall_time"]
-        data["dissipated_per_metre"][at] = _dissipated(a)
     dims = ("point", "tool", "speed", "model")
     units = {**RESPONSES, **COSTS}
     ds = xr.Dataset(

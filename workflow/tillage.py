@@ -74,7 +74,7 @@ def soil_model_material(base, model):
     """The soil material of a run's soil model (SI)."""
     c = base.contact
     common = dict(young=c.young, poisson=c.poisson, friction_angle=np.radians(c.friction_angle_deg),
-                  density=base.particles.density)
+                  density=base.particles.density, viscous_damping=c.viscous_damping or 0.0)
     if model.law == "cohfrict" or c.rolling_on_frictional:
         return Material(**common, kind="cohfrict", is_cohesive=model.law == "cohfrict",
                         normal_cohesion=model.cohesion_scale * model.normal_cohesion,
@@ -90,8 +90,7 @@ class PassResult:
     time: np.ndarray
     travel: np.ndarray
     force: np.ndarray  # (n, 3) mean force on the tool [N]
-    kinetic_energy: np.ndarray
-    tool_work: np.ndarray  # cumulative work done by the tool on the soil [J]
+    energy: dict  # ENERGY_SERIES name -> (n,) [J], cumulative from the start of the pass
     bonds_broken: np.ndarray
     steady: np.ndarray  # (n,) bool
     profile_y: np.ndarray
@@ -105,6 +104,36 @@ class PassResult:
     @property
     def draught(self):
         return -self.force[:, 0]
+
+
+# run-file series of the energy ledger (engine Simulation.energy() terms): state terms as
+# changes since the tool was placed, cumulative terms since then
+ENERGY_SERIES = dict(
+    tool_work="tool_work", kinetic_energy="kinetic", potential_energy_change="gravity_potential",
+    elastic_energy_change="elastic", friction_dissipated="friction_dissipated",
+    bond_rupture_energy="bond_rupture", erased_elastic="erased_elastic",
+    viscous_dissipated="viscous_dissipated")
+STATE_TERMS = ("gravity_potential", "elastic")  # recorded as changes
+DISSIPATED = ("friction_dissipated", "bond_rupture_energy", "erased_elastic",
+              "viscous_dissipated")  # energy that leaves the particles' mechanical energy
+
+
+def energy_scalars(energy, kinetic_start, travel):
+    """End-of-pass energy attributes [J, J/m] of the series ``energy`` (ENERGY_SERIES names):
+    each term, the dissipated total and the tool's work per metre of ``travel`` [m], and the
+    relative imbalance ``(work - dKE - dPE - dElastic - dissipated) / work`` (the engine's
+    ledger closes it to O(dt)); ``kinetic_start`` [J] is the soil's kinetic energy when the
+    tool was placed."""
+    end = {k: float(v[-1]) for k, v in energy.items()}
+    dissipated = sum(end[k] for k in DISSIPATED)
+    work = end["tool_work"]
+    stored = (end["kinetic_energy"] - kinetic_start + end["potential_energy_change"]
+              + end["elastic_energy_change"])
+    return dict(**{f"energy_{k}": v for k, v in end.items()},
+                energy_dissipated=dissipated,
+                dissipated_per_metre=dissipated / max(travel, 1e-12),
+                work_per_metre=work / max(travel, 1e-12),
+                energy_imbalance=(work - stored - dissipated) / work if work > 0 else np.nan)
 
 
 def coordination_numbers(scene):
@@ -180,6 +209,8 @@ def run_pass(scene, base, model, vertices, triangles, speed, progress=None):
     first_step = sim.iteration
     sim.run(1)  # lists, contacts with the placed tool
     bonds = sim.set_cohesion_now() if model.law == "cohfrict" else 0
+    sim.reset_energy()
+    e0 = sim.energy()
     width = tool_width(vertices)
     half = base.particles.radius_max
     y_edges = np.arange(0.0, base.bin.width + 1e-12, 2.0 * half)
@@ -192,8 +223,8 @@ def run_pass(scene, base, model, vertices, triangles, speed, progress=None):
     steps_per_sample = max(1, int(round(rec.sample_interval / sim.dt)))
     n_samples = int(np.ceil(place["travel"] / (speed * sim.dt * steps_per_sample)))
     mesh = scene.mesh
-    out = dict(time=[], travel=[], force=[], ke=[], work=[], broken=[])
-    work = 0.0
+    out = dict(time=[], travel=[], force=[], broken=[])
+    energy = {k: [] for k in ENERGY_SERIES}
     x_start = mesh.origin[0]
     for i in range(n_samples):
         mesh.impulse[:] = 0.0
@@ -201,15 +232,14 @@ def run_pass(scene, base, model, vertices, triangles, speed, progress=None):
         mesh = sim.scene.mesh
         elapsed = steps_per_sample * sim.dt
         mean_force = mesh.impulse[:3] / elapsed
-        work += -mean_force[0] * speed * elapsed
-        kinetic = sim.kinetic_energy()
-        check_health(sim.scene, base, mean_force, kinetic, work)
+        e = sim.energy()
+        check_health(sim.scene, base, mean_force, e["kinetic"], e["tool_work"])
         out["time"].append(sim.time)
         out["travel"].append(mesh.origin[0] - x_start)
         out["force"].append(mean_force.copy())
-        out["ke"].append(kinetic)
-        out["work"].append(work)
         out["broken"].append(sim.bonds_broken)
+        for name, term in ENERGY_SERIES.items():
+            energy[name].append(e[term] - e0[term] if term in STATE_TERMS else e[term])
         if progress is not None:
             progress((i + 1) / n_samples)
     travel = np.array(out["travel"])
@@ -239,10 +269,10 @@ def run_pass(scene, base, model, vertices, triangles, speed, progress=None):
         uplift_max=float(dz[path].max()) if path.any() else np.nan,
         uplift_p95=float(np.percentile(dz[path], 95)) if path.any() else np.nan,
         uplift_n=int(path.sum()),
-        work_per_metre=float(work / max(travel[-1], 1e-12)),
+        **energy_scalars(energy, e0["kinetic"], float(travel[-1])),
     )
     return PassResult(time=np.array(out["time"]), travel=travel, force=np.array(out["force"]),
-                      kinetic_energy=np.array(out["ke"]), tool_work=np.array(out["work"]),
+                      energy={k: np.array(v) for k, v in energy.items()},
                       bonds_broken=np.array(out["broken"]), steady=steady,
                       profile_y=0.5 * (y_edges[1:] + y_edges[:-1]), sections_x=xs,
                       profile_before=before, profile_after=after, particles=particles,

@@ -19,7 +19,8 @@ from soilbin.engine.snapshot import load_scene, save_scene
 
 G = 9.81
 E, R, RHO = 1e7, 0.01, 2600.0
-LOSSES = ("friction_dissipated", "bond_rupture", "erased_elastic", "damping_dissipated")
+LOSSES = ("friction_dissipated", "bond_rupture", "erased_elastic", "damping_dissipated",
+          "viscous_dissipated")
 
 
 def mechanical(e):
@@ -253,16 +254,17 @@ def small_bed():
     return scene
 
 
-def tool_pass(bed, threads, damping, steps):
+def tool_pass(bed, threads, damping, steps, beta=0.0):
     """The bed switched to the cohesive law (bonds, rolling resistance, elastic twist), a
-    plate 30 mm wide reaching 15 mm into it and moving at 0.2 m/s; returns the simulation
-    and the energies just after bonding."""
+    plate 30 mm wide reaching 15 mm into it and moving at 0.2 m/s, contact dashpots of
+    damping ratio ``beta``; returns the simulation and the energies just after bonding."""
     with tempfile.TemporaryDirectory() as tmp:  # a private copy of the bed
         path = os.path.join(tmp, "bed.npz")
         save_scene(path, bed)
         scene, _ = load_scene(path)
     soil = Material(1e5, 0.3, math.radians(30), RHO_SOIL, kind="cohfrict",
-                    normal_cohesion=3e3, shear_cohesion=3e3, eta_roll=0.05, moment_law=True)
+                    normal_cohesion=3e3, shear_cohesion=3e3, eta_roll=0.05, moment_law=True,
+                    viscous_damping=beta)
     steel = Material(1e5, 0.3, math.radians(20), RHO_SOIL)
     scene.materials = material_table([soil, steel])
     scene.mix = mix_table(scene.materials)
@@ -284,8 +286,8 @@ def tool_pass(bed, threads, damping, steps):
     return sim, e0
 
 
-@pytest.mark.parametrize("damping", [0.0, 0.2])
-def test_tool_pass_energy_balance(small_bed, damping):
+@pytest.mark.parametrize("damping, beta", [(0.0, 0.0), (0.2, 0.0), (0.0, 0.3)])
+def test_tool_pass_energy_balance(small_bed, damping, beta):
     """The tool's work equals the change of kinetic, potential and elastic energy plus the
     dissipated energies, within 1.5 % (0.4 to 0.5 % measured). The residual has two parts:
     about -0.8 % that does not change with dt, from Yade's incident velocity for sphere pairs
@@ -294,10 +296,11 @@ def test_tool_pass_energy_balance(small_bed, damping):
     vanishes), and a part of order dt (+0.3 % here, +1.3 % for the frictional law: contacts
     that start and end inside a step, Yade's slip formula at the onset of sliding, the first
     order rotation of the contact history). Without the erased_elastic term (mostly the
-    elastic twist springs of separating contacts) the imbalance would be 2.5 to 5 %."""
+    elastic twist springs of separating contacts) the imbalance would be 2.5 to 5 %. With
+    dashpots (beta 0.3) they take their share and the balance still closes."""
     numba_threads = numba.get_num_threads()
     try:
-        sim, e0 = tool_pass(small_bed, 1, damping, 4000)
+        sim, e0 = tool_pass(small_bed, 1, damping, 4000, beta)
     finally:
         numba.set_num_threads(numba_threads)
     e = sim.energy()
@@ -307,6 +310,7 @@ def test_tool_pass_energy_balance(small_bed, damping):
     for key in LOSSES[:3]:
         assert e[key] > 0.02 * work, key  # every term takes part
     assert (e["damping_dissipated"] > 0.1 * work) == (damping > 0)
+    assert (e["viscous_dissipated"] > 0.05 * work) == (beta > 0)
     assert abs(imbalance(e0, e)) < 0.015 * work
 
 

@@ -159,3 +159,29 @@ def test_short_run_writes_a_file_whose_axes_match_its_claims(tiny_run):
         assert a["draught_mean"] == pytest.approx(float(ds.draught.values[steady].mean()))
         assert a["draught_mean"] > 0
         assert ds.profile_after.shape == ds.profile_before.shape
+
+
+def test_run_file_records_the_energy_balance_of_the_pass(tiny_run):
+    """The energy ledger of the pass is in the file: the tool's work goes into kinetic,
+    potential and spring energy and the dissipated terms, and the recorded imbalance closes
+    to within 5 %: -3.3 % measured at the preset's time step, -2.4 % at half of it (a part of
+    order dt, and the -1 % of Yade's ratcheting-corrected shear kinematics, see
+    tests/engine/test_energy.py)."""
+    from soilbin.workflow.run import execute_run
+    from soilbin.workflow.tillage import DISSIPATED, ENERGY_SERIES
+
+    tmp, _, spec, _, _ = tiny_run
+    path, _ = execute_run(spec, tmp / "results")
+    with xr.open_dataset(path) as ds:
+        a = ds.attrs
+        for name in ENERGY_SERIES:
+            assert ds[name].attrs["units"] == "J"
+            assert a[f"energy_{name}"] == pytest.approx(float(ds[name].values[-1]))
+        work = ds.tool_work.values
+        assert work[-1] > 0 and np.all(np.diff(work) > -1e-9 * work[-1])
+        assert a["energy_dissipated"] == pytest.approx(sum(a[f"energy_{k}"] for k in DISSIPATED))
+        assert a["energy_friction_dissipated"] > 0.3 * work[-1]
+        assert a["dissipated_per_metre"] == pytest.approx(a["energy_dissipated"] / a["travel_total"],
+                                                          rel=0.05)
+        assert abs(a["energy_imbalance"]) < 0.05
+        assert a["work_per_metre"] == pytest.approx(a["draught_mean"], rel=0.5)
