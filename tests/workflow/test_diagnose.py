@@ -1,10 +1,9 @@
 """soilbin diagnose: effects hidden in synthetic measurements are named, pure noise is not.
 
-The truth S is the analytic model (McKyes-Ali with inertia) on the study's matrix; measured
-means are made by ``soilbin synth`` (:func:`.synth.synthesize`, the effect applied as
-``apply_effect(S, conditions, effect, a)``) with n = 5 replicates at 10 % noise, so
-``ln(S/M) = -a x``: the diagnosis should estimate -a. Run with ``-s`` to see the confusion
-table of diagnosed against hidden effects.
+The truth S is the analytic model (McKyes-Ali with inertia) on the study's matrix; the trials
+are those of :mod:`hidden` (10 % replicate noise, n = 5). Run with ``-s`` to see the
+confusion table of diagnosed against hidden effects; test_diagnose_dem.py repeats the trials
+on DEM-made truth.
 """
 import json
 
@@ -16,23 +15,13 @@ from soilbin.workflow.analytic import DRY_SAND, WET_SAND, predict_draught
 from soilbin.workflow.catalogue import CAUSES
 from soilbin.workflow.diagnose import COLUMNS, diagnose, explain
 from soilbin.workflow.effects import EFFECTS
-from soilbin.workflow.synth import synthesize
+
+from hidden import DEPTH, REPLICATES, TRIALS, confusion, named, run_trials
+from hidden import measure as hidden_measure
 
 TOOLS = {"small": 0.100, "medium": 0.230, "large": 0.300}  # working width [m]
 SPEEDS = (0.5, 1.0, 2.0)  # m/s
 SOILS = {"friction": (2.0, DRY_SAND), "cohesion": (15.0, WET_SAND)}  # moisture [%], soil
-DEPTH = 0.15  # m
-CV, REPLICATES, TRIALS = 0.10, 5, 10
-# |a| [ln per unit range of the factor] is drawn uniformly from [lo, 2 lo]: lo is the smallest
-# |a| of the power curves (200 trials per |a| at n = 5, a grid of 0.01 for scale and 0.025
-# for the other shapes up to 0.3, 0.1 for the speed shapes) at which the verdict is right in
-# >= 95 % of trials; detection falls off fast below it (e.g. width: 0.90 at 0.15, 0.47 at
-# 0.1). The speed shapes need the largest effects: on three speed levels linear and
-# quadratic differ only in their curvature (correlation 0.99): a speed effect of 0.2 is found
-# in 99 % of trials, but a quarter of them name the wrong one of the two.
-RANGES = dict(none=(0.0, 0.0), scale=(0.07, 0.14), speed_linear=(0.6, 1.2),
-              speed_quadratic=(0.7, 1.4), width=(0.175, 0.35), moisture=(0.15, 0.3),
-              width_x_moisture=(0.175, 0.35))
 
 
 def study():
@@ -49,42 +38,14 @@ def study():
 STUDY = study()
 
 
-def measure(hidden, rng, n=REPLICATES, conditions=STUDY):
-    """Synthetic measurements made by ``soilbin synth`` (:func:`.synth.synthesize`): the
-    simulation times the ``hidden`` effects {name: a}, then n replicates ~ true (1 + CV z),
-    z ~ N(0, 1): their mean, sample std [N] and number (the seed drawn from ``rng``)."""
-    truth = conditions.assign(draught_mean_N=conditions.simulated_N, depth_m=DEPTH)
-    rows = synthesize(truth, hidden, CV, n, seed=int(rng.integers(2**31)))
-    return conditions.assign(measured_N=rows.draught_mean_N.to_numpy(),
-                             measured_std_N=rows.draught_std_N.to_numpy(),
-                             measured_n=rows.n.to_numpy())
-
-
-def named(verdict):
-    """The verdict's effects as one string, e.g. "width" or "width+moisture"."""
-    effect = verdict["effect"]
-    return effect if isinstance(effect, str) else "+".join(effect)
+def measure(hidden, rng, conditions=STUDY):
+    """Synthetic measurements of the analytic truth (see :func:`hidden.measure`)."""
+    return hidden_measure(hidden, rng, conditions)
 
 
 @pytest.fixture(scope="module")
 def trials():
-    """{hidden effect: [(magnitude, Diagnosis)] * TRIALS}, seeded, |a| from RANGES."""
-    out = {}
-    for k, effect in enumerate(EFFECTS):
-        rng = np.random.default_rng(2024 + k)
-        out[effect] = []
-        for seed in range(TRIALS):
-            a = rng.uniform(*RANGES[effect]) * rng.choice((-1.0, 1.0))
-            data = measure({} if effect == "none" else {effect: a}, rng)
-            out[effect].append((a, diagnose(data, seed=seed)))
-    return out
-
-
-def confusion(trials):
-    """Counts of the diagnosed (columns) against the hidden effect (rows)."""
-    counts = pd.DataFrame([(hidden, named(d.verdict)) for hidden, runs in trials.items()
-                           for _, d in runs], columns=["hidden", "diagnosed"])
-    return pd.crosstab(counts.hidden, counts.diagnosed).reindex(list(EFFECTS))
+    return run_trials(STUDY)
 
 
 def test_confusion_table(trials):
