@@ -2,10 +2,14 @@
 
 The truth S is the analytic model (McKyes-Ali with inertia) on the study's matrix; the trials
 are those of :mod:`hidden` (10 % replicate noise, n = 5). Run with ``-s`` to see the
-confusion table of diagnosed against hidden effects; test_diagnose_dem.py repeats the trials
-on DEM-made truth.
+confusion table of diagnosed against hidden effects. The confusion and 9-in-10 tests are
+repeated on DEM-made truth: the paper campaign's DEM draughts (data/paper_dem_draught.csv:
+steady-window means and their batch-means standard errors, 2-6 % of the mean, which the
+diagnosis must take into account; the DEM's own scatter between conditions is common to truth
+and simulation there).
 """
 import json
+from pathlib import Path
 
 import numpy as np
 import pandas as pd
@@ -36,6 +40,7 @@ def study():
 
 
 STUDY = study()
+DEM = pd.read_csv(Path(__file__).parent / "data" / "paper_dem_draught.csv", comment="#")
 
 
 def measure(hidden, rng, conditions=STUDY):
@@ -48,16 +53,29 @@ def trials():
     return run_trials(STUDY)
 
 
-def test_confusion_table(trials):
+@pytest.fixture(scope="module", params=["analytic", "dem"])
+def truth_trials(request, trials):
+    """The trials on analytic truth, then on the DEM's."""
+    return request.param, trials if request.param == "analytic" else run_trials(DEM)
+
+
+def test_dem_truth_has_the_study_matrix_and_its_uncertainties():
+    assert len(DEM) == 18 and (DEM.simulated_se_N > 0).all()
+    assert set(DEM.speed_m_s) == set(SPEEDS) and set(DEM.moisture_pct) == {2.0, 15.0}
+
+
+def test_confusion_table(truth_trials):
+    truth, trials = truth_trials
     table = confusion(trials)
-    print(f"\nconfusion over {TRIALS} trials per hidden effect (n = {REPLICATES}):")
+    print(f"\nconfusion on {truth} truth over {TRIALS} trials per hidden effect "
+          f"(n = {REPLICATES}):")
     print(table.to_string())
     assert table.sum(axis=1).eq(TRIALS).all()
 
 
 @pytest.mark.parametrize("effect", EFFECTS)
-def test_verdict_names_the_hidden_effect_in_9_of_10(trials, effect):
-    verdicts = [named(d.verdict) for _, d in trials[effect]]
+def test_verdict_names_the_hidden_effect_in_9_of_10(truth_trials, effect):
+    verdicts = [named(d.verdict) for _, d in truth_trials[1][effect]]
     assert verdicts.count(effect) >= 9, verdicts
 
 
