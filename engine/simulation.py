@@ -59,12 +59,16 @@ class Simulation:
         unp_max: plastic tensile displacement limit of non-fragile bonds [m] (< 0: unlimited;
             Yade's default 0 breaks a non-fragile bond at its first tensile yield).
         tool_skin: Verlet distance of the sphere-tool list [m] (default: ``skin``).
+        tool_contacts_per_triangle: Yade's rule for the tool mesh, one contact per triangle
+            (a sphere on an edge shared by two triangles is pushed twice); a parity option.
+            Default False: one contact per touching face, edge or vertex (DESIGN: a shared
+            edge or vertex is one feature of the tool's surface, not two).
     """
 
     def __init__(self, scene, dt=None, timestep_factor=0.1, gravity=(0.0, 0.0, 0.0),
                  damping=0.2, damp_gravity=True, skin=None, sort_interval=10, threads=None,
                  always_use_moment_law=False, bond_new_contacts=False, unp_max=0.0,
-                 tool_skin=None):
+                 tool_skin=None, tool_contacts_per_triangle=False):
         self.scene = scene
         if dt is None:
             dt = timestep_factor * self.pwave_timestep()
@@ -80,6 +84,7 @@ class Simulation:
         self.bond_new_contacts = bool(bond_new_contacts)
         self.unp_max = float(unp_max)
         self.tool_skin = float(self.skin if tool_skin is None else tool_skin)
+        self.tool_contacts_per_triangle = bool(tool_contacts_per_triangle)
         self._energy = empty_energy(scene.n_bodies, scene.pairs.a.shape[0],
                                     scene.wall_contacts.a.shape[0], scene.tool_contacts.a.shape[0])
 
@@ -90,7 +95,8 @@ class Simulation:
         return Settings(self.dt, self.damping, float(g[0]), float(g[1]), float(g[2]),
                         int(self.damp_gravity), self.skin, 2.0 * rmax + self.skin,
                         self.sort_interval, int(self.always_use_moment_law),
-                        int(self.bond_new_contacts), self.unp_max, self.tool_skin)
+                        int(self.bond_new_contacts), self.unp_max, self.tool_skin,
+                        int(self.tool_contacts_per_triangle))
 
     # --- running --------------------------------------------------------------------------
     def run(self, n_steps):

@@ -195,7 +195,9 @@ class Settings(NamedTuple):
     (Yade's always_use_moment_law); bond_new_contacts: bond contacts as they form (Yade's
     setCohesionOnNewContacts); unp_max [m]: largest plastic tensile displacement of a
     non-fragile bond (< 0: unlimited; Yade's default 0 breaks it at the first yield);
-    tool_skin [m]: Verlet distance of the sphere-tool list.
+    tool_skin [m]: Verlet distance of the sphere-tool list; per_triangle: 1 for Yade's
+    one contact per triangle (a sphere on an edge or vertex shared by several triangles
+    feels each of them), 0 for one contact per touching feature (the engine's rule).
     """
 
     dt: float
@@ -211,6 +213,7 @@ class Settings(NamedTuple):
     bond_new_contacts: int
     unp_max: float
     tool_skin: float
+    per_triangle: int
 
 
 class Energy(NamedTuple):

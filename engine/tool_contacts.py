@@ -171,7 +171,8 @@ def sphere_tool_forces(bodies, spheres, mats, mix, mesh, tool_contacts, settings
         dist = math.sqrt(dot(d, d))
         r = rad[s]
         fresh = (flags[k] & ACTIVE) == 0
-        if (fresh and dist > r) or not owns_contact(mesh, t, region, p) or dist == 0.0:
+        owner_elsewhere = settings.per_triangle == 0 and not owns_contact(mesh, t, region, p)
+        if (fresh and dist > r) or owner_elsewhere or dist == 0.0:
             if fresh:
                 flags[k] = 0
             else:  # handed over to another triangle, which starts without history

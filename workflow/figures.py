@@ -588,3 +588,43 @@ def residual_plots(residuals_df: pd.DataFrame, path=None) -> Figure:
     axes[0, 0].legend(loc="best")
     fig.suptitle("residuals ln(S/M) per condition (error bars: +-1 sd)")
     return _finish(fig, path)
+
+
+# -- improve: residuals before and after a model extension ----------------------------------
+
+@_styled
+def improvement(before_df: pd.DataFrame, after_df: pd.DataFrame, calibration, extension: str,
+                path=None) -> Figure:
+    """Residuals ln(S/M) [-] per condition before (open) and after (filled) a calibrated
+    extension; the conditions it was calibrated on are shaded, the others are held out.
+
+    ``before_df``, ``after_df``: columns ``tool``, ``speed_m_s``, ``model``, ``r``;
+    ``calibration``: the (tool, speed [m/s], model) triples of the calibration subset.
+    """
+    for df, what in ((before_df, "before"), (after_df, "after")):
+        _require(df.columns, ("tool", "speed_m_s", "model", "r"), what)
+    keys = ["tool", "speed_m_s", "model"]
+    d = before_df[keys + ["r"]].merge(after_df[keys + ["r"]], on=keys, suffixes=("_before",
+                                                                               "_after"))
+    if d.empty:
+        raise ValueError("improvement: no condition common to before and after")
+    calibrated = {(t, _key(v), m) for t, v, m in calibration}
+    tools = list(dict.fromkeys(d.tool))
+    fig, axes = _figure(1, 1, panel=(max(4.0, 0.42 * len(d)), 3.0))
+    ax = axes[0, 0]
+    x = np.arange(len(d))
+    for i, row in enumerate(d.itertuples()):
+        if (row.tool, _key(row.speed_m_s), row.model) in calibrated:
+            ax.axvspan(i - 0.5, i + 0.5, color=STEADY_COLOUR, lw=0)
+    colours = [f"C{tools.index(t)}" for t in d.tool]
+    ax.scatter(x, d.r_before, facecolors="none", edgecolors=colours, marker="o",
+               label="before")
+    ax.scatter(x, d.r_after, c=colours, marker="o", label=f"after ({extension})")
+    ax.vlines(x, d.r_before, d.r_after, colors="0.6", lw=0.8)
+    ax.axhline(0.0, color="k", lw=0.8)
+    ax.set_xticks(x, [f"{r.tool} {r.speed_m_s:g} {r.model[:4]}" for r in d.itertuples()],
+                  rotation=90)
+    ax.set_ylabel(RESIDUAL_LABEL)
+    ax.legend(loc="best")
+    ax.set_title(f"{extension}: residuals before and after (shaded: calibration conditions)")
+    return _finish(fig, path)

@@ -189,6 +189,13 @@ def _diagnosis_section(report, ctx):
         report.text("### Model extensions: held-out relative error before and after",
                     f"Best: **{result.get('extension')}**. RE: unsigned eq. (1) over the "
                     f"conditions not used for calibration.", "", *rows)
+        best = next((t for t in result.get("trials", [])
+                     if t["extension"] == result.get("extension")), None)
+        if best is not None:
+            report.figure("improvement", f"Residuals before and after {best['extension']} "
+                          f"({best['parameter']} = {best['value']:.4g})", figures.improvement,
+                          pd.DataFrame(data["residuals"]), pd.DataFrame(best["residuals_after"]),
+                          [tuple(c) for c in best["calibration_conditions"]], best["extension"])
 
 
 def _provenance_section(report, ctx, campaign):

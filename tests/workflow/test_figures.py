@@ -298,6 +298,26 @@ def test_residual_plots(tmp_path):
         figures.residual_plots(pd.DataFrame(rows)[["tool", "model", "r"]])
 
 
+def test_improvement_shows_residuals_before_and_after(tmp_path):
+    rows = [dict(tool=t, model=m, speed_m_s=v, r=0.3) for t in ("small", "medium", "large")
+            for m in ("friction", "cohesion") for v in (0.5, 2.0)]
+    before = pd.DataFrame(rows)
+    after = before.assign(r=0.02).iloc[::-1]  # matched by condition, not by row order
+    calibration = [("medium", 2.0, "friction"), ("medium", 2.0, "cohesion")]
+    path = out(tmp_path, "improvement")
+    fig = figures.improvement(before, after, calibration, "contact_stiffness", path)
+    check_png(fig, path)
+    ax = fig.axes[0]
+    before_pts, after_pts = (c.get_offsets() for c in ax.collections[:2])
+    assert len(before_pts) == len(after_pts) == 12
+    np.testing.assert_allclose(before_pts[:, 1], 0.3)
+    np.testing.assert_allclose(after_pts[:, 1], 0.02)
+    assert len(ax.patches) == 2  # the shaded calibration conditions
+    assert ax.get_ylabel() == "residual ln(S/M) [-]"
+    with pytest.raises(ValueError, match="common"):
+        figures.improvement(before, after.assign(tool="other"), calibration, "x")
+
+
 def test_no_global_state_and_atomic_save(campaign, tmp_path):
     ds, runs = campaign
     font = matplotlib.rcParams["font.size"]

@@ -1,0 +1,125 @@
+"""The same soil-bin scene in Yade 2023.02a and in the engine, on the same machine.
+
+Scene: the paper's settled bed (20,000 clumps in the 2 x 1 x 1 m bin; or ``--clumps N``: the
+smoke preset's bin scaled in length and width so that N clumps make a bed of the same depth),
+the medium sweep placed at working depth and moving at 2 m/s, the frictional soil model (or
+``--model cohesion``: bonds set after the first step). The bed comes from the project's bed
+cache (``results/.beds``, shared with campaigns; settled first when absent, which at the
+paper's scale takes a long while). The scene is exported (sphere positions and radii, clump
+membership, union masses, materials, walls, tool, time step) to a Yade script
+(:mod:`soilbin.workflow.yade_export`), then ``--warmup`` and ``--steps`` steps run in Yade
+(``yade -j2``) and in the engine (2 Numba threads); only the ``--steps`` are timed (Yade:
+inside the script, around ``O.run``; the engine: around ``Simulation.run``, after its JIT
+warm-up).
+
+Prints one JSON line per engine (spheres, contacts at the end, steps, seconds,
+sphere-steps per second) and one with the ratio engine / Yade::
+
+    python benchmarks/vs_yade.py --clumps 1500 --steps 500
+    python benchmarks/vs_yade.py            # the paper's bed
+
+When Yade is not installed it says so and exits 0.
+"""
+import argparse
+import json
+import sys
+import tempfile
+import time
+from pathlib import Path
+
+import numba
+import numpy as np
+
+from soilbin.engine import Simulation
+from soilbin.workflow.bed import GRAVITY, settled_bed
+from soilbin.workflow.config import Base, load_experiments, resolve_base
+from soilbin.workflow.run import bed_cache
+from soilbin.workflow.tillage import prepare_pass, tool_geometry
+from soilbin.workflow.yade_export import Phase, Recording, drop_contact_history, export_script
+from soilbin.workflow.yade_records import run_script, yade_executable
+
+ROOT = Path(__file__).resolve().parents[1]
+SMOKE_CLUMPS = 1500
+
+
+def scene_base(exp, clumps):
+    """The paper preset, or the smoke preset scaled to ``clumps`` clumps."""
+    if clumps is None:
+        return resolve_base(exp, "paper")
+    base = resolve_base(exp, "smoke").model_dump()
+    k = float(np.sqrt(clumps / SMOKE_CLUMPS))
+    base["particles"]["count"] = int(clumps)
+    base["bin"]["length"] *= k
+    base["bin"]["width"] = max(base["bin"]["width"] * k, 0.35)  # room for the 0.23 m sweep
+    return Base.model_validate(base)
+
+
+def main(argv=None):
+    p = argparse.ArgumentParser(description=__doc__.split("\n\n")[0],
+                                formatter_class=argparse.RawDescriptionHelpFormatter,
+                                epilog="example: python benchmarks/vs_yade.py --clumps 1500")
+    p.add_argument("--clumps", type=int, default=None,
+                   help="clumps of a smaller bed (default: the paper's 20,000-clump bed)")
+    p.add_argument("--model", choices=("friction", "cohesion"), default="friction")
+    p.add_argument("--steps", type=int, default=500, help="timed steps (default 500)")
+    p.add_argument("--warmup", type=int, default=20, help="untimed steps first (default 20)")
+    p.add_argument("--threads", type=int, default=2, help="engine threads and yade -j")
+    p.add_argument("--results", default=str(ROOT / "results"), help="where the bed cache is")
+    args = p.parse_args(argv)
+    yade = yade_executable()
+    if yade is None:
+        print("vs_yade: Yade is not installed (no `yade` command; Debian: apt-get install "
+              "yade); nothing to compare, exiting.")
+        return 0
+    exp = load_experiments(ROOT / "experiments.yaml")
+    base = scene_base(exp, args.clumps)
+    t0 = time.perf_counter()
+    scene, info = settled_bed(base, bed_cache(args.results),
+                              lambda s, u: print(f"# settling: step {s}, unbalanced {u:.3g}, "
+                                                 f"{time.perf_counter() - t0:.0f} s",
+                                                 file=sys.stderr, flush=True))
+    vertices, triangles = tool_geometry(exp.tools["medium"], ROOT)
+    model = exp.models[args.model]
+    scene, _ = prepare_pass(scene, base, model, vertices, triangles, 2.0)
+    drop_contact_history(scene)
+    sim = Simulation(scene, timestep_factor=base.timestep_factor, gravity=GRAVITY, damping=0.0,
+                     always_use_moment_law=base.contact.rolling_on_frictional,
+                     threads=args.threads)
+    cohesive = model.law == "cohfrict"
+    phases = [Phase(1, name="first"),
+              Phase(max(args.warmup - 1, 0), name="warmup", cohesion_now=cohesive),
+              Phase(args.steps, name="timed")]
+    with tempfile.TemporaryDirectory(prefix="vs_yade_") as tmp:
+        text = export_script(scene, sim, tmp, phases, Recording(every=0))
+        rec = run_script(text, tmp, threads=args.threads, yade=yade)
+    timed = rec.phase("timed")
+    n_spheres = scene.n_spheres
+    # engine: the same phases (the JIT compiles during the first ones)
+    sim.run(1)
+    if cohesive:
+        sim.set_cohesion_now()
+    sim.run(max(args.warmup - 1, 0))
+    t1 = time.perf_counter()
+    sim.run(args.steps)
+    seconds = time.perf_counter() - t1
+    lines = [
+        dict(engine="soilbin", version="numba " + numba.__version__,
+             threads=args.threads, model=args.model, spheres=n_spheres,
+             clumps=scene.n_bodies, contacts=int(sum(sim.n_contacts())), steps=args.steps,
+             seconds=round(seconds, 3), sphere_steps_per_s=round(n_spheres * args.steps / seconds)),
+        dict(engine="yade", version=rec.meta["yade_version"], threads=args.threads,
+             model=args.model, spheres=n_spheres, clumps=scene.n_bodies,
+             contacts=int(timed["contacts"]), steps=int(timed["steps"]),
+             seconds=round(timed["seconds"], 3),
+             sphere_steps_per_s=round(n_spheres * timed["steps"] / timed["seconds"])),
+    ]
+    for line in lines:
+        print(json.dumps(line))
+    print(json.dumps(dict(ratio_engine_over_yade=round(
+        lines[0]["sphere_steps_per_s"] / lines[1]["sphere_steps_per_s"], 2),
+        spheres=n_spheres, steps=args.steps, bed_clumps=info.n_clumps)))
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())

@@ -1,0 +1,23 @@
+"""Parity suite (pytest marker ``yade``): skipped, with the reason, when Yade is absent.
+
+Helpers live in ``parity_helpers.py``; every module sets ``pytestmark = pytest.mark.yade``
+(the default ``pytest`` run excludes the marker through ``addopts``).
+"""
+import pytest
+
+from parity_helpers import YADE_REASON
+from soilbin.workflow.yade_records import yade_executable
+
+
+@pytest.fixture(autouse=True)
+def _needs_yade():
+    if yade_executable() is None:
+        pytest.skip(YADE_REASON)
+
+
+@pytest.fixture
+def yade_dir(tmp_path):
+    """Where a case's Yade script runs and records (a temporary directory)."""
+    d = tmp_path / "yade"
+    d.mkdir()
+    return d

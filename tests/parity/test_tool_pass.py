@@ -1,0 +1,105 @@
+"""A short tool pass through the smoke bed, against Yade: mean draught and tool ordering.
+
+Scene: the smoke preset's settled bed (the project's own settled bed, cached), the sweep
+placed at working depth by :func:`soilbin.workflow.tillage.prepare_pass` (clumps overlapping
+it removed, soil model applied, local damping 0), dragged at 2 m/s for ``RUN_IN + WINDOW``
+of travel; both soil models (frictional with rolling friction on every contact; cohesive
+with bonds set by setCohesionNow after the first step). The contact history of the settled
+bed is dropped in the engine because Yade cannot receive it (both start with fresh contacts);
+Yade gets the engine's union clump masses.
+
+Compared: the mean draught (``-Fx`` on the tool) over the window after the run-in, medium
+sweep within 10 % for each model, and the same ordering small < medium < large in both codes.
+
+Why statistics and why 10 %: the pass is a granular flow of thousands of clumps, chaotic
+from the first collisions, so force series diverge particle by particle within a few hundred
+steps; only their means are reproducible. A mean over a short window (0.1 m, about two
+clump diameters of advance per 4 cm, i.e. a few dozen force chains building and failing in
+front of the blade) carries a sampling error of several per cent (the steady-window draught's
+coefficient of variation is ~25 % with ~10 independent samples in the window), and Yade
+counts a sphere on a shared mesh edge or vertex once per facet where the engine counts it
+once (DESIGN sec. 3; see the shared-edge case in test_contacts.py), which adds force on the
+blade's and shank's internal edges. 10 % covers these; a wrong law moves the draught by
+tens of per cent (e.g. the facet's reference radius 2R: x4/3 on every tool contact).
+"""
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from parity_helpers import Phase, Recording, run_engine, run_yade
+from soilbin.engine import Simulation
+from soilbin.workflow.bed import GRAVITY, settled_bed
+from soilbin.workflow.config import load_experiments, resolve_base
+from soilbin.workflow.tillage import prepare_pass, tool_geometry
+from soilbin.workflow.yade_export import drop_contact_history
+
+pytestmark = pytest.mark.yade
+
+ROOT = Path(__file__).resolve().parents[2]
+SPEED = 2.0
+RUN_IN, WINDOW = 0.12, 0.10  # m of travel
+TOOLS = ("small", "medium", "large")
+MODELS = ("friction", "cohesion")
+TOL = 0.10
+
+
+@pytest.fixture(scope="module")
+def smoke(request):
+    exp = load_experiments(ROOT / "experiments.yaml")
+    base = resolve_base(exp, "smoke")
+    cache = Path(request.config.cache.mkdir("soilbin-parity-beds"))
+    settled_bed(base, cache)  # settle once (cached across runs)
+    return exp, base, cache
+
+
+def one_pass(exp, base, cache, tool, model, work_dir):
+    """Mean draught [N] in the window, engine and Yade, and their step counts."""
+    scene, _ = settled_bed(base, cache)
+    vertices, triangles = tool_geometry(exp.tools[tool], ROOT)
+    scene, place = prepare_pass(scene, base, exp.models[model], vertices, triangles, SPEED)
+    drop_contact_history(scene)
+    sim = Simulation(scene, timestep_factor=base.timestep_factor, gravity=GRAVITY, damping=0.0,
+                     always_use_moment_law=base.contact.rolling_on_frictional, threads=2)
+    steps = int(np.ceil((RUN_IN + WINDOW) / (SPEED * sim.dt)))
+    cohesive = exp.models[model].law == "cohfrict"
+    phases = [Phase(1), Phase(steps - 1, cohesion_now=cohesive, name="pass")]
+    rec = Recording(every=1, tool=True)
+    yade = run_yade(scene, sim, phases, rec, work_dir)
+    engine, _ = run_engine(sim, phases, rec)
+    travel = engine["step"] * SPEED * sim.dt
+    window = travel >= RUN_IN
+    assert np.all(yade.series["step"] == engine["step"])
+    return dict(engine=float(-engine["tool_force"][window, 0].mean()),
+                yade=float(-yade.series["tool_force"][window, 0].mean()),
+                steps=steps, bonds_yade=yade.phase("pass")["bonds"],
+                yade_seconds=round(yade.seconds, 1), spheres=scene.n_spheres)
+
+
+@pytest.fixture(scope="module")
+def draughts(smoke, tmp_path_factory):
+    exp, base, cache = smoke
+    out = {}
+    for model in MODELS:
+        for tool in TOOLS:
+            out[model, tool] = one_pass(exp, base, cache, tool, model,
+                                        tmp_path_factory.mktemp(f"pass_{model}_{tool}"))
+            d = out[model, tool]
+            print(f"\nPARITY tool pass {model}/{tool}: engine {d['engine']:.4g} N, yade "
+                  f"{d['yade']:.4g} N, difference {100 * (d['engine'] / d['yade'] - 1):+.1f} % "
+                  f"({d['steps']} steps, {d['spheres']} spheres, Yade {d['yade_seconds']} s)")
+    return out
+
+
+@pytest.mark.parametrize("model", MODELS)
+def test_medium_sweep_mean_draught_within_10_percent(draughts, model):
+    d = draughts[model, "medium"]
+    assert d["yade"] > 0 and d["engine"] > 0
+    assert abs(d["engine"] / d["yade"] - 1.0) < TOL, d
+
+
+@pytest.mark.parametrize("model", MODELS)
+def test_same_tool_ordering(draughts, model):
+    for code in ("engine", "yade"):
+        values = [draughts[model, tool][code] for tool in TOOLS]
+        assert values[0] < values[1] < values[2], f"{code} {model}: {dict(zip(TOOLS, values))}"
