@@ -281,6 +281,7 @@ def improve(args):
     """Diagnose, then try the catalogue's extensions; print before/after, write the JSON."""
     import json
 
+    from .calibrate import parse_condition
     from .diagnose import diagnose as run_diagnosis
     from .improve import improve as run_improvement
     from .progress import Progress, job_count
@@ -288,11 +289,12 @@ def improve(args):
 
     ctx = Context(args)
     measured = ctx.measured(args.measured)
+    on = [parse_condition(c, ctx.exp) for c in args.on] if args.on else None
     diagnosis = run_diagnosis(_diagnosis_input(ctx, args.measured))
     progress = Progress()
     result = run_improvement(ctx.exp, ctx.preset, measured, diagnosis, ctx.results, ctx.widths,
                              ctx.config.parent, job_count(args.jobs, None), args.threads,
-                             progress.outcome, progress.phase, str(ctx.config))
+                             progress.outcome, progress.phase, str(ctx.config), on)
     progress.close()
     out = Path(args.json) if args.json else ctx.folder / "improve.json"
     write_text_atomic(out, json.dumps(result, indent=1, default=float))

@@ -7,12 +7,19 @@ treats over- and under-estimation alike).
 Search, built for expensive, noisy DEM evaluations that can run in parallel:
 1. a grid over the bounds (5 points for one parameter, 3 x 3 for two; log-spaced for a
    log-scale parameter), every point evaluated at once (one parallel batch of runs);
-2. a quadratic in the (log-)parameter(s) fitted to ``J`` around the grid's best point (the
-   best point and its grid neighbours) gives the estimate (its vertex, kept inside that
-   neighbourhood), which is then evaluated (one more batch, the verification).
+2. one parameter: where the mean log residual ``mean_i ln(S_i/M_i)`` changes sign between
+   neighbouring grid points, its root is sought by regula falsi inside that bracket (linear
+   interpolation on the search axis, the bracket kept around the root), up to REFINEMENTS
+   evaluations. The DEM's response need not be monotone (the draught rises with the contact
+   modulus up to about 1e6 Pa and falls beyond), so several brackets can hold roots: the one
+   nearest the parameter's current value (``start``; without it, the grid's best point) is
+   refined, the smallest change of the model that explains the data. Otherwise, and for two parameters, a quadratic in the
+   (log-)parameter(s) fitted to ``J`` around the grid's best point (the best point and its
+   grid neighbours) gives the estimate (its vertex, kept inside that neighbourhood), which
+   is then evaluated (the verification).
 The result carries every evaluated point (the error surface the search saw) and says which
-value was taken: the vertex when its verified ``J`` is not worse than the best grid point's,
-otherwise the best grid point. 6 (one parameter) or 10 (two) evaluations of the conditions.
+value was taken: the evaluated point of the lowest ``J``. At most 5 + REFINEMENTS (one
+parameter) or 10 (two) evaluations of the conditions.
 """
 import math
 from dataclasses import dataclass, field
@@ -27,6 +34,7 @@ from .config import resolve_run
 from .run import run_path
 
 GRID_1D, GRID_2D = 5, 3
+REFINEMENTS = 2  # regula falsi steps of a one-parameter search
 
 
 @dataclass(frozen=True)
@@ -107,9 +115,22 @@ def evaluate(exp, preset, points, conditions, results, config_dir=".", jobs=1, t
 
 
 def _objective(simulated, measured):
-    """Mean squared ln(S/M) per row of ``simulated`` (points, conditions); inf if any failed."""
+    """``(J, mean residual)`` per row of ``simulated`` (points, conditions): the mean squared
+    and the mean ln(S/M); inf and NaN where a run failed."""
     r = np.log(simulated / measured[None, :])
-    return np.where(np.all(np.isfinite(r), axis=1), np.mean(r**2, axis=1), np.inf)
+    ok = np.all(np.isfinite(r), axis=1)
+    return np.where(ok, np.mean(r**2, axis=1), np.inf), np.where(ok, np.mean(r, axis=1), np.nan)
+
+
+def _bracket(u, mean_r, near):
+    """``(u_a, r_a, u_b, r_b)``: the neighbouring grid points (``u`` ascending) whose mean
+    residuals have opposite signs, the pair whose linear root is nearest ``near`` on the
+    search axis; None if the sign never changes."""
+    brackets = [(u[i], mean_r[i], u[i + 1], mean_r[i + 1]) for i in range(len(u) - 1)
+                if mean_r[i] * mean_r[i + 1] < 0]
+    if not brackets:
+        return None
+    return min(brackets, key=lambda b: abs(b[0] - b[1] * (b[2] - b[0]) / (b[3] - b[1]) - near))
 
 
 def _quadratic_vertex(u, j):
@@ -130,10 +151,19 @@ def _quadratic_vertex(u, j):
     return np.linalg.solve(h, -g)
 
 
+def _row(stage, parameters, values, objective, conditions, simulated):
+    """One row of the error surface: the stage, the values, J and the simulated draughts."""
+    return dict(stage=stage, **{p.path: v for p, v in zip(parameters, values)},
+                objective=float(objective),
+                **{f"S {c[0]}/{c[1]:g}/{c[2]}": s for c, s in zip(conditions, simulated)})
+
+
 def calibrate(exp, preset, parameters, conditions, measured, results, config_dir=".", jobs=1,
-              threads=None, base_overrides=None, on_outcome=None, on_phase=None) -> Calibration:
+              threads=None, base_overrides=None, on_outcome=None, on_phase=None,
+              start=None) -> Calibration:
     """Fit one or two :class:`Parameter` to the measured draught of ``conditions``
-    (``[(tool, speed, model)]``) of ``measured`` (see the module docstring)."""
+    (``[(tool, speed, model)]``) of ``measured`` (see the module docstring); ``start`` is the
+    current value of a single parameter (None: unknown)."""
     if not 1 <= len(parameters) <= 2:
         raise ValueError(f"calibrate fits one or two parameters (got {len(parameters)})")
     lookup = measured_lookup(measured)
@@ -150,27 +180,45 @@ def calibrate(exp, preset, parameters, conditions, measured, results, config_dir
                        base_overrides, on_outcome, on_phase)
         return sim, _objective(sim, m)
 
-    sim, j = run(grid)
+    sim, (j, mean_r) = run(grid)
     u = np.array([[p.to_unit(v) for p, v in zip(parameters, values)] for values in grid])
     best = int(np.argmin(j))
-    steps = np.array([(p.to_unit(p.upper) - p.to_unit(p.lower)) / (n - 1) for p in parameters])
-    near = np.all(np.abs(u - u[best]) <= steps * 1.0001, axis=1) & np.isfinite(j)
-    vertex = _quadratic_vertex(u[near] - u[best], j[near]) if near.sum() > 2 * len(parameters) \
-        else None
-    rows = [dict(stage="grid", **{p.path: v for p, v in zip(parameters, values)}, objective=o,
-                 **{f"S {c[0]}/{c[1]:g}/{c[2]}": s for c, s in zip(conditions, sims)})
+    rows = [_row("grid", parameters, values, o, conditions, sims)
             for values, o, sims in zip(grid, j, sim)]
-    values, objective, how = grid[best], float(j[best]), "best grid point (no convex fit)"
-    if vertex is not None:
-        target = u[best] + np.clip(vertex, -steps, steps)
-        candidate = [p.from_unit(t) for p, t in zip(parameters, target)]
-        sim_v, j_v = run([candidate])
-        rows.append(dict(stage="vertex", **{p.path: v for p, v in zip(parameters, candidate)},
-                         objective=float(j_v[0]),
-                         **{f"S {c[0]}/{c[1]:g}/{c[2]}": s for c, s in zip(conditions, sim_v[0])}))
-        if j_v[0] <= j[best]:
-            values, objective, how = candidate, float(j_v[0]), "vertex of the quadratic fit"
-        else:
-            how = "best grid point (the fitted vertex verified worse)"
+    taken = (grid[best], float(j[best]), "best grid point (the refinements verified worse)")
+    near = u[best, 0] if start is None else parameters[0].to_unit(start)
+    bracket = _bracket(u[:, 0], mean_r, near) if len(parameters) == 1 else None
+    if bracket is not None:
+        ua, ra, ub, rb = bracket
+        for _ in range(REFINEMENTS):
+            target = ua - ra * (ub - ua) / (rb - ra)
+            candidate = [parameters[0].from_unit(target)]
+            sim_c, (j_c, r_c) = run([candidate])
+            rows.append(_row("regula falsi", parameters, candidate, j_c[0], conditions, sim_c[0]))
+            if j_c[0] <= taken[1]:
+                taken = (candidate, float(j_c[0]), "regula falsi on the mean log residual")
+            if not np.isfinite(r_c[0]):
+                break
+            if r_c[0] * ra > 0:
+                ua, ra = target, r_c[0]
+            else:
+                ub, rb = target, r_c[0]
+        values, objective, how = taken
+    else:
+        values, objective, how = taken[0], taken[1], "best grid point (no convex fit)"
+        steps = np.array([(p.to_unit(p.upper) - p.to_unit(p.lower)) / (n - 1)
+                          for p in parameters])
+        around = np.all(np.abs(u - u[best]) <= steps * 1.0001, axis=1) & np.isfinite(j)
+        vertex = _quadratic_vertex(u[around] - u[best], j[around]) \
+            if around.sum() > 2 * len(parameters) else None
+        if vertex is not None:
+            target = u[best] + np.clip(vertex, -steps, steps)
+            candidate = [p.from_unit(t) for p, t in zip(parameters, target)]
+            sim_v, (j_v, _) = run([candidate])
+            rows.append(_row("vertex", parameters, candidate, j_v[0], conditions, sim_v[0]))
+            if j_v[0] <= j[best]:
+                values, objective, how = candidate, float(j_v[0]), "vertex of the quadratic fit"
+            else:
+                how = "best grid point (the fitted vertex verified worse)"
     return Calibration(list(parameters), [float(v) for v in values], objective, how,
                        pd.DataFrame(rows), list(conditions))

@@ -341,8 +341,10 @@ def _analysis_parsers(sub):
 
     cal = sub.add_parser(
         "calibrate", help="fit one or two parameters (key paths) to chosen conditions",
-        description="A grid over the bounds evaluated in parallel, then the vertex of a "
-                    "quadratic fit, verified: 6 evaluations for one parameter, 10 for two. "
+        description="A grid over the bounds evaluated in parallel, then (one parameter) "
+                    "regula falsi on the mean log residual where it changes sign, or the "
+                    "vertex of a quadratic fit, verified: at most 7 evaluations for one "
+                    "parameter, 10 for two. "
                     "Objective: mean ln(S/M)^2 over the conditions. Prints every evaluated "
                     "point (the error surface) and the fitted values.",
         epilog="example: soilbin calibrate --preset smoke --param base.contact.friction_angle_deg "
@@ -369,6 +371,9 @@ def _analysis_parsers(sub):
         epilog="example: soilbin improve --preset smoke --measured data/example_measured_smoke.csv",
     )
     _campaign_arguments(imp, measured=True)
+    imp.add_argument("--on", action="append", default=None, metavar="TOOL/SPEED/MODEL",
+                     help="a calibration condition (repeatable; replaces the default subset; "
+                          "extensions of the cohesive model keep its conditions only)")
     imp.add_argument("--json", default=None, help="where to write the result JSON")
     _execution_arguments(imp, cluster=False)
     imp.set_defaults(func=_analysis("improve"))

@@ -19,6 +19,7 @@ import numpy as np
 from .calibrate import Parameter, calibrate
 from .campaign import campaign_specs, execute_campaign
 from .catalogue import CAUSES, EXTENSIONS
+from .config import get_path
 from .conditions import diagnosis_input, matrix_conditions, simulated_from_campaign
 from .campaign_data import campaign_dataset
 from .diagnose import diagnose
@@ -27,9 +28,17 @@ from .relerror import unsigned_error
 CALIBRATION_TOOL, CALIBRATION_SPEED = "medium", 2.0
 
 
-def calibration_conditions(effects, extension, exp, widths):
-    """The (tool, speed, model) conditions an extension is calibrated on for ``effects``."""
+def calibration_conditions(effects, extension, exp, widths, chosen=None):
+    """The (tool, speed, model) conditions an extension is calibrated on for ``effects``:
+    ``chosen`` (the user's) if given, else the default subset; an extension of the cohesive
+    model keeps the cohesive conditions only."""
     c = exp.campaign
+
+    def applies(model):
+        return not extension.cohesive_only or exp.models[model].law == "cohfrict"
+
+    if chosen:
+        return sorted(cond for cond in chosen if applies(cond[2]))
     tool = CALIBRATION_TOOL if CALIBRATION_TOOL in c.tools else c.tools[0]
     speed = CALIBRATION_SPEED if CALIBRATION_SPEED in c.speeds else max(c.speeds)
     points = {(tool, speed)}
@@ -38,9 +47,16 @@ def calibration_conditions(effects, extension, exp, widths):
     if any(e.startswith("width") for e in effects):
         other = max(c.tools, key=lambda t: abs(widths[t] - widths[tool]))
         points.add((other, speed))
-    models = [m for m in c.models
-              if not extension.cohesive_only or exp.models[m].law == "cohfrict"]
-    return sorted((t, v, m) for t, v in points for m in models)
+    return sorted((t, v, m) for t, v in points for m in c.models if applies(m))
+
+
+def _current_value(spec, extension):
+    """The value the extension's parameter has in the campaign ``spec`` (None when off)."""
+    try:
+        value = get_path(spec.model_dump(), extension.parameter)
+    except KeyError:
+        return None
+    return float(value) if isinstance(value, (int, float)) else None
 
 
 def _re(table, keys):
@@ -50,9 +66,11 @@ def _re(table, keys):
 
 
 def improve(exp, preset, measured, diagnosis, results, widths, config_dir=".", jobs=1,
-            threads=None, on_outcome=None, on_phase=None, where="experiments.yaml"):
+            threads=None, on_outcome=None, on_phase=None, where="experiments.yaml",
+            calibrate_on=None):
     """Try the catalogue's extensions for the verdict of ``diagnosis``; returns a JSON-able
-    dict (see the module docstring) with the best extension first in ``extension``."""
+    dict (see the module docstring) with the best extension first in ``extension``.
+    ``calibrate_on`` [(tool, speed, model)] replaces the default calibration subset."""
     effect = diagnosis.verdict["effect"]
     effects = effect if isinstance(effect, list) else [effect]
     names = list(dict.fromkeys(x for e in effects for x in CAUSES[e]["extensions"]))
@@ -65,10 +83,11 @@ def improve(exp, preset, measured, diagnosis, results, widths, config_dir=".", j
     trials = []
     for name in names:
         ext = EXTENSIONS[name]
-        cal_conditions = calibration_conditions(effects, ext, exp, widths)
+        cal_conditions = calibration_conditions(effects, ext, exp, widths, calibrate_on)
         cal = calibrate(exp, preset, [Parameter(ext.parameter, ext.lower, ext.upper, ext.log)],
                         cal_conditions, measured, results, config_dir, jobs, threads,
-                        on_outcome=on_outcome, on_phase=on_phase)
+                        on_outcome=on_outcome, on_phase=on_phase,
+                        start=_current_value(base_specs[0], ext))
         overrides = {ext.parameter: cal.values[0]}
         specs = campaign_specs(exp, preset, where, overrides)
         execute_campaign(specs, results, config_dir, jobs, threads, None, on_outcome, on_phase)

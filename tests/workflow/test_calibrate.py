@@ -4,8 +4,18 @@ import json
 import numpy as np
 import pytest
 
-from soilbin.workflow.calibrate import Parameter, _quadratic_vertex
+from soilbin.workflow.calibrate import REFINEMENTS, Parameter, _bracket, _quadratic_vertex
 from soilbin.workflow.cli import main
+
+
+def test_bracket_holds_the_root_nearest_the_current_value():
+    u = np.arange(5.0)
+    rising = np.array([-0.9, -0.4, 0.1, 0.3, 0.8])
+    assert _bracket(u, rising, 2.0) == (1.0, -0.4, 2.0, 0.1)
+    humped = np.array([-0.3, 0.2, 0.5, 0.1, -0.4])  # a response that rises, then falls
+    assert _bracket(u, humped, 0.5) == (0.0, -0.3, 1.0, 0.2)
+    assert _bracket(u, humped, 3.9) == (3.0, 0.1, 4.0, -0.4)
+    assert _bracket(u, np.array([0.05, 0.4, 0.6, 0.7, 0.8]), 0.0) is None  # root off bounds
 
 
 def test_quadratic_vertex_of_exact_parabolas():
@@ -50,5 +60,5 @@ def test_calibrate_recovers_a_hidden_tool_friction(tiny_campaign, tmp_path, caps
                  "--threads", "1", "--json", str(out)]) == 0
     result = json.loads(out.read_text())
     assert result["values"][0] == pytest.approx(18.0, rel=0.25)
-    assert len(result["surface"]) in (5, 6)  # the grid and the verified vertex
+    assert 5 <= len(result["surface"]) <= 5 + REFINEMENTS  # the grid and its refinements
     assert "objective" in capsys.readouterr().out

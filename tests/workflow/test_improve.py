@@ -1,13 +1,24 @@
 """soilbin improve end to end on DEM runs: a physically hidden effect is found, named, fixed.
 
-The measured data are made (10 % replicate noise) by the engine with the inter-particle
-friction angle at a hidden 36 deg instead of the model's 30 deg. The diagnosis must find an
-effect (on the tiny bed the friction angle raises the draught of the tools unequally, so it
-is named as a width trend); `improve` must calibrate the friction angle back to within 25 %,
-cut the held-out error by at least a quarter with it, and its best extension must halve it.
-(Issue #7 asks the recovered parameter itself to halve the error; on the tiny bed the
-held-out error starts at about 15 % against a noise floor of 7-10 % (10 % replicate noise
-over 5 replicates plus the DEM's own scatter), and the friction angle cuts it by a third.)
+The measured data are made (10 % replicate noise, n = 5) by the engine with the soil's contact
+modulus at a hidden 6e4 Pa instead of the model's 2e5 Pa (a softer soil: on the tiny bed the
+draught falls by about 30 %). The diagnosis must find the effect; `improve`, calibrating on
+the three sweeps at 0.5 and 2 m/s (``--on``, 12 conditions; the 6 at 1 m/s are held out),
+must bring the contact stiffness back to within 25 % and halve the held-out relative error
+with it, and the variant must leave no effect behind. Measured: diagnosis scale; contact
+modulus 7.2e4 Pa (+20 %), held-out RE 31.7 % -> 5.8 %, re-diagnosis none; the friction angle,
+also tried, only reaches 14.8 %.
+
+Why the contact modulus, and why this subset: on the tiny bed (500 clumps of the study's
+20-24 mm particles, 80 mm deep) the steady-window draught scatters by 5-10 % from run to run,
+and only a parameter with a strong, monotone response is recoverable against that. Below 2e5
+Pa the draught follows about E^0.44 (5e4 Pa halves it on four probed conditions; it rises up
+to about 1e6 Pa and falls beyond, which is why the search refines the root nearest the
+current value). The friction angle between 24 and 42 deg, or the bond strength up to 10
+times, move it by less than the scatter (a hidden friction angle of 40 deg is diagnosed as
+none). With the default subset (the medium sweep at 2 m/s) the modulus came back at 5e4 for a
+hidden 7e4, and calibrating at 2 m/s only left the slow runs 20-30 % low: the soft bed's
+draught depends on speed differently, so both speeds are needed.
 """
 import json
 
@@ -19,7 +30,8 @@ from soilbin.workflow.synth import synthesize, write_synthetic
 
 from tiny import tiny_config
 
-HIDDEN = 36.0
+HIDDEN = 6.0e4
+PARAMETER = "base.contact.young"
 
 
 class _Args:
@@ -29,12 +41,12 @@ class _Args:
 
 
 @pytest.mark.slow
-def test_improve_recovers_a_hidden_friction_angle_and_halves_the_heldout_error(tmp_path, capsys):
+def test_improve_recovers_a_hidden_contact_stiffness_and_halves_the_heldout_error(tmp_path):
     config = tiny_config(tmp_path, speeds=[0.5, 1.0, 2.0], tools=["small", "medium", "large"])
     results = tmp_path / "results"
     common = ["--config", str(config), "--preset", "tiny", "--results", str(results)]
-    hidden = {"base.contact.friction_angle_deg": HIDDEN}
-    assert main(["run", *common, "--set", f"base.contact.friction_angle_deg={HIDDEN}",
+    hidden = {PARAMETER: HIDDEN}
+    assert main(["run", *common, "--set", f"{PARAMETER}={HIDDEN}",
                  "--no-report"]) == 0
     truth = Context(_Args(config, results, hidden)).simulated()
     measured = tmp_path / "measured.csv"
@@ -45,12 +57,16 @@ def test_improve_recovers_a_hidden_friction_angle_and_halves_the_heldout_error(t
     diagnosis = json.loads((results / "paper" / "tiny" / "diagnosis.json").read_text())
     assert diagnosis["verdict"]["effect"] != "none"
     out = tmp_path / "improve.json"
-    assert main(["improve", *common, "--measured", str(measured), "--json", str(out)]) == 0
+    on = [f"{tool}/{speed}/{model}" for tool in ("small", "medium", "large")
+          for speed in (0.5, 2) for model in ("friction", "cohesion")]
+    assert main(["improve", *common, "--measured", str(measured), "--json", str(out),
+                 *[x for c in on for x in ("--on", c)]]) == 0
     result = json.loads(out.read_text())
-    trial = next(t for t in result["trials"] if t["extension"] == "friction_angle")
+    trial = next(t for t in result["trials"] if t["extension"] == "contact_stiffness")
+    assert trial["parameter"] == PARAMETER
     assert trial["value"] == pytest.approx(HIDDEN, rel=0.25)
-    assert trial["re_after"] <= 0.75 * trial["re_before"]
-    assert result["re_after"] <= 0.5 * result["re_before"]
+    assert trial["re_after"] <= 0.5 * trial["re_before"]
+    assert result["extension"] == "contact_stiffness"
     assert result["rediagnosis"]["effect"] == "none"
     assert set(map(tuple, trial["heldout_conditions"])).isdisjoint(
         map(tuple, trial["calibration_conditions"]))
