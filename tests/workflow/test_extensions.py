@@ -64,3 +64,15 @@ def test_cohesion_scale_multiplies_both_cohesions(exp):
     assert m.normal_cohesion == pytest.approx(3.0 * spec.model.normal_cohesion)
     assert m.shear_cohesion == pytest.approx(3.0 * spec.model.shear_cohesion)
     assert np.isfinite(m.normal_cohesion)
+
+
+def test_contact_damping_reaches_the_pass_material_and_keeps_the_bed(exp):
+    from soilbin.workflow.tillage import soil_model_material
+
+    spec = _spec(exp)
+    assert spec.base.contact.viscous_damping is None
+    assert soil_model_material(spec.base, spec.model).viscous_damping == 0.0
+    damped = _spec(exp, **{"base.contact.viscous_damping": 0.3})
+    assert soil_model_material(damped.base, damped.model).viscous_damping == 0.3
+    assert run_id(damped) != run_id(spec)
+    assert bed_key(damped.base) == bed_key(spec.base)  # dashpots act in the pass only
