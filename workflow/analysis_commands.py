@@ -294,7 +294,8 @@ def improve(args):
     progress = Progress()
     result = run_improvement(ctx.exp, ctx.preset, measured, diagnosis, ctx.results, ctx.widths,
                              ctx.config.parent, job_count(args.jobs, None), args.threads,
-                             progress.outcome, progress.phase, str(ctx.config), on)
+                             progress.outcome, progress.phase, str(ctx.config), on,
+                             args.extension)
     progress.close()
     out = Path(args.json) if args.json else ctx.folder / "improve.json"
     write_text_atomic(out, json.dumps(result, indent=1, default=float))

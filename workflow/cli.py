@@ -4,6 +4,8 @@ import sys
 import time
 from pathlib import Path
 
+from .catalogue import EXTENSIONS
+
 
 def _demo(args):
     from .demo import run_demo
@@ -374,6 +376,9 @@ def _analysis_parsers(sub):
     imp.add_argument("--on", action="append", default=None, metavar="TOOL/SPEED/MODEL",
                      help="a calibration condition (repeatable; replaces the default subset; "
                           "extensions of the cohesive model keep its conditions only)")
+    imp.add_argument("--extension", action="append", default=None, choices=sorted(EXTENSIONS),
+                     help="try this catalogue extension (repeatable; replaces the catalogue's "
+                          "choice for the verdict)")
     imp.add_argument("--json", default=None, help="where to write the result JSON")
     _execution_arguments(imp, cluster=False)
     imp.set_defaults(func=_analysis("improve"))

@@ -50,6 +50,18 @@ def calibration_conditions(effects, extension, exp, widths, chosen=None):
     return sorted((t, v, m) for t, v in points for m in c.models if applies(m))
 
 
+def extensions_to_try(effects, chosen=None):
+    """Extension names for the verdict's ``effects``: ``chosen`` if given, else the
+    catalogue's for each effect followed by the uniform parameters (a wrong friction angle,
+    for one, bends a shape too); none for ``["none"]``."""
+    if chosen:
+        return list(dict.fromkeys(chosen))
+    names = list(dict.fromkeys(x for e in effects for x in CAUSES[e]["extensions"]))
+    if effects != ["none"]:
+        names += [x for x in CAUSES["scale"]["extensions"] if x not in names]
+    return names
+
+
 def _current_value(spec, extension):
     """The value the extension's parameter has in the campaign ``spec`` (None when off)."""
     try:
@@ -67,15 +79,14 @@ def _re(table, keys):
 
 def improve(exp, preset, measured, diagnosis, results, widths, config_dir=".", jobs=1,
             threads=None, on_outcome=None, on_phase=None, where="experiments.yaml",
-            calibrate_on=None):
+            calibrate_on=None, extensions=None):
     """Try the catalogue's extensions for the verdict of ``diagnosis``; returns a JSON-able
     dict (see the module docstring) with the best extension first in ``extension``.
-    ``calibrate_on`` [(tool, speed, model)] replaces the default calibration subset."""
+    ``calibrate_on`` [(tool, speed, model)] replaces the default calibration subset,
+    ``extensions`` (names of :data:`.catalogue.EXTENSIONS`) the catalogue's choice."""
     effect = diagnosis.verdict["effect"]
     effects = effect if isinstance(effect, list) else [effect]
-    names = list(dict.fromkeys(x for e in effects for x in CAUSES[e]["extensions"]))
-    if effects != ["none"]:  # the uniform parameters can also bend a shape: always tried
-        names += [x for x in CAUSES["scale"]["extensions"] if x not in names]
+    names = extensions_to_try(effects, extensions)
     base_specs = campaign_specs(exp, preset, where)
     conditions = matrix_conditions(base_specs, widths)
     before = diagnosis_input(simulated_from_campaign(campaign_dataset(base_specs, results),
