@@ -63,6 +63,8 @@ def main(argv=None):
     p.add_argument("--model", choices=("friction", "cohesion"), default="friction")
     p.add_argument("--steps", type=int, default=500, help="timed steps (default 500)")
     p.add_argument("--warmup", type=int, default=20, help="untimed steps first (default 20)")
+    p.add_argument("--timeout", type=float, default=3600.0,
+                   help="give up on Yade after this many seconds (default 3600)")
     p.add_argument("--threads", type=int, default=2, help="engine threads and yade -j")
     p.add_argument("--results", default=str(ROOT / "results"), help="where the bed cache is")
     args = p.parse_args(argv)
@@ -86,12 +88,14 @@ def main(argv=None):
                      always_use_moment_law=base.contact.rolling_on_frictional,
                      threads=args.threads)
     cohesive = model.law == "cohfrict"
-    phases = [Phase(1, name="first"),
-              Phase(max(args.warmup - 1, 0), name="warmup", cohesion_now=cohesive),
-              Phase(args.steps, name="timed")]
+    # the first step places the contacts; bonds are set before the rest of the warm-up
+    phases = [Phase(1, name="first")]
+    if args.warmup > 1:
+        phases.append(Phase(args.warmup - 1, name="warmup", cohesion_now=cohesive))
+    phases.append(Phase(args.steps, name="timed", cohesion_now=cohesive and args.warmup <= 1))
     with tempfile.TemporaryDirectory(prefix="vs_yade_") as tmp:
         text = export_script(scene, sim, tmp, phases, Recording(every=0))
-        rec = run_script(text, tmp, threads=args.threads, yade=yade)
+        rec = run_script(text, tmp, threads=args.threads, yade=yade, timeout=args.timeout)
     timed = rec.phase("timed")
     n_spheres = scene.n_spheres
     # engine: the same phases (the JIT compiles during the first ones)

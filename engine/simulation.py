@@ -234,11 +234,14 @@ class Simulation:
             ``bond_rupture``: elastic energy released by breaking bonds;
             ``erased_elastic``: shear and moment spring energy of contacts erased on
             separation (Yade drops it silently);
+            ``viscous_dissipated``: work taken by the contact dashpots (:mod:`.viscous`);
             ``damping_dissipated``: work taken by local damping;
             ``tool_work``: work of the tool on the soil, ``-sum dt F_tool . v_tool``.
         Balance: ``tool_work = delta(kinetic + gravity_potential + elastic) +
-        friction_dissipated + bond_rupture + erased_elastic + damping_dissipated``; bodies
-        moved with a prescribed velocity (``dynamic=False``) do work that is not counted.
+        friction_dissipated + bond_rupture + erased_elastic + viscous_dissipated +
+        damping_dissipated``; bodies moved with a prescribed velocity (``dynamic=False``) do
+        work that is not counted. ``elastic`` is moved back half a step with the power of
+        all contact forces, dashpots included: an O(dt) error that does not accumulate.
         """
         sc = self.scene
         g = self.gravity

@@ -9,11 +9,14 @@ mass; a body's own mass against a wall or the tool) has the dashpots
 which add ``-cn v_n`` to the compressive normal force and ``-cs v_t`` to the shear force, with
 ``v_n``, ``v_t`` the normal and tangential relative velocity of b against a at the contact
 point [m/s]. For a head-on linear contact this is the damped oscillator of damping ratio
-``beta``: restitution ``exp(-pi beta / sqrt(1 - beta^2))`` if the force could pull, less when
-(as here, and as in Yade's ViscElPhys) it may not.
+``beta``: restitution ``exp(-pi beta / sqrt(1 - beta^2))`` if the force could pull, higher
+when (as here, and as in Yade's ViscElPhys) it may not (0.298 instead of 0.163 at beta 0.5).
+``beta`` is the damping ratio of the normal mode; the tangential mode's effective mass also
+involves the rotational inertia (2/7 m for a rolling sphere), so its damping ratio differs.
 
-Limits, so that the laws' strengths still hold: the normal dashpot never makes the normal
-force of an unbonded contact tensile; the shear dashpot only uses the room the Coulomb cap
+Limits: the normal dashpot never makes the normal force of an unbonded contact tensile (a
+bonded contact's dashpot does resist separation; the bond's strength applies to its spring
+force, as the law defines it); the shear dashpot only uses the room the Coulomb cap
 ``shear_adhesion + Fn tan(phi)`` leaves above the spring force (a sliding contact is governed
 by friction). The work the dashpots take out, ``-dt (F_v . v)``, is the contact's viscous
 dissipation [J].

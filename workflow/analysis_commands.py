@@ -306,6 +306,10 @@ def improve(args):
               f"{t['re_before']:.1f} % -> {t['re_after']:.1f} % on "
               f"{len(t['heldout_conditions'])} conditions; re-diagnosis: "
               f"{t['rediagnosis']['effect']}")
+    for s in result.get("skipped", []):
+        print(f"- {s['extension']}: skipped ({s['reason']})")
     if result["extension"]:
         print(f"best: {result['extension']}")
+    else:
+        print(result["note"])
     print(f"wrote {out}", file=sys.stderr)

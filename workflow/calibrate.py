@@ -13,13 +13,15 @@ Search, built for expensive, noisy DEM evaluations that can run in parallel:
    evaluations. The DEM's response need not be monotone (the draught rises with the contact
    modulus up to about 1e6 Pa and falls beyond), so several brackets can hold roots: the one
    nearest the parameter's current value (``start``; without it, the grid's best point) is
-   refined, the smallest change of the model that explains the data. Otherwise, and for two parameters, a quadratic in the
-   (log-)parameter(s) fitted to ``J`` around the grid's best point (the best point and its
-   grid neighbours) gives the estimate (its vertex, kept inside that neighbourhood), which
-   is then evaluated (the verification).
+   refined, the smallest change of the model that explains the data, and the value taken is
+   the point of lowest ``J`` in that bracket (its ends and refinements). Otherwise, and for
+   two parameters, a quadratic in the (log-)parameter(s) fitted to ``J`` around the grid's
+   best point (the best point and its grid neighbours) gives the estimate (its vertex, kept
+   inside that neighbourhood), which is then evaluated (the verification); the value taken
+   is the vertex if its ``J`` is not worse than the best grid point's.
 The result carries every evaluated point (the error surface the search saw) and says which
-value was taken: the evaluated point of the lowest ``J``. At most 5 + REFINEMENTS (one
-parameter) or 10 (two) evaluations of the conditions.
+value was taken and how. At most 5 + REFINEMENTS (one parameter) or 10 (two) evaluations
+of the conditions.
 """
 import math
 from dataclasses import dataclass, field
@@ -122,15 +124,19 @@ def _objective(simulated, measured):
     return np.where(ok, np.mean(r**2, axis=1), np.inf), np.where(ok, np.mean(r, axis=1), np.nan)
 
 
+def _linear_root(ua, ra, ub, rb):
+    return ua - ra * (ub - ua) / (rb - ra)
+
+
 def _bracket(u, mean_r, near):
-    """``(u_a, r_a, u_b, r_b)``: the neighbouring grid points (``u`` ascending) whose mean
-    residuals have opposite signs, the pair whose linear root is nearest ``near`` on the
-    search axis; None if the sign never changes."""
-    brackets = [(u[i], mean_r[i], u[i + 1], mean_r[i + 1]) for i in range(len(u) - 1)
-                if mean_r[i] * mean_r[i + 1] < 0]
+    """Index ``i`` of the neighbouring grid points ``i, i + 1`` (``u`` ascending) whose mean
+    residuals have opposite signs and whose linear root is nearest ``near`` on the search
+    axis; None if the sign never changes."""
+    brackets = [i for i in range(len(u) - 1) if mean_r[i] * mean_r[i + 1] < 0]
     if not brackets:
         return None
-    return min(brackets, key=lambda b: abs(b[0] - b[1] * (b[2] - b[0]) / (b[3] - b[1]) - near))
+    return min(brackets, key=lambda i: abs(_linear_root(u[i], mean_r[i], u[i + 1],
+                                                        mean_r[i + 1]) - near))
 
 
 def _quadratic_vertex(u, j):
@@ -166,6 +172,8 @@ def calibrate(exp, preset, parameters, conditions, measured, results, config_dir
     current value of a single parameter (None: unknown)."""
     if not 1 <= len(parameters) <= 2:
         raise ValueError(f"calibrate fits one or two parameters (got {len(parameters)})")
+    if not conditions:
+        raise ValueError("calibrate needs at least one condition")
     lookup = measured_lookup(measured)
     missing = [c for c in conditions if (c[0], round(c[1], 6), c[2]) not in lookup]
     if missing:
@@ -185,32 +193,38 @@ def calibrate(exp, preset, parameters, conditions, measured, results, config_dir
     best = int(np.argmin(j))
     rows = [_row("grid", parameters, values, o, conditions, sims)
             for values, o, sims in zip(grid, j, sim)]
-    taken = (grid[best], float(j[best]), "best grid point (the refinements verified worse)")
     near = u[best, 0] if start is None else parameters[0].to_unit(start)
-    bracket = _bracket(u[:, 0], mean_r, near) if len(parameters) == 1 else None
-    if bracket is not None:
-        ua, ra, ub, rb = bracket
+    i = _bracket(u[:, 0], mean_r, near) if len(parameters) == 1 else None
+    if i is not None:
+        end = i if j[i] <= j[i + 1] else i + 1
+        values, objective = grid[end], float(j[end])
+        how = "grid point at the end of the bracket (the refinements verified worse)"
+        ua, ra, ub, rb = u[i, 0], mean_r[i], u[i + 1, 0], mean_r[i + 1]
         for _ in range(REFINEMENTS):
-            target = ua - ra * (ub - ua) / (rb - ra)
+            target = _linear_root(ua, ra, ub, rb)
             candidate = [parameters[0].from_unit(target)]
             sim_c, (j_c, r_c) = run([candidate])
             rows.append(_row("regula falsi", parameters, candidate, j_c[0], conditions, sim_c[0]))
-            if j_c[0] <= taken[1]:
-                taken = (candidate, float(j_c[0]), "regula falsi on the mean log residual")
-            if not np.isfinite(r_c[0]):
+            if j_c[0] <= objective:
+                values, objective = candidate, float(j_c[0])
+                how = "regula falsi on the mean log residual"
+            if not np.isfinite(r_c[0]) or r_c[0] == 0.0:
                 break
             if r_c[0] * ra > 0:
                 ua, ra = target, r_c[0]
             else:
                 ub, rb = target, r_c[0]
-        values, objective, how = taken
     else:
-        values, objective, how = taken[0], taken[1], "best grid point (no convex fit)"
+        values, objective = grid[best], float(j[best])
+        how = "best grid point (no convex fit)"
         steps = np.array([(p.to_unit(p.upper) - p.to_unit(p.lower)) / (n - 1)
                           for p in parameters])
         around = np.all(np.abs(u - u[best]) <= steps * 1.0001, axis=1) & np.isfinite(j)
-        vertex = _quadratic_vertex(u[around] - u[best], j[around]) \
-            if around.sum() > 2 * len(parameters) else None
+        vertex = None
+        if around.sum() > 2 * len(parameters):
+            vertex = _quadratic_vertex(u[around] - u[best], j[around])
+        else:
+            how = "best grid point (too few finite neighbours to fit)"
         if vertex is not None:
             target = u[best] + np.clip(vertex, -steps, steps)
             candidate = [p.from_unit(t) for p, t in zip(parameters, target)]

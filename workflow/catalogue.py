@@ -9,6 +9,7 @@ that are too weak or too strong, or whose strength does not scale with particle 
 cohesive model, and more for one tool size than another.
 """
 from dataclasses import dataclass
+from typing import Optional
 
 
 @dataclass(frozen=True)
@@ -22,6 +23,7 @@ class Extension:
     log: bool  # search the parameter on a log scale
     description: str
     cohesive_only: bool = False  # acts on the cohesive soil model only
+    off: Optional[float] = None  # the value that means "off" when the parameter is None
 
 EXTENSIONS = {e.name: e for e in (
     Extension("contact_stiffness", "base.contact.young", 5.0e4, 1.0e7, True,
@@ -31,7 +33,7 @@ EXTENSIONS = {e.name: e for e in (
     Extension("bed_density", "base.settling.deposition_friction_deg", 0.0, 30.0, False,
               "friction angle while the bed settles (lower: a denser, heavier packing), deg"),
     Extension("particle_size", "base.particles.size_scale", 0.6, 1.0, False,
-              "particle radii relative to the study's 20-24 mm (more, finer clumps)"),
+              "particle radii relative to the study's 20-24 mm (more, finer clumps)", off=1.0),
     Extension("contact_damping", "base.contact.viscous_damping", 0.02, 0.9, True,
               "critical damping ratio of normal and tangential contact dashpots during the "
               "tool pass (a rate-dependent soil response), -"),

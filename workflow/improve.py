@@ -62,13 +62,20 @@ def extensions_to_try(effects, chosen=None):
     return names
 
 
-def _current_value(spec, extension):
-    """The value the extension's parameter has in the campaign ``spec`` (None when off)."""
+def _current_value(specs, extension):
+    """The value the extension's parameter has in the campaign (its first run of a model the
+    extension acts on; a parameter that is off has its ``off`` value); None when unknown or
+    off the extension's (log) scale."""
+    spec = next((s for s in specs if not extension.cohesive_only or s.model.law == "cohfrict"),
+                None)
     try:
-        value = get_path(spec.model_dump(), extension.parameter)
+        value = get_path(spec.model_dump(), extension.parameter) if spec else None
     except KeyError:
         return None
-    return float(value) if isinstance(value, (int, float)) else None
+    value = extension.off if value is None else value
+    if not isinstance(value, (int, float)) or (extension.log and value <= 0):
+        return None
+    return float(value)
 
 
 def _re(table, keys):
@@ -91,14 +98,18 @@ def improve(exp, preset, measured, diagnosis, results, widths, config_dir=".", j
     conditions = matrix_conditions(base_specs, widths)
     before = diagnosis_input(simulated_from_campaign(campaign_dataset(base_specs, results),
                                                      conditions), measured)
-    trials = []
+    trials, skipped = [], []
     for name in names:
         ext = EXTENSIONS[name]
         cal_conditions = calibration_conditions(effects, ext, exp, widths, calibrate_on)
+        if not cal_conditions:
+            skipped.append(dict(extension=name, reason="no calibration condition of a model "
+                                                       "it acts on"))
+            continue
         cal = calibrate(exp, preset, [Parameter(ext.parameter, ext.lower, ext.upper, ext.log)],
                         cal_conditions, measured, results, config_dir, jobs, threads,
                         on_outcome=on_outcome, on_phase=on_phase,
-                        start=_current_value(base_specs[0], ext))
+                        start=_current_value(base_specs, ext))
         overrides = {ext.parameter: cal.values[0]}
         specs = campaign_specs(exp, preset, where, overrides)
         execute_campaign(specs, results, config_dir, jobs, threads, None, on_outcome, on_phase)
@@ -118,13 +129,13 @@ def improve(exp, preset, measured, diagnosis, results, widths, config_dir=".", j
             residuals_after=after.assign(r=np.log(after.simulated_N / after.measured_N))
             .to_dict(orient="records")))
     if not trials:
+        why = (f"the verdict is {effect!r}: the catalogue has no implemented extension for it"
+               if not names else "no extension could be calibrated (see skipped)")
         return dict(extension=None, parameter=None, value=None, calibration_conditions=[],
                     heldout_conditions=[], re_before=None, re_after=None,
-                    rediagnosis=diagnosis.verdict, trials=[],
-                    note=f"the verdict is {effect!r}: the catalogue has no implemented "
-                         f"extension for it")
+                    rediagnosis=diagnosis.verdict, trials=[], skipped=skipped, note=why)
     best = min(trials, key=lambda t: t["re_after"])
     return dict({k: best[k] for k in ("extension", "parameter", "value", "calibration_conditions",
                                       "heldout_conditions", "re_before", "re_after",
                                       "rediagnosis")},
-                diagnosed_effect=effect, trials=trials)
+                diagnosed_effect=effect, trials=trials, skipped=skipped)

@@ -20,7 +20,8 @@ from soilbin.engine import ENGINE_VERSION
 UNITS = dict(time="s", travel="m", draught="N", lateral_force="N", vertical_force="N",
              kinetic_energy="J", tool_work="J", potential_energy_change="J",
              elastic_energy_change="J", friction_dissipated="J", bond_rupture_energy="J",
-             erased_elastic="J", viscous_dissipated="J", profile_before="m", profile_after="m",
+             erased_elastic="J", viscous_dissipated="J", damping_dissipated="J",
+             profile_before="m", profile_after="m",
              profile_y="m", section_x="m", particle_x="m", particle_y="m", particle_z="m",
              particle_dz="m", particle_radius="m", particle_coordination="1")
 LONG_NAMES = dict(
@@ -38,6 +39,7 @@ LONG_NAMES = dict(
     bond_rupture_energy="cumulative elastic energy released by breaking bonds",
     erased_elastic="cumulative spring energy of contacts erased on separation",
     viscous_dissipated="cumulative dissipation of the contact dashpots",
+    damping_dissipated="cumulative dissipation of local damping (0: the pass is undamped)",
     bonds_broken="cumulative cohesive bonds broken",
     steady="sample inside the steady window",
     profile_before="surface height across the bin before the pass",
@@ -52,7 +54,7 @@ LONG_NAMES = dict(
 )
 
 
-RUN_FORMAT = 3  # of the run files: what they record; a file of another format is not done
+RUN_FORMAT = 4  # of the run files: what they record; a file of another format is not done
 
 
 def git_revision(root=None):

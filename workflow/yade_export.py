@@ -42,6 +42,7 @@ starts without interactions, so a scene with live contacts must have its history
 the engine too (:func:`drop_contact_history`) for the two to start from the same state.
 """
 from dataclasses import asdict, dataclass
+from pathlib import Path
 
 import numpy as np
 
@@ -87,6 +88,11 @@ class Phase:
     settle_threshold: float | None = None
     check_every: int = 500
     dump: bool = False
+
+    def __post_init__(self):
+        # Yade's O.run(0) sets no stop iteration: it would run forever
+        if self.steps < 1:
+            raise ValueError(f"Phase.steps must be >= 1, got {self.steps}")
 
 
 @dataclass(frozen=True)
@@ -248,7 +254,7 @@ def export_script(scene, sim, out_dir, phases, recording=Recording(), clump_mass
     settings = dict(dt=sim.dt, gravity=tuple(sim.gravity), damping=sim.damping,
                     damp_gravity=sim.damp_gravity, always_moment=sim.always_use_moment_law,
                     bond_new=sim.bond_new_contacts, cohesive=cohesive, clump_mass=clump_mass)
-    data = dict(OUT=str(out_dir), MATERIALS=[_material(r) for r in mats], WALLS=walls,
+    data = dict(OUT=str(Path(out_dir).resolve()), MATERIALS=[_material(r) for r in mats], WALLS=walls,
                 TOOL=tool, BODIES=bodies, SETTINGS=settings,
                 PHASES=[asdict(p) for p in phases], RECORD=asdict(recording))
     head = "\n".join(f"{k} = {_literal(v)}" for k, v in data.items())

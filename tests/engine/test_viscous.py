@@ -98,7 +98,9 @@ def test_sliding_is_governed_by_friction_with_dashpots():
     scene.spheres.vel[:] = scene.bodies.vel[scene.spheres.body]
     x0 = scene.bodies.pos[0, 0]
     worst = 0.0
-    while scene.bodies.vel[0, 0] > 0:
+    for _ in range(20_000):  # the block stops within ~6,000 steps
+        if scene.bodies.vel[0, 0] <= 0:
+            break
         sim.run(1)
         wc = scene.wall_contacts
         k = np.nonzero(wc.flags[:wc.n[0]] & ACTIVE)[0]
@@ -106,6 +108,41 @@ def test_sliding_is_governed_by_friction_with_dashpots():
         fn_elastic = f[:, 2] - wc.hist[k, H_VISCOUS_N]
         ft = np.hypot(f[:, 0], f[:, 1])
         worst = max(worst, float(np.max(ft / (math.tan(phi) * fn_elastic))))
+    assert scene.bodies.vel[0, 0] <= 0, "the block did not stop"
     assert worst <= 1.0 + 1e-9
     d = scene.bodies.pos[0, 0] - x0
     assert d == pytest.approx(v0**2 / (2 * math.tan(phi) * G), rel=1e-2)
+
+
+@pytest.mark.parametrize("beta", [0.1, 0.6])
+def test_dashpot_forces_are_cn_vn_and_cs_vt_at_first_touch(beta):
+    """Two spheres of different sizes overlapping by 10 um, b moving against a along the normal
+    and across it: after one step the force on a is the springs' plus ``cn v_n`` and
+    ``cs v_t`` with ``c = 2 beta sqrt(m_eff k)`` (reduced mass, the pair's kn and ks), to
+    round-off; friction is high so that the shear dashpot has room."""
+    ra, rb = R, 0.7 * R
+    b = SceneBuilder()
+    m = b.add_material(Material(E, 0.3, math.radians(80), RHO, viscous_damping=beta))
+    b.add_sphere((0, 0, 0), ra, m)
+    v = (-0.02, 0.05, 0.0)  # b approaches (x) and slides (y)
+    b.add_sphere((ra + rb - 1e-5, 0, 0), rb, m, velocity=v)
+    scene = b.build()
+    sim = Simulation(scene, timestep_factor=0.01, damping=0.0, sort_interval=0, threads=1)
+    ma, mb = scene.bodies.mass
+    m_eff = ma * mb / (ma + mb)
+    kn = 2 * E * ra * E * rb / (E * ra + E * rb)
+    ks = 0.3 * kn
+    sim.run(1)
+    k = np.nonzero(scene.pairs.flags[:scene.pairs.n[0]] & ACTIVE)[0]
+    assert len(k) == 1
+    f = scene.pairs.out[k[0], O_FORCE:O_FORCE + 3]
+    if scene.spheres.body[scene.pairs.a[k[0]]] != 0:  # the force on the sphere at the origin
+        f = -f
+    un = ra + rb - (ra + rb - 1e-5)  # the overlap the force was computed at
+    cn, cs = 2 * beta * math.sqrt(m_eff * kn), 2 * beta * math.sqrt(m_eff * ks)
+    # the velocities at the force evaluation are the initial ones (t - dt/2 = 0 here);
+    # on a: normal -(kn un + cn |v_n|) along x, shear from the spring (ks dt v_t, with the
+    # ratcheting factor of the incident velocity) and the dashpot cs v_t, both along +y
+    alpha = (ra + rb) / (ra + rb - un)
+    assert f[0] == pytest.approx(-(kn * un + cn * abs(v[0])), rel=1e-9)
+    assert f[1] == pytest.approx(ks * sim.dt * alpha * v[1] + cs * v[1], rel=1e-9)

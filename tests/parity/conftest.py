@@ -1,8 +1,12 @@
-"""Parity suite (pytest marker ``yade``): skipped, with the reason, when Yade is absent.
+"""Parity suite (pytest marker ``yade``): skipped, with the reason, when Yade is absent;
+with ``SOILBIN_REQUIRE_YADE=1`` (CI) a missing Yade fails instead, so the step cannot pass
+by skipping everything.
 
 Helpers live in ``parity_helpers.py``; every module sets ``pytestmark = pytest.mark.yade``
 (the default ``pytest`` run excludes the marker through ``addopts``).
 """
+import os
+
 import pytest
 
 from parity_helpers import YADE_REASON
@@ -12,6 +16,8 @@ from soilbin.workflow.yade_records import yade_executable
 @pytest.fixture(autouse=True)
 def _needs_yade():
     if yade_executable() is None:
+        if os.environ.get("SOILBIN_REQUIRE_YADE") == "1":
+            pytest.fail(YADE_REASON + " (SOILBIN_REQUIRE_YADE=1)")
         pytest.skip(YADE_REASON)
 
 

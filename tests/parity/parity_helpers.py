@@ -18,7 +18,7 @@ from soilbin.workflow.yade_records import run_script
 
 YADE_REASON = ("Yade is not installed (no `yade` command): the parity suite needs the Debian "
                "package `yade` (apt-get install -y yade)")
-YADE_TIMEOUT = 900  # s, for one script: the slowest case runs ~1 min
+YADE_TIMEOUT = 300  # s, for one script (the slowest case runs ~1 min), below CI's bound
 
 
 def rel_err(engine, yade):

@@ -74,8 +74,8 @@ def test_falling_clump_with_local_damping(yade_dir):
     """Local damping 0.2 (Cundall damping of the clump's torque, first order, and of its
     acceleration): 1e-6 over the first 1,000 steps (two impacts), and 1e-4 over 2,000.
 
-    Why not 1e-6 to the end: Yade's Debian build computes in long double, the engine in
-    double; at an impact the overlap ``R - distance`` cancels ~5 digits, so the two differ by
+    Why not 1e-6 to the end: both compute in double (Yade 2023.02a's Debian build has 15
+    digits), but not always in the same order of operations; at an impact the overlap ``R - distance`` cancels ~5 digits, so the two differ by
     ~1e-11 right after the first impact, and a rotating clump bouncing on its two members
     amplifies a perturbation by ~1e5 over 2,000 damped steps (measured here on the engine
     alone: a 1e-17 m shift of the start grows that much). A wrong damping rule would differ
@@ -106,7 +106,8 @@ def test_falling_clump_with_local_damping(yade_dir):
 def test_union_mass_is_a_deliberate_difference(tmp_path):
     """Engine default (union) against Yade's default (sum): the mass differs by the lens
     counted twice and the bounce differs visibly; with Yade given the union mass and inertia
-    the trajectories agree to 1e-6 again."""
+    the trajectories agree to 1e-4 (6e-5 measured: the engine integrates the union's centre
+    and axes numerically, about 1e-6 r off the exact ones)."""
     make = clump_sim("union")
     sim = make()
     y_default = run_yade(sim.scene, sim, [Phase(STEPS, dump=True, name="end")], REC,

@@ -9,8 +9,8 @@ torque on every body (Yade's ``O.forces.f/t`` after Newton, the engine's ``bodie
 velocities of dynamic bodies, the number of contacts and of intact bonds.
 
 Tolerance 1e-6 of the history's peak (``rel_err``): both codes evaluate the same formulas in
-the same order; Yade's Debian build computes in long double and the engine in double, so the
-histories differ by accumulated round-off (~1e-13 here), far below 1e-6; a wrong rule (a
+nearly the same order, both in double precision, so the histories differ by accumulated
+round-off (~1e-13 here), far below 1e-6; a wrong rule (a
 factor, a sign, a missed rotation of the shear spring, a step of delay) shows as 1e-3 or more.
 """
 import math

@@ -10,8 +10,8 @@ integrate the same bodies from the same positions.
 Compared: porosity (central region, between 0.1 and 0.8 of the surface height), mean
 coordination number (sphere-sphere contacts per clump) and mean contact force (sphere-sphere
 and sphere-wall), each within 2 %. Why statistics and why 2 %: thousands of collisions make
-granular trajectories chaotic, so the two codes' round-off (long double against double)
-separates the particles completely within a few hundred steps; only the statistics of the
+granular trajectories chaotic, so the two codes' round-off (different orders of the same
+double-precision operations) separates the particles completely within a few hundred steps; only the statistics of the
 packing are reproducible. A packing of ~1,500 spheres has sample fluctuations of these
 statistics of about 1 % (porosity 0.5 %, coordination ~1 %, mean force ~1-2 %, the latter set
 by the weight over the contact count), so 2 % tolerates the sampling while a wrong law (a

@@ -59,8 +59,11 @@ def one_pass(exp, base, cache, tool, model, work_dir):
     vertices, triangles = tool_geometry(exp.tools[tool], ROOT)
     scene, place = prepare_pass(scene, base, exp.models[model], vertices, triangles, SPEED)
     drop_contact_history(scene)
+    # Yade's per-facet rule for the tool, so that the tolerance covers sampling only (the
+    # engine's own rule drops the second contact of a sphere on a shared edge)
     sim = Simulation(scene, timestep_factor=base.timestep_factor, gravity=GRAVITY, damping=0.0,
-                     always_use_moment_law=base.contact.rolling_on_frictional, threads=2)
+                     always_use_moment_law=base.contact.rolling_on_frictional, threads=2,
+                     tool_contacts_per_triangle=True)
     steps = int(np.ceil((RUN_IN + WINDOW) / (SPEED * sim.dt)))
     cohesive = exp.models[model].law == "cohfrict"
     phases = [Phase(1), Phase(steps - 1, cohesion_now=cohesive, name="pass")]

@@ -11,10 +11,10 @@ from soilbin.workflow.cli import main
 def test_bracket_holds_the_root_nearest_the_current_value():
     u = np.arange(5.0)
     rising = np.array([-0.9, -0.4, 0.1, 0.3, 0.8])
-    assert _bracket(u, rising, 2.0) == (1.0, -0.4, 2.0, 0.1)
+    assert _bracket(u, rising, 2.0) == 1
     humped = np.array([-0.3, 0.2, 0.5, 0.1, -0.4])  # a response that rises, then falls
-    assert _bracket(u, humped, 0.5) == (0.0, -0.3, 1.0, 0.2)
-    assert _bracket(u, humped, 3.9) == (3.0, 0.1, 4.0, -0.4)
+    assert _bracket(u, humped, 0.5) == 0
+    assert _bracket(u, humped, 3.9) == 3
     assert _bracket(u, np.array([0.05, 0.4, 0.6, 0.7, 0.8]), 0.0) is None  # root off bounds
 
 

@@ -38,3 +38,15 @@ def test_chosen_calibration_subset_keeps_the_cohesive_conditions_of_bond_strengt
                                   chosen) == sorted(chosen)
     assert calibration_conditions(["scale"], EXTENSIONS["bond_strength"], exp, WIDTHS,
                                   chosen) == [("small", 2.0, "cohesion")]
+
+
+def test_current_value_of_an_extension(tmp_path):
+    from soilbin.workflow.campaign import campaign_specs
+    from soilbin.workflow.improve import _current_value
+
+    specs = campaign_specs(load_experiments(tiny_config(tmp_path)), "tiny")
+    assert _current_value(specs, EXTENSIONS["contact_stiffness"]) == specs[0].base.contact.young
+    assert _current_value(specs, EXTENSIONS["particle_size"]) == 1.0  # off: its off value
+    assert _current_value(specs, EXTENSIONS["contact_damping"]) is None  # off, log scale
+    cohesion = _current_value(specs, EXTENSIONS["bond_strength"])
+    assert cohesion == next(s for s in specs if s.model.law == "cohfrict").model.cohesion_scale

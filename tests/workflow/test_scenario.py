@@ -168,7 +168,7 @@ def test_run_file_records_the_energy_balance_of_the_pass(tiny_run):
     order dt, and the -1 % of Yade's ratcheting-corrected shear kinematics, see
     tests/engine/test_energy.py)."""
     from soilbin.workflow.run import execute_run
-    from soilbin.workflow.tillage import DISSIPATED, ENERGY_SERIES
+    from soilbin.workflow.tillage import DISSIPATED, ENERGY_SERIES, energy_attribute
 
     tmp, _, spec, _, _ = tiny_run
     path, _ = execute_run(spec, tmp / "results")
@@ -176,12 +176,16 @@ def test_run_file_records_the_energy_balance_of_the_pass(tiny_run):
         a = ds.attrs
         for name in ENERGY_SERIES:
             assert ds[name].attrs["units"] == "J"
-            assert a[f"energy_{name}"] == pytest.approx(float(ds[name].values[-1]))
+            assert a[energy_attribute(name)] == pytest.approx(float(ds[name].values[-1]))
         work = ds.tool_work.values
         assert work[-1] > 0 and np.all(np.diff(work) > -1e-9 * work[-1])
-        assert a["energy_dissipated"] == pytest.approx(sum(a[f"energy_{k}"] for k in DISSIPATED))
+        assert a["energy_dissipated"] == pytest.approx(
+            sum(a[energy_attribute(k)] for k in DISSIPATED), rel=1e-12)
         assert a["energy_friction_dissipated"] > 0.3 * work[-1]
-        assert a["dissipated_per_metre"] == pytest.approx(a["energy_dissipated"] / a["travel_total"],
-                                                          rel=0.05)
+        assert a["energy_damping_dissipated"] == 0.0  # the pass is undamped
+        travel = float(ds.travel.values[-1])
+        assert a["dissipated_per_metre"] == pytest.approx(a["energy_dissipated"] / travel,
+                                                          rel=1e-12)
+        assert a["work_per_metre"] == pytest.approx(work[-1] / travel, rel=1e-12)
         assert abs(a["energy_imbalance"]) < 0.05
-        assert a["work_per_metre"] == pytest.approx(a["draught_mean"], rel=0.5)
+        assert a["work_per_metre"] == pytest.approx(a["draught_mean"], rel=0.5)  # run-in lower
