@@ -11,12 +11,26 @@ Prints one JSON line per (clumps, law, threads) and repetition (``ms_per_step`` 
 ``cpu_ms_per_step`` CPU time of all threads: steadier on a shared machine), then, per
 (clumps, threads), a summary line with the medians over the repetitions (runs are
 interleaved, so that a slow spell of a shared machine hits both laws) and the cohesive law's
-extra time per step over the frictional law's::
+extra time per step over the frictional law's; with several bed sizes, a scaling line gives
+the time per sphere-step of every size relative to the smallest::
 
-    python benchmarks/engine_throughput.py --clumps 2000 5000 20000 --threads 1 2 \
-        --law frictional cohesive --repeat 3
+    python benchmarks/engine_throughput.py --clumps 2000 5000 10000 20000 40000 \
+        --threads 1 2 --law frictional cohesive --repeat 3
+
+``--phases`` adds, per (clumps, law, threads), the share of the time in each phase of the
+step (neighbour rebuild, sphere-pair forces, wall forces, tool list and tool forces,
+integration, the rest), measured by running the stepper's kernels one by one from Python
+(``phases.py``; its per-call overhead is included in "other").
+
+``--paper`` times the paper's scene instead: the ``paper`` preset's settled bed (about
+20,000 clumps of 2-4 spheres; cached under ``--beds``) with the medium sweep moving at 2 m/s,
+as ``soilbin simulate`` runs it (the first ``--warmup`` steps of the pass are not timed)::
+
+    python benchmarks/engine_throughput.py --paper --beds /tmp/perf-beds --threads 1 2 \
+        --law frictional cohesive --phases
 """
 import argparse
+import functools
 import hashlib
 import json
 import statistics
@@ -31,12 +45,17 @@ from soilbin.engine.materials import material_table, mix_table
 from soilbin.engine.packing import add_clumps_for_spheres, default_templates, sphere_cloud
 from soilbin.engine.snapshot import FORMAT as SNAPSHOT_FORMAT
 from soilbin.engine.snapshot import load_scene, save_scene
+from soilbin.engine.state import C_TOOL_REBUILDS
 
-CACHE = Path(__file__).resolve().parent / ".cache"
+from phases import timed_steps
+
+ROOT = Path(__file__).resolve().parent.parent
+CACHE = ROOT / "benchmarks" / ".cache"
 SOIL = dict(young=2e5, poisson=0.4, friction_angle=float(np.radians(30.0)), density=2600.0)
 R_MIN, R_MAX = 0.020, 0.024
 GRAVITY = (0.0, 0.0, -9.81)
 PAPER_CLUMPS, PAPER_FOOTPRINT = 20_000, (2.0, 1.0)
+PAPER_SPEED = 2.0  # m/s, the calibration condition
 
 
 def footprint(n_clumps):
@@ -90,9 +109,9 @@ def use_cohesive_law(scene):
     scene.mix = mix_table(scene.materials)
 
 
-def measure(path, threads, steps, law="frictional", warmup=100):
-    """Time ``steps`` steps of the cached bed with ``threads`` Numba threads and the
-    ``frictional`` or ``cohesive`` law."""
+def bed_simulation(path, threads, law):
+    """The cached bed ``path`` ready to time, local damping 0, under the ``frictional`` or
+    ``cohesive`` law (the cohesive bed bonded)."""
     scene, _ = load_scene(path)
     if law == "cohesive":
         use_cohesive_law(scene)
@@ -101,19 +120,72 @@ def measure(path, threads, steps, law="frictional", warmup=100):
     if law == "cohesive":
         sim.run(1)
         sim.set_cohesion_now()
+    return sim
+
+
+def paper_simulation(beds, threads, law):
+    """The paper preset's tool pass at its start: medium sweep at 2 m/s through the settled
+    bed (cached in ``beds``), the frictional ("friction") or cohesive ("cohesion") model, as
+    :func:`soilbin.workflow.tillage.run_pass` sets it up."""
+    from soilbin.workflow.bed import GRAVITY as BED_GRAVITY
+    from soilbin.workflow.bed import settled_bed as paper_bed
+    from soilbin.workflow.config import load_experiments, resolve_base
+    from soilbin.workflow.tillage import prepare_pass, tool_geometry
+
+    exp = load_experiments(ROOT / "experiments.yaml")
+    base = resolve_base(exp, "paper")
+    scene, _ = paper_bed(base, beds)
+    model = exp.models["friction" if law == "frictional" else "cohesion"]
+    vertices, triangles = tool_geometry(exp.tools["medium"], ROOT)
+    scene, _ = prepare_pass(scene, base, model, vertices, triangles, PAPER_SPEED)
+    sim = Simulation(scene, timestep_factor=base.timestep_factor, gravity=BED_GRAVITY,
+                     damping=0.0, threads=threads,
+                     always_use_moment_law=base.contact.rolling_on_frictional)
+    sim.run(1)
+    if model.law == "cohfrict":
+        sim.set_cohesion_now()
+    return sim
+
+
+def measure(make, threads, steps, law="frictional", warmup=100, phases=False):
+    """Time ``steps`` steps of the simulation ``make(threads, law)`` after ``warmup`` steps;
+    with ``phases``, as many more steps again through :func:`phases.timed_steps`."""
+    sim = make(threads, law)
+    scene = sim.scene
     sim.run(warmup)
-    rebuilds0 = sim.rebuilds
+    rebuilds0, tool0 = sim.rebuilds, int(scene.counters[C_TOOL_REBUILDS])
     t0, c0 = time.perf_counter(), time.process_time()
     sim.run(steps)
     seconds, cpu = time.perf_counter() - t0, time.process_time() - c0
     n_spheres = scene.n_spheres
     contacts = sum(sim.n_contacts())
-    return dict(law=law, clumps=scene.n_bodies, spheres=n_spheres, contacts=contacts,
-                bonds=sum(sim.n_bonds()), threads=threads,
-                steps=steps, rebuilds=sim.rebuilds - rebuilds0,
-                ms_per_step=round(1e3 * seconds / steps, 3),
-                cpu_ms_per_step=round(1e3 * cpu / steps, 3),
-                sphere_steps_per_s=round(n_spheres * steps / seconds))
+    row = dict(law=law, clumps=scene.n_bodies, spheres=n_spheres, contacts=contacts,
+               slots=int(scene.pairs.n[0]), bonds=sum(sim.n_bonds()), threads=threads,
+               steps=steps, rebuilds=sim.rebuilds - rebuilds0,
+               tool_rebuilds=int(scene.counters[C_TOOL_REBUILDS]) - tool0,
+               ms_per_step=round(1e3 * seconds / steps, 3),
+               cpu_ms_per_step=round(1e3 * cpu / steps, 3),
+               sphere_steps_per_s=round(n_spheres * steps / seconds))
+    if scene.mesh.triangles.shape[0] > 0:
+        t0 = time.perf_counter()
+        sim.energy()
+        row["energy_call_ms"] = round(1e3 * (time.perf_counter() - t0), 3)
+    if phases:
+        times, total = timed_steps(sim, steps)
+        row["phase_ms_per_step"] = {k: round(1e3 * v / steps, 3) for k, v in times.items()}
+        row["phase_share_pct"] = {k: round(100.0 * v / total, 1) for k, v in times.items()}
+    return row
+
+
+def check_phases(make, steps=50):
+    """Whether :func:`phases.timed_steps` and the compiled stepper give the same state."""
+    a, b = make(None, "frictional"), make(None, "frictional")
+    a.run(steps)
+    timed_steps(b, steps)
+    return all(np.array_equal(x, y) for x, y in
+               ((a.scene.spheres.pos, b.scene.spheres.pos),
+                (a.scene.bodies.vel, b.scene.bodies.vel),
+                (a.scene.pairs.out[: a.scene.pairs.n[0]], b.scene.pairs.out[: b.scene.pairs.n[0]])))
 
 
 def summary(n_clumps, threads, runs):
@@ -132,28 +204,63 @@ def summary(n_clumps, threads, runs):
     return out
 
 
+def scaling(rows):
+    """Time per sphere-step [ns] of every (clumps, threads) summary and its ratio to the
+    smallest bed's at the same thread count (flat scaling: ratios near 1)."""
+    out = []
+    for law in sorted({k.split("_")[0] for r in rows for k in r if k.endswith("_ms_per_step")
+                       and not k.endswith("cpu_ms_per_step")}):
+        key = f"{law}_sphere_steps_per_s"
+        for threads in sorted({r["threads"] for r in rows}):
+            mine = [r for r in rows if r["threads"] == threads and key in r]
+            if len(mine) < 2:
+                continue
+            ref = 1e9 / mine[0][key]
+            out.append(dict(event="scaling", law=law, threads=threads,
+                            ns_per_sphere_step={r["clumps"]: round(1e9 / r[key], 1)
+                                                for r in mine},
+                            relative={r["clumps"]: round(1e9 / r[key] / ref, 2) for r in mine}))
+    return out
+
+
 def main(argv=None):
     p = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     p.add_argument("--clumps", type=int, nargs="+", default=[2000, 5000, 20000])
     p.add_argument("--threads", type=int, nargs="+", default=[1, 2])
     p.add_argument("--steps", type=int, default=500)
+    p.add_argument("--warmup", type=int, default=100, help="untimed steps before timing")
     p.add_argument("--seed", type=int, default=1)
     p.add_argument("--law", nargs="+", default=["frictional"], choices=["frictional", "cohesive"],
                    help="contact laws to time (cohesive: bonded bed, rolling resistance)")
     p.add_argument("--repeat", type=int, default=1, help="interleaved repetitions (medians)")
+    p.add_argument("--phases", action="store_true", help="per-phase time shares")
+    p.add_argument("--paper", action="store_true",
+                   help="the paper's bed with the medium sweep moving at 2 m/s")
+    p.add_argument("--beds", default="/tmp/perf-beds", help="cache of the paper bed")
     args = p.parse_args(argv)
     threads = [t for t in args.threads if t <= numba.config.NUMBA_NUM_THREADS]
-    for n in args.clumps:
-        path = settled_bed(n, args.seed)
+    if args.paper:
+        cases = [("paper", functools.partial(paper_simulation, args.beds))]
+    else:
+        cases = [(n, functools.partial(bed_simulation, settled_bed(n, args.seed)))
+                 for n in args.clumps]
+    if args.phases:
+        print(json.dumps(dict(event="phase_driver_matches_stepper",
+                              value=check_phases(cases[0][1]))), flush=True)
+    summaries = []
+    for n, make in cases:
         runs = {t: {law: [] for law in args.law} for t in threads}
         for _ in range(args.repeat):
             for law in args.law:
                 for t in threads:
-                    row = measure(path, t, args.steps, law)
+                    row = measure(make, t, args.steps, law, args.warmup, args.phases)
                     runs[t][law].append(row)
                     print(json.dumps(row), flush=True)
         for t in threads:
-            print(json.dumps(summary(n, t, runs[t])), flush=True)
+            summaries.append(summary(runs[t][args.law[0]][0]["clumps"], t, runs[t]))
+            print(json.dumps(summaries[-1]), flush=True)
+    for row in scaling(summaries):
+        print(json.dumps(row), flush=True)
 
 
 if __name__ == "__main__":

@@ -79,25 +79,45 @@ def _bin_spheres(pos, n, lo, h, nx, ny, nz, work):
 
 
 # the 13 neighbour cells "after" a cell (lexicographic in z, y, x): with the cell itself
-# (partners of higher index only) every pair of neighbouring cells is visited once
-_FORWARD = ((1, 0, 0), (-1, 1, 0), (0, 1, 0), (1, 1, 0), (-1, -1, 1), (0, -1, 1), (1, -1, 1),
-            (-1, 0, 1), (0, 0, 1), (1, 0, 1), (-1, 1, 1), (0, 1, 1), (1, 1, 1))
+# (partners of higher index only) every pair of neighbouring cells is visited once. Cells
+# x-1, x, x+1 of a row are contiguous in the cell order, so the stencil is the cell (1, 0, 0)
+# and four rows (dy, dz) of three cells, searched in this order
+_FORWARD_ROWS = ((1, 0), (-1, 1), (0, 1), (1, 1))
 
 
-@njit(**JIT)
-def _offer(j, i, xi, yi, zi, ri, bi, pos, rad, body, skin, out, k, cap):
-    """Append ``j`` to ``out[i, k]`` (if ``k < cap``) when it is a candidate partner of
-    ``i``; returns the new count."""
-    if body[j] == bi:
-        return k
-    dx = pos[j, 0] - xi
-    dy = pos[j, 1] - yi
-    dz = pos[j, 2] - zi
-    cut = ri + rad[j] + skin
-    if dx * dx + dy * dy + dz * dz < cut * cut:
+@njit(parallel=True, **JIT)
+def _pack_cells(spheres, n, work):
+    """Copy every sphere's centre and radius into ``work.fbuf`` and its body into
+    ``work.ibuf`` in cell order (row ``q`` is sphere ``cell_items[q]``), so that the pair
+    search reads the spheres of a cell contiguously."""
+    pos, rad, body, items = spheres.pos, spheres.radius, spheres.body, work.cell_items
+    packed, packed_body = work.fbuf, work.ibuf
+    for q in prange(n):
+        i = items[q]
+        packed[q, 0] = pos[i, 0]
+        packed[q, 1] = pos[i, 1]
+        packed[q, 2] = pos[i, 2]
+        packed[q, 3] = rad[i]
+        packed_body[q] = body[i]
+
+
+@njit(inline="always", **JIT)
+def _offer_range(q0, q1, i, xi, yi, zi, ri, bi, work, skin, k):
+    """Append to ``candidates[i]`` (up to its width) every sphere of the cell-ordered rows
+    ``q0 .. q1-1`` (:func:`_pack_cells`) that is a candidate partner of ``i``: another body,
+    closer than ``ri + rj + skin``; returns the new count (branch-free: a slot past the count
+    is written and then overwritten or ignored)."""
+    packed, packed_body, items, out = work.fbuf, work.ibuf, work.cell_items, work.candidates
+    cap = out.shape[1]
+    for q in range(q0, q1):
+        dx = packed[q, 0] - xi
+        dy = packed[q, 1] - yi
+        dz = packed[q, 2] - zi
+        cut = ri + packed[q, 3] + skin
+        hit = (dx * dx + dy * dy + dz * dz < cut * cut) & (packed_body[q] != bi)
         if k < cap:
-            out[i, k] = j
-        return k + 1
+            out[i, k] = items[q]
+        k += hit
     return k
 
 
@@ -106,30 +126,31 @@ def _pair_search(spheres, skin, nx, ny, nz, work, counts):
     """Candidate partners of every sphere ``i`` (half stencil: same cell with a higher index,
     and the 13 forward cells) into ``work.candidates[i]``; their number into
     ``counts[i + 1]`` (it may exceed the buffer: the caller then grows it and searches again).
-    A pair is stored once, in the row of the sphere that found it."""
+    A pair is stored once, in the row of the sphere that found it. Needs the cell-ordered
+    copies of :func:`_pack_cells`."""
     n = spheres.radius.shape[0]
     pos, rad, body = spheres.pos, spheres.radius, spheres.body
     start, items, cell = work.cell_start, work.cell_items, work.sphere_cell
-    out = work.candidates
-    cap = out.shape[1]
     for i in prange(n):
         c = cell[i]
         iz = c // (nx * ny)
         iy = (c - iz * nx * ny) // nx
         ix = c - nx * (iy + ny * iz)
         xi, yi, zi, ri, bi = pos[i, 0], pos[i, 1], pos[i, 2], rad[i], body[i]
-        k = 0
-        for q in range(start[c], start[c + 1]):
-            j = items[q]
-            if j > i:
-                k = _offer(j, i, xi, yi, zi, ri, bi, pos, rad, body, skin, out, k, cap)
-        for o in _FORWARD:
-            x, y, z = ix + o[0], iy + o[1], iz + o[2]
-            if x < 0 or x >= nx or y < 0 or y >= ny or z < 0 or z >= nz:
+        q0, q1 = start[c], start[c + 1]
+        while q0 < q1 and items[q0] <= i:  # partners of higher index only (cells are sorted)
+            q0 += 1
+        k = _offer_range(q0, q1, i, xi, yi, zi, ri, bi, work, skin, 0)
+        if ix + 1 < nx:
+            k = _offer_range(start[c + 1], start[c + 2], i, xi, yi, zi, ri, bi, work, skin, k)
+        x0, x1 = max(ix - 1, 0), min(ix + 1, nx - 1)
+        for row in _FORWARD_ROWS:
+            y, z = iy + row[0], iz + row[1]
+            if y < 0 or y >= ny or z >= nz:
                 continue
-            cc = x + nx * (y + ny * z)
-            for q in range(start[cc], start[cc + 1]):
-                k = _offer(items[q], i, xi, yi, zi, ri, bi, pos, rad, body, skin, out, k, cap)
+            cc = nx * (y + ny * z)
+            k = _offer_range(start[cc + x0], start[cc + x1 + 1], i, xi, yi, zi, ri, bi, work,
+                             skin, k)
         counts[i + 1] = k
 
 
@@ -300,6 +321,7 @@ def rebuild(bodies, spheres, walls, pairs, wall_contacts, tool_contacts, hbuf, w
     work.dims[0], work.dims[1], work.dims[2] = nx, ny, nz
     # candidates (one search, buffered per sphere)
     skin = settings.skin
+    _pack_cells(spheres, ns, work)
     _pair_search(spheres, skin, nx, ny, nz, work, work.counts)
     widest = 0
     for i in range(ns):

@@ -153,6 +153,8 @@ class Workspace(NamedTuple):
 
     cell_start (max_cells + 1,), cell_items (ns,), sphere_cell (ns,), counts (ns + 1,),
     key, key2, perm, perm2, inv (max(nb, ns),), ibuf (max(nb, ns) + 1,) int64; fbuf (max(nb, ns), 4) float64;
+    (fbuf and ibuf are scratch: of the spatial sort, then the spheres' centres, radii and bodies
+    in cell order for the pair search, then the counts of the history carry-over);
     radix (RADIX + 1,) int64 digit counts of the radix sort; grid (4,) origin and cell size
     [m] of the last sphere binning, dims (3,) its cell counts; candidates (ns, width) int64
     candidate partners per sphere found by the pair search.
