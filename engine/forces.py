@@ -77,10 +77,13 @@ def open_contact(hist, flags, k):
 
 
 @njit(**JIT)
-def end_contact(hist, flags, lost, k):
-    """Erase contact ``k``; its pending dissipation moves to the slot's ``lost`` row (a
+def end_contact(hist, flags, out, lost, k):
+    """Erase contact ``k``: its output row becomes zero (the integrator sums slots without
+    looking at their flags) and its pending dissipation moves to the slot's ``lost`` row (a
     rebuild carries the history of live contacts only)."""
     flags[k] = 0
+    for c in range(out.shape[1]):
+        out[k, c] = 0.0
     lost[k, E_FRICTION] += hist[k, H_DISSIPATED]
 
 
@@ -88,7 +91,8 @@ def end_contact(hist, flags, lost, k):
 def contact_law(mats, mix, ma, ra, mb, rb, hist, flags, k, fresh, un, n, shear_inc, orth,
                 twist, dw, v_contact, m_eff, settings, lost):
     """Apply the law of the material pair (ma, mb) with reference radii (ra, rb) [m], then the
-    pair's dashpots (:mod:`.viscous`) if its damping ratio is not 0. ``v_contact`` (3,)
+    pair's dashpots (:mod:`.viscous`) if its damping ratio is not 0 (:func:`has_dashpots`:
+    the callers compute the dashpots' inputs only then, and pass zeros otherwise). ``v_contact`` (3,)
     [m/s] is the velocity of b against a at the contact point (the arms of the forces, no
     ratcheting correction: the dashpots' work is then exact to O(dt)), ``m_eff`` [kg] the
     contact's effective mass. The slot's plastic
@@ -125,6 +129,12 @@ def contact_law(mats, mix, ma, ra, mb, rb, hist, flags, k, fresh, un, n, shear_i
         hist[k, H_VISCOUS_N] = fn_visc
         lost[k, E_VISCOUS] += dissipated
     return keep, f, m, b
+
+
+@njit(**JIT)
+def has_dashpots(mix, ma, mb):
+    """Whether contacts between materials ``ma`` and ``mb`` have dashpots."""
+    return mix[ma, mb, MIX_VISCOUS_DAMPING] > 0.0
 
 
 @njit(**JIT)
@@ -203,15 +213,18 @@ def sphere_pair_forces(bodies, spheres, mats, mix, pairs, settings, lost):
         dv = sub(load3(vel, j), load3(vel, i))
         v_rel = sub(sub(scale(alpha, dv), cross(wj, scale(rj, n))), cross(wi, scale(ri, n)))
         shear_inc = scale(dt, sub(v_rel, scale(dot(n, v_rel), n)))
-        v_contact = sub(sub(dv, cross(wj, scale(rj - 0.5 * un, n))),
-                        cross(wi, scale(ri - 0.5 * un, n)))
-        m_i, m_j = mass[owner[i]], mass[owner[j]]
+        v_contact = (0.0, 0.0, 0.0)
+        m_eff = 0.0
+        if has_dashpots(mix, mi, mj):
+            v_contact = sub(sub(dv, cross(wj, scale(rj - 0.5 * un, n))),
+                            cross(wi, scale(ri - 0.5 * un, n)))
+            m_eff = mass[owner[i]] * mass[owner[j]] / (mass[owner[i]] + mass[owner[j]])
         keep, f, m, b = contact_law(mats, mix, mi, ri, mj, rj, hist, flags, k, fresh, un, n,
-                                    shear_inc, orth, twist, sub(wj, wi), v_contact,
-                                    m_i * m_j / (m_i + m_j), settings, lost)
+                                    shear_inc, orth, twist, sub(wj, wi), v_contact, m_eff,
+                                    settings, lost)
         broken += b
         if not keep:
-            end_contact(hist, flags, lost, k)
+            end_contact(hist, flags, out, lost, k)
             continue
         nf = cross(n, f)
         _store_out(out, k, f, sub(scale(ri - 0.5 * un, nf), m), add(scale(rj - 0.5 * un, nf), m))
@@ -254,7 +267,7 @@ def sphere_wall_forces(bodies, spheres, walls, mats, mix, wall_contacts, setting
                                          v_rel, mass[owner[s]], settings, lost)
         broken += b
         if not keep:
-            end_contact(hist, flags, lost, k)
+            end_contact(hist, flags, out, lost, k)
             continue
         _store_out(out, k, scale(-1.0, f_wall), add(scale(arm, cross(nw, f_wall)), m),
                    (0.0, 0.0, 0.0))

@@ -50,16 +50,16 @@ def _add_slot(out, k, sign, torque_col, f, t):
 @njit(**JIT)
 def sphere_force(s, pairs, wall_contacts, tool_contacts):
     """Total contact force and torque ``(f, t)`` on sphere ``s`` from the last force pass:
-    slots where ``s`` is a, slots where it is b (force reversed), its wall and tool slots."""
+    slots where ``s`` is a, slots where it is b (force reversed), its wall and tool slots.
+
+    Pair slots are summed whatever their flags: an inactive slot's output is zero, and adding
+    a zero leaves the bits of the sums unchanged (they start at +0 and so are never -0)."""
     f = (0.0, 0.0, 0.0)
     t = (0.0, 0.0, 0.0)
     for k in range(pairs.row[s], pairs.row[s + 1]):
-        if pairs.flags[k] & ACTIVE:
-            f, t = _add_slot(pairs.out, k, 1.0, O_TORQUE_A, f, t)
+        f, t = _add_slot(pairs.out, k, 1.0, O_TORQUE_A, f, t)
     for q in range(pairs.tr_row[s], pairs.tr_row[s + 1]):
-        k = pairs.tr_slot[q]
-        if pairs.flags[k] & ACTIVE:
-            f, t = _add_slot(pairs.out, k, -1.0, O_TORQUE_B, f, t)
+        f, t = _add_slot(pairs.out, pairs.tr_slot[q], -1.0, O_TORQUE_B, f, t)
     for k in range(wall_contacts.row[s], wall_contacts.row[s + 1]):
         if wall_contacts.flags[k] & ACTIVE:
             f, t = _add_slot(wall_contacts.out, k, 1.0, O_TORQUE_A, f, t)

@@ -245,13 +245,15 @@ def restore_history(lst, hbuf, n_keys, symmetric):
     With ``symmetric`` a slot (a, b) with a > b finds its history under key b and takes it
     with the vector columns' signs flipped (see :func:`save_history`).
     """
-    row, a, b, flags, hist = lst.row, lst.a, lst.b, lst.flags, lst.hist
+    row, a, b, flags, hist, out = lst.row, lst.a, lst.b, lst.flags, lst.hist, lst.out
     hrow, hb, hflags, hhist = hbuf.row, hbuf.b, hbuf.flags, hbuf.hist
     for i in prange(n_keys):
         for k in range(row[i], row[i + 1]):
             a[k] = i
             ai = a[k]  # (int64: the prange index may be unsigned)
             flags[k] = 0
+            for c in range(out.shape[1]):  # zero unless the contact is live (see ContactList)
+                out[k, c] = 0.0
             flip = symmetric and b[k] < ai
             key = b[k] if flip else ai
             other = ai if flip else b[k]

@@ -82,6 +82,11 @@ class Simulation:
         self.tool_skin = float(self.skin if tool_skin is None else tool_skin)
         self._energy = empty_energy(scene.n_bodies, scene.pairs.a.shape[0],
                                     scene.wall_contacts.a.shape[0], scene.tool_contacts.a.shape[0])
+        for lst in (scene.pairs, scene.wall_contacts, scene.tool_contacts):
+            # the kernels keep the output of idle slots zero; a scene saved by an older engine
+            # may hold stale rows there
+            n = int(lst.n[0])
+            lst.out[:n][(lst.flags[:n] & ACTIVE) == 0] = 0.0
 
     # --- settings -------------------------------------------------------------------------
     def settings(self):

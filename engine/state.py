@@ -132,7 +132,8 @@ class ContactList(NamedTuple):
     """Candidate contacts (a Verlet list) with their persistent history.
 
     Slots ``0 .. n[0]-1`` are used. ``a`` is a sphere; ``b`` a sphere (``a < b``) or a wall id.
-    flags (cap,) ACTIVE | BONDED; hist (cap, N_HIST); out (cap, N_OUT) forces of the last step;
+    flags (cap,) ACTIVE | BONDED; hist (cap, N_HIST); out (cap, N_OUT) forces of the last step
+    (zero in every slot that is not ACTIVE: the integrator sums pair slots without their flags);
     row (ns + 1,) CSR of slots by ``a``; tr_row (ns + 1,), tr_slot (cap,) CSR of slots by ``b``
     (sphere pairs only).
     """
