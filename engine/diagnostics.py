@@ -3,7 +3,7 @@ energy terms of the state (kinetic, gravitational, elastic)."""
 import math
 
 import numpy as np
-from numba import njit
+from numba import njit, prange
 
 from .forces import contact_elastic_energy
 from .materials import DENSITY, YOUNG
@@ -106,24 +106,41 @@ def _out_force(lst, k, sign):
             sign * lst.out[k, O_FORCE + 2])
 
 
+@njit(parallel=True, **JIT)
+def _slot_elastic_energies(spheres, walls, mesh, mats, mix, lst, on_sphere, on_wall,
+                           always_moment, out):
+    """Spring energy [J] of every active slot ``k`` of ``lst`` into ``out[k]`` (idle slots are
+    not written). ``on_sphere``: ``b`` is a sphere; otherwise ``b`` is a wall (``on_wall``) or
+    a tool triangle, the law's body a, whose ``out`` holds the force on the sphere."""
+    mat, rad = spheres.material, spheres.radius
+    for k in prange(lst.n[0]):
+        if lst.flags[k] & ACTIVE:
+            s = lst.a[k]
+            if on_sphere:
+                j = lst.b[k]
+                out[k] = contact_elastic_energy(mats, mix, mat[s], rad[s], mat[j], rad[j],
+                                                lst.hist, lst.flags, k, _out_force(lst, k, 1.0),
+                                                always_moment)
+            else:
+                m_feature = walls.material[lst.b[k]] if on_wall else mesh.material[0]
+                out[k] = contact_elastic_energy(mats, mix, m_feature, 2.0 * rad[s], mat[s],
+                                                rad[s], lst.hist, lst.flags, k,
+                                                _out_force(lst, k, -1.0), always_moment)
+
+
 @njit(**JIT)
 def elastic_energy(spheres, walls, mesh, mats, mix, pairs, wall_contacts, tool_contacts,
                    always_moment):
-    """Energy stored in the springs of all active contacts after the last force pass [J]."""
-    mat, rad = spheres.material, spheres.radius
+    """Energy stored in the springs of all active contacts after the last force pass [J]:
+    computed per slot in parallel, summed in slot order (pairs, walls, tool), so the thread
+    count does not matter."""
+    per_slot = np.empty(max(pairs.n[0], wall_contacts.n[0], tool_contacts.n[0], 1))
     e = 0.0
-    for k in range(pairs.n[0]):
-        if pairs.flags[k] & ACTIVE:
-            i, j = pairs.a[k], pairs.b[k]
-            e += contact_elastic_energy(mats, mix, mat[i], rad[i], mat[j], rad[j], pairs.hist,
-                                        pairs.flags, k, _out_force(pairs, k, 1.0), always_moment)
-    # walls and tool: ``out`` holds the force on the sphere, the law's body a is the feature
-    for lst, on_wall in ((wall_contacts, True), (tool_contacts, False)):
+    for lst, on_sphere, on_wall in ((pairs, True, False), (wall_contacts, False, True),
+                                    (tool_contacts, False, False)):
+        _slot_elastic_energies(spheres, walls, mesh, mats, mix, lst, on_sphere, on_wall,
+                               always_moment, per_slot)
         for k in range(lst.n[0]):
             if lst.flags[k] & ACTIVE:
-                s = lst.a[k]
-                m_feature = walls.material[lst.b[k]] if on_wall else mesh.material[0]
-                e += contact_elastic_energy(mats, mix, m_feature, 2.0 * rad[s], mat[s], rad[s],
-                                            lst.hist, lst.flags, k, _out_force(lst, k, -1.0),
-                                            always_moment)
+                e += per_slot[k]
     return e
