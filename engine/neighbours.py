@@ -197,13 +197,28 @@ def _wall_pass(spheres, walls, skin, row, wb, fill):
             row[s + 1] = k
 
 
+@njit(parallel=True, **JIT)
+def _copy_saved_history(lst, hbuf, m):
+    """Copy the history rows of the ``m`` saved slots (``hbuf.tr_slot[j]`` is the slot of
+    ``lst`` saved as entry ``j``), flipping the vector columns of entries keyed by ``b``."""
+    src, hist, saved = hbuf.tr_slot, lst.hist, hbuf.hist
+    for j in prange(m):
+        k = src[j]
+        sign = -1.0 if hbuf.a[j] != lst.a[k] else 1.0
+        for c in range(H_VECTOR_END):
+            saved[j, c] = sign * hist[k, c]
+        for c in range(H_VECTOR_END, N_HIST):
+            saved[j, c] = hist[k, c]
+
+
 @njit(**JIT)
 def save_history(lst, hbuf, n_keys, symmetric, counts):
     """Copy the active slots of ``lst`` into ``hbuf``, in CSR rows by the smaller index.
 
     With ``symmetric`` (sphere pairs) a slot stored as (a, b) with a > b (after a spatial
     sort) is keyed by b and its vector history flips sign, as it does when the two bodies of
-    an interaction swap roles.
+    an interaction swap roles. The slots are placed serially (a counting sort) and their
+    history rows copied in parallel (``hbuf.tr_slot`` holds each entry's source slot).
     """
     n = lst.n[0]
     for i in range(n_keys + 1):
@@ -229,12 +244,9 @@ def save_history(lst, hbuf, n_keys, symmetric, counts):
             hbuf.a[j] = key
             hbuf.b[j] = other
             hbuf.flags[j] = lst.flags[k]
-            sign = -1.0 if flip else 1.0
-            for c in range(H_VECTOR_END):
-                hbuf.hist[j, c] = sign * lst.hist[k, c]
-            for c in range(H_VECTOR_END, N_HIST):
-                hbuf.hist[j, c] = lst.hist[k, c]
+            hbuf.tr_slot[j] = k
             m += 1
+    _copy_saved_history(lst, hbuf, m)
     hbuf.n[0] = m
 
 
