@@ -58,7 +58,8 @@ class Simulation:
             setCohesionOnNewContacts); see :meth:`set_cohesion_now` for the usual way.
         unp_max: plastic tensile displacement limit of non-fragile bonds [m] (< 0: unlimited;
             Yade's default 0 breaks a non-fragile bond at its first tensile yield).
-        tool_skin: Verlet distance of the sphere-tool list [m] (default: ``skin``).
+        tool_skin: Verlet distance of the sphere-tool list [m] (default: ``2 skin``, so that
+            the tool's own motion rarely rebuilds the list between sphere rebuilds).
     """
 
     def __init__(self, scene, dt=None, timestep_factor=0.1, gravity=(0.0, 0.0, 0.0),
@@ -79,7 +80,7 @@ class Simulation:
         self.always_use_moment_law = bool(always_use_moment_law)
         self.bond_new_contacts = bool(bond_new_contacts)
         self.unp_max = float(unp_max)
-        self.tool_skin = float(self.skin if tool_skin is None else tool_skin)
+        self.tool_skin = float(2.0 * self.skin if tool_skin is None else tool_skin)
         self._energy = empty_energy(scene.n_bodies, scene.pairs.a.shape[0],
                                     scene.wall_contacts.a.shape[0], scene.tool_contacts.a.shape[0])
         for lst in (scene.pairs, scene.wall_contacts, scene.tool_contacts):

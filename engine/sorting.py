@@ -4,7 +4,7 @@ Sorting puts bodies that are close in space close in memory, so the contact kern
 from cache. It runs at neighbour rebuilds, allocates nothing (stable LSD radix sort into the
 workspace) and is deterministic. Member spheres stay contiguous in their body's new order.
 """
-from numba import njit
+from numba import njit, prange
 
 from .state import RADIX
 from .vec import JIT
@@ -60,24 +60,24 @@ def radix_argsort(key, n, perm, key2, perm2, count):
         shift += 16
 
 
-@njit(**JIT)
+@njit(parallel=True, **JIT)
 def _permute_rows(a, perm, n, buf):
     """``a[:n] = a[perm[:n]]`` for a 2-D array of at most 4 columns, through ``buf``."""
     cols = a.shape[1]
-    for i in range(n):
+    for i in prange(n):
         for c in range(cols):
             buf[i, c] = a[perm[i], c]
-    for i in range(n):
+    for i in prange(n):
         for c in range(cols):
             a[i, c] = buf[i, c]
 
 
-@njit(**JIT)
+@njit(parallel=True, **JIT)
 def _permute_vector(a, perm, n, buf):
     """``a[:n] = a[perm[:n]]`` for a 1-D array, through ``buf``."""
-    for i in range(n):
+    for i in prange(n):
         buf[i] = a[perm[i]]
-    for i in range(n):
+    for i in prange(n):
         a[i] = buf[i]
 
 

@@ -173,21 +173,30 @@ def execute_campaign(specs, results="results", config_dir=".", jobs=1, threads=N
     ``on_outcome(outcome_or_None)`` reports each finished task (None for a settled bed).
     """
     results = str(results)
-    todo = [s for s in specs if run_state(s, results) != DONE]
+    # slowest runs first (their step count goes as 1 / speed): the last task to start is a
+    # short one, so the workers finish together
+    todo = sorted((s for s in specs if run_state(s, results) != DONE), key=lambda s: s.speed)
     if not todo:
         return []
-    if threads is None:
-        threads = max(1, (os.cpu_count() or 1) // max(1, jobs)) if scheduler is None else 1
     beds = {}
     for s in todo:
         beds.setdefault(bed_key(s.base), s)
-    with _backend(jobs, threads, scheduler) as parallel:
+    cores = os.cpu_count() or 1
+    settle_jobs = max(1, min(jobs, len(beds))) if jobs > 0 else jobs
+    if threads is None:
+        # the cores shared out, in each phase (a campaign with one bed settles it on all)
+        settle_threads = max(1, cores // settle_jobs) if scheduler is None and jobs > 0 else 1
+        threads = max(1, cores // max(1, jobs)) if scheduler is None else 1
+    else:
+        settle_threads = threads
+    with _backend(settle_jobs, settle_threads, scheduler) as parallel:
         if on_phase:
             on_phase("settling beds", len(beds))
-        for _ in parallel(delayed(settle_worker)(s.model_dump(mode="json"), results, threads)
-                          for s in beds.values()):
+        for _ in parallel(delayed(settle_worker)(s.model_dump(mode="json"), results,
+                                                 settle_threads) for s in beds.values()):
             if on_outcome:
                 on_outcome(None)
+    with _backend(jobs, threads, scheduler) as parallel:
         if on_phase:
             on_phase("runs", len(todo))
         outcomes = []
