@@ -166,7 +166,8 @@ def measure(make, threads, steps, law="frictional", warmup=100, phases=False):
                ms_per_step=round(1e3 * seconds / steps, 3),
                cpu_ms_per_step=round(1e3 * cpu / steps, 3),
                sphere_steps_per_s=round(n_spheres * steps / seconds))
-    if scene.mesh.triangles.shape[0] > 0:
+    if scene.mesh.triangles.shape[0] > 0:  # the recorder's call, once per sample
+        sim.energy()  # (compiled or loaded from the cache before timing)
         t0 = time.perf_counter()
         sim.energy()
         row["energy_call_ms"] = round(1e3 * (time.perf_counter() - t0), 3)

@@ -135,7 +135,8 @@ class ContactList(NamedTuple):
     flags (cap,) ACTIVE | BONDED; hist (cap, N_HIST); out (cap, N_OUT) forces of the last step
     (zero in every slot that is not ACTIVE: the integrator sums pair slots without their flags);
     row (ns + 1,) CSR of slots by ``a``; tr_row (ns + 1,), tr_slot (cap,) CSR of slots by ``b``
-    (sphere pairs only).
+    (sphere pairs only; in the rebuild's history buffer, tr_slot holds the slot every saved
+    entry came from).
     """
 
     a: np.ndarray
