@@ -58,7 +58,8 @@ class Simulation:
             setCohesionOnNewContacts); see :meth:`set_cohesion_now` for the usual way.
         unp_max: plastic tensile displacement limit of non-fragile bonds [m] (< 0: unlimited;
             Yade's default 0 breaks a non-fragile bond at its first tensile yield).
-        tool_skin: Verlet distance of the sphere-tool list [m] (default: ``skin``).
+        tool_skin: Verlet distance of the sphere-tool list [m] (default: ``2 skin``, so that
+            the tool's own motion rarely rebuilds the list between sphere rebuilds).
         tool_contacts_per_triangle: Yade's rule for the tool mesh, one contact per triangle
             (a sphere on an edge shared by two triangles is pushed twice); a parity option.
             Default False: one contact per touching face, edge or vertex (DESIGN: a shared
@@ -83,10 +84,15 @@ class Simulation:
         self.always_use_moment_law = bool(always_use_moment_law)
         self.bond_new_contacts = bool(bond_new_contacts)
         self.unp_max = float(unp_max)
-        self.tool_skin = float(self.skin if tool_skin is None else tool_skin)
+        self.tool_skin = float(2.0 * self.skin if tool_skin is None else tool_skin)
         self.tool_contacts_per_triangle = bool(tool_contacts_per_triangle)
         self._energy = empty_energy(scene.n_bodies, scene.pairs.a.shape[0],
                                     scene.wall_contacts.a.shape[0], scene.tool_contacts.a.shape[0])
+        for lst in (scene.pairs, scene.wall_contacts, scene.tool_contacts):
+            # the kernels keep the output of idle slots zero; a scene saved by an older engine
+            # may hold stale rows there
+            n = int(lst.n[0])
+            lst.out[:n][(lst.flags[:n] & ACTIVE) == 0] = 0.0
 
     # --- settings -------------------------------------------------------------------------
     def settings(self):

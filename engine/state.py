@@ -132,9 +132,11 @@ class ContactList(NamedTuple):
     """Candidate contacts (a Verlet list) with their persistent history.
 
     Slots ``0 .. n[0]-1`` are used. ``a`` is a sphere; ``b`` a sphere (``a < b``) or a wall id.
-    flags (cap,) ACTIVE | BONDED; hist (cap, N_HIST); out (cap, N_OUT) forces of the last step;
+    flags (cap,) ACTIVE | BONDED; hist (cap, N_HIST); out (cap, N_OUT) forces of the last step
+    (zero in every slot that is not ACTIVE: the integrator sums pair slots without their flags);
     row (ns + 1,) CSR of slots by ``a``; tr_row (ns + 1,), tr_slot (cap,) CSR of slots by ``b``
-    (sphere pairs only).
+    (sphere pairs only; in the rebuild's history buffer, tr_slot holds the slot every saved
+    entry came from).
     """
 
     a: np.ndarray
@@ -153,6 +155,8 @@ class Workspace(NamedTuple):
 
     cell_start (max_cells + 1,), cell_items (ns,), sphere_cell (ns,), counts (ns + 1,),
     key, key2, perm, perm2, inv (max(nb, ns),), ibuf (max(nb, ns) + 1,) int64; fbuf (max(nb, ns), 4) float64;
+    (fbuf and ibuf are scratch: of the spatial sort, then the spheres' centres, radii and bodies
+    in cell order for the pair search, then the counts of the history carry-over);
     radix (RADIX + 1,) int64 digit counts of the radix sort; grid (4,) origin and cell size
     [m] of the last sphere binning, dims (3,) its cell counts; candidates (ns, width) int64
     candidate partners per sphere found by the pair search.
