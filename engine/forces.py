@@ -35,6 +35,7 @@ from .materials import (
 )
 from .state import (
     ACTIVE,
+    DYNAMIC,
     BONDED,
     E_ERASED,
     E_FRICTION,
@@ -138,6 +139,19 @@ def has_dashpots(mix, ma, mb):
 
 
 @njit(**JIT)
+def reduced_mass(bodies, ba, bb):
+    """Effective mass [kg] of a contact between bodies ``ba`` and ``bb``: the reduced mass,
+    or the dynamic body's own mass against a body that moves as prescribed (infinite mass,
+    like a wall or the tool); 0 if neither is dynamic."""
+    da = (bodies.flags[ba] & DYNAMIC) != 0
+    db = (bodies.flags[bb] & DYNAMIC) != 0
+    ma, mb = bodies.mass[ba], bodies.mass[bb]
+    if da and db:
+        return ma * mb / (ma + mb)
+    return ma if da else (mb if db else 0.0)
+
+
+@njit(**JIT)
 def history_energy(mats, mix, ma, ra, mb, rb, hist, flags, k, always_moment):
     """Energy [J] of contact ``k``'s shear spring and, where the moment law acts, its bending
     and twisting springs, as its history holds them."""
@@ -181,7 +195,7 @@ def sphere_pair_forces(bodies, spheres, mats, mix, pairs, settings, lost):
     """
     dt = settings.dt
     pos, rad, vel, mat, owner = spheres.pos, spheres.radius, spheres.vel, spheres.material, spheres.body
-    angvel, mass = bodies.angvel, bodies.mass
+    angvel = bodies.angvel
     flags, hist, out = pairs.flags, pairs.hist, pairs.out
     sa, sb = pairs.a, pairs.b
     broken = 0
@@ -218,7 +232,7 @@ def sphere_pair_forces(bodies, spheres, mats, mix, pairs, settings, lost):
         if has_dashpots(mix, mi, mj):
             v_contact = sub(sub(dv, cross(wj, scale(rj - 0.5 * un, n))),
                             cross(wi, scale(ri - 0.5 * un, n)))
-            m_eff = mass[owner[i]] * mass[owner[j]] / (mass[owner[i]] + mass[owner[j]])
+            m_eff = reduced_mass(bodies, owner[i], owner[j])
         keep, f, m, b = contact_law(mats, mix, mi, ri, mj, rj, hist, flags, k, fresh, un, n,
                                     shear_inc, orth, twist, sub(wj, wi), v_contact, m_eff,
                                     settings, lost)

@@ -154,6 +154,27 @@ def _pair_search(spheres, skin, nx, ny, nz, work, counts):
         counts[i + 1] = k
 
 
+@njit(**JIT)
+def _keep_stretched(spheres, pairs, skin, work, counts):
+    """Append to ``work.candidates`` the active contacts of the current ``pairs`` whose spheres
+    are farther apart than ``ri + rj + skin`` (bonds stretched in tension: the search cannot
+    find them, and the law, not the list, decides when a contact ends, as in Yade). Counts
+    as :func:`_pair_search` (an overflow is grown and retried by the caller)."""
+    pos, rad = spheres.pos, spheres.radius
+    cap = work.candidates.shape[1]
+    for k in range(pairs.n[0]):
+        if pairs.flags[k] & ACTIVE:
+            a, b = pairs.a[k], pairs.b[k]
+            d2 = ((pos[a, 0] - pos[b, 0]) ** 2 + (pos[a, 1] - pos[b, 1]) ** 2
+                  + (pos[a, 2] - pos[b, 2]) ** 2)
+            cut = rad[a] + rad[b] + skin
+            if not d2 < cut * cut:  # the complement of the search's test
+                j = counts[a + 1]
+                if j < cap:
+                    work.candidates[a, j] = b
+                counts[a + 1] = j + 1
+
+
 @njit(parallel=True, **JIT)
 def _pair_fill(work, row, pairs_b, n):
     """Copy the candidates found by :func:`_pair_search` into their CSR rows."""
@@ -337,6 +358,7 @@ def rebuild(bodies, spheres, walls, pairs, wall_contacts, tool_contacts, hbuf, w
     skin = settings.skin
     _pack_cells(spheres, ns, work)
     _pair_search(spheres, skin, nx, ny, nz, work, work.counts)
+    _keep_stretched(spheres, pairs, skin, work, work.counts)
     widest = 0
     for i in range(ns):
         widest = max(widest, work.counts[i + 1])

@@ -22,7 +22,8 @@ from soilbin.engine.materials import (
     mix_table,
     material_table,
 )
-from soilbin.engine.state import ACTIVE, BONDED, H_ADHESION_N, H_ADHESION_S, H_ROLL, H_SHEAR
+from soilbin.engine.state import (ACTIVE, BONDED, C_REBUILDS, H_ADHESION_N, H_ADHESION_S, H_ROLL,
+                                  H_SHEAR)
 
 E, NU, PHI, RHO = 1e7, 0.3, math.radians(30.0), 1000.0
 R = 0.01
@@ -240,3 +241,32 @@ def test_bonded_chain_holds_when_strong_and_breaks_at_the_clamp_when_weak():
               for k in range(pairs.n[0])
               if pairs.flags[k] & BONDED and pairs.flags[k] & ACTIVE}
     assert intact == {(1, 2), (2, 3), (3, 4)}  # only the clamp bond broke
+
+
+def test_a_bond_stretched_beyond_the_verlet_skin_survives_neighbour_rebuilds():
+    """A strong bond pulled apart by three skins: the neighbour search no longer finds the
+    pair, but the contact is kept (the law decides when it ends, as in Yade) and its force
+    is the spring's, kn (R1 + R2 - d), at every step."""
+    r, young = 0.01, 1e7
+    mat = Material(young, 0.3, math.radians(30), 1000.0, kind="cohfrict",
+                   normal_cohesion=1e12, shear_cohesion=1e12)
+    b = SceneBuilder()
+    m = b.add_material(mat)
+    b.add_sphere((0, 0, 0), r, m, dynamic=False)
+    b.add_sphere((2 * r - 1e-5, 0, 0), r, m, velocity=(0.05, 0, 0), dynamic=False)
+    sim = Simulation(b.build(), dt=1e-5, damping=0.0, sort_interval=0)
+    sim.run(1)
+    assert sim.set_cohesion_now() == 1
+    kn = young * r  # 2 E R1 R2 / (R1 + R2), equal spheres
+    rebuilds = sim.scene.counters[C_REBUILDS]
+    for _ in range(int(3.5 * sim.skin / (0.05 * sim.dt)) // 100):
+        sim.run(100)
+        assert sim.n_contacts()[0] == 1
+    assert sim.scene.counters[C_REBUILDS] > rebuilds + 2
+    sc = sim.scene
+    d = np.linalg.norm(sc.spheres.pos[1] - sc.spheres.pos[0])
+    assert d > 2 * r + 3 * sim.skin
+    k = np.nonzero(sc.pairs.flags[:sc.pairs.n[0]] & ACTIVE)[0][0]
+    fx = sc.pairs.out[k, 0] * (1 if sc.pairs.a[k] == 0 else -1)  # on the sphere at the origin
+    # the last force was computed before the last move of 0.05 dt
+    assert fx == pytest.approx(kn * (d - 0.05 * sim.dt - 2 * r), rel=1e-6)
