@@ -19,6 +19,16 @@ from soilbin.engine.tool_contacts import rebuild_tool_list, sphere_tool_forces, 
 PHASES = ("rebuild", "pairs", "walls", "tool", "integrate", "other")
 
 
+def _step_growing_lists(sim, energy, reach):
+    """After a rebuild overflowed: collect the pending energies, let ``sim.run(1)`` grow the
+    list and take the step; returns the new ``(energy, largest displacement, reach)``."""
+    sc = sim.scene
+    stepper.collect_energy(energy, sc.pairs, sc.wall_contacts, sc.tool_contacts, reach)
+    sim.run(1)
+    return (sim._energy, stepper._largest_displacement(sc.bodies),
+            (sc.pairs.n[0], sc.wall_contacts.n[0], sc.tool_contacts.n[0]))
+
+
 def timed_steps(sim, n_steps):
     """Advance ``sim`` by ``n_steps`` steps; returns ``{phase: seconds}`` (PHASES) and the
     total wall time. A step whose list rebuild overflows is taken by ``sim.run(1)``, which
@@ -40,12 +50,7 @@ def timed_steps(sim, n_steps):
             if rebuild(sc.bodies, sc.spheres, sc.walls, sc.pairs, sc.wall_contacts,
                        sc.tool_contacts, sc.history_buffer, sc.workspace, settings,
                        sc.counters) != OK:
-                stepper.collect_energy(energy, sc.pairs, sc.wall_contacts, sc.tool_contacts,
-                                       reach)
-                sim.run(1)
-                energy = sim._energy
-                largest = stepper._largest_displacement(sc.bodies)
-                reach = (sc.pairs.n[0], sc.wall_contacts.n[0], sc.tool_contacts.n[0])
+                energy, largest, reach = _step_growing_lists(sim, energy, reach)
                 times["rebuild"] += clock() - t0
                 step += 1
                 continue
@@ -57,12 +62,7 @@ def timed_steps(sim, n_steps):
             if rebuild_tool_list(sc.spheres, sc.mesh, sc.tool_contacts, sc.history_buffer,
                                  sc.workspace, sc.tool_bins, settings, sc.counters,
                                  largest) != OK:
-                stepper.collect_energy(energy, sc.pairs, sc.wall_contacts, sc.tool_contacts,
-                                       reach)
-                sim.run(1)
-                energy = sim._energy
-                largest = stepper._largest_displacement(sc.bodies)
-                reach = (sc.pairs.n[0], sc.wall_contacts.n[0], sc.tool_contacts.n[0])
+                energy, largest, reach = _step_growing_lists(sim, energy, reach)
                 times["tool"] += clock() - t1
                 step += 1
                 continue
