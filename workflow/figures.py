@@ -437,8 +437,11 @@ ERRORS = {"se": ("draught_se", "+-1 standard error of the mean"),
 
 
 @_styled
-def sensitivity_curve(study_ds: xr.Dataset, path=None, error="se") -> Figure:
-    """Mean draught [N] against the studied parameter's value, a line per tool.
+def sensitivity_curve(study_ds: xr.Dataset, path=None, error="se",
+                      response="draught_mean") -> Figure:
+    """Mean draught [N] (or another ``response`` of the study, e.g. ``dissipated_per_metre``
+    [J/m], drawn without error bars and wall time) against the studied parameter's value, a
+    line per tool.
 
     ``study_ds``: dims ``value`` and ``tool`` (any other dims, e.g. speed or model, give more
     lines), variables ``draught_mean`` and ``draught_std`` / ``draught_se`` [N], a numeric
@@ -451,10 +454,11 @@ def sensitivity_curve(study_ds: xr.Dataset, path=None, error="se") -> Figure:
     """
     if error not in ERRORS:
         raise ValueError(f"error: unknown {error!r}; allowed: {list(ERRORS)}")
-    _require(study_ds.data_vars, ("draught_mean",), "study dataset")
-    if "value" not in study_ds.draught_mean.dims:
-        raise ValueError(f"study dataset: draught_mean has dims {study_ds.draught_mean.dims}; "
+    _require(study_ds.data_vars, (response,), "study dataset")
+    if "value" not in study_ds[response].dims:
+        raise ValueError(f"study dataset: {response} has dims {study_ds[response].dims}; "
                          f"required: a dim 'value'")
+    draught = response == "draught_mean"
     ds = study_ds
     values = np.asarray(ds.value.values)
     labels = ds["value_label"].values if "value_label" in ds.variables else None
@@ -465,13 +469,15 @@ def sensitivity_curve(study_ds: xr.Dataset, path=None, error="se") -> Figure:
     err_var, err_text = ERRORS[error]
     if err_var not in ds:
         err_var, err_text = next(((v, t) for v, t in ERRORS.values() if v in ds), (None, ""))
-    line_dims = [d for d in ds.draught_mean.dims if d != "value"]
+    if not draught:
+        err_var = None
+    line_dims = [d for d in ds[response].dims if d != "value"]
     line_dims.sort(key=lambda d: d != "tool")
     fig, axes = _figure(1, 1, panel=(5.6, 3.6))
     ax = axes[0, 0]
     for k, at in enumerate(itertools.product(*(ds[d].values for d in line_dims))):
         sel = dict(zip(line_dims, at))
-        mean = ds.draught_mean.sel(sel).values
+        mean = ds[response].sel(sel).values
         err = ds[err_var].sel(sel).values if err_var else np.full(len(x), np.nan)
         label = " / ".join(f"{v:g} {ds[d].attrs.get('units', '')}".strip()
                            if isinstance(v, (float, np.floating)) else str(v)
@@ -483,10 +489,13 @@ def sensitivity_curve(study_ds: xr.Dataset, path=None, error="se") -> Figure:
     elif len(x) and np.all(x > 0) and x.max() / x.min() > 10:
         ax.set_xscale("log")
     ax.set_xlabel(f"{name} [{units}]" if units else name)
-    ax.set_ylabel(MEAN_DRAUGHT_LABEL)
+    units_y = ds[response].attrs.get("units")
+    short = response.replace("_", " ")
+    ax.set_ylabel(MEAN_DRAUGHT_LABEL if draught else
+                  f"{short} [{units_y}]" if units_y else short)
     ax.set_title(f"sensitivity to {name}" + (f" (error bars: {err_text})" if err_var else ""))
     handles, texts = ax.get_legend_handles_labels()
-    if "run_wall_time" in ds:
+    if draught and "run_wall_time" in ds:
         wall = ds.run_wall_time.sum([d for d in ds.run_wall_time.dims if d != "value"],
                                     min_count=1).values
         twin = ax.twinx()

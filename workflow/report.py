@@ -142,6 +142,10 @@ def _study_sections(report, ctx):
             report.figure(f"study_{name}", f"Response of the mean draught in study {name} "
                           "(error bars: standard error of the mean; twin axis: wall time)",
                           figures.sensitivity_curve, ds.swap_dims(point="value"))
+            if np.isfinite(ds.dissipated_per_metre.values).any():
+                report.figure(f"study_{name}_dissipated", f"Energy dissipated per metre of "
+                              f"travel in study {name}", figures.sensitivity_curve,
+                              ds.swap_dims(point="value"), response="dissipated_per_metre")
         effects = _tornado_table(ds)
         if effects is not None:
             report.figure(f"tornado_{name}", f"Tornado chart of study {name}", figures.tornado,

@@ -249,6 +249,23 @@ def test_sensitivity_curve_linear_and_categorical(tmp_path):
         figures.sensitivity_curve(ds, error="iqr")
 
 
+def test_sensitivity_curve_of_the_dissipated_energy(tmp_path):
+    labels = ["sphere", "5:90:5", "tetrahedron"]
+    ds = study(np.arange(3), labels=labels)
+    ds["dissipated_per_metre"] = (("value", "tool"), np.array([[200.0, 190], [290, 205],
+                                                               [330, 190]]),
+                                  dict(units="J m-1", long_name="energy dissipated per metre"))
+    path = out(tmp_path, "dissipated")
+    fig = figures.sensitivity_curve(ds, path, response="dissipated_per_metre")
+    check_png(fig, path)
+    (ax,) = fig.axes  # no wall-time axis for this response
+    assert ax.get_ylabel() == "dissipated per metre [J m-1]"
+    np.testing.assert_allclose(errorbars(ax)[0].lines[0].get_ydata(), [200, 290, 330])
+    assert len(errorbars(ax)[0].lines[2]) == 0  # no error bars
+    with pytest.raises(ValueError, match="dissipated_per_metre"):
+        figures.sensitivity_curve(study([1.0, 2.0]), response="dissipated_per_metre")
+
+
 def test_tornado_oat_and_morris(tmp_path):
     oat = pd.DataFrame(dict(factor=["friction", "young", "eta_roll"], low=[-12.0, -30.0, 1.0],
                             high=[10.0, 40.0, -2.0]))
