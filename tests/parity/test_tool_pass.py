@@ -8,18 +8,22 @@ with bonds set by setCohesionNow after the first step). The contact history of t
 bed is dropped in the engine because Yade cannot receive it (both start with fresh contacts);
 Yade gets the engine's union clump masses.
 
+The engine uses Yade's per-facet rule for the tool here (``tool_contacts_per_triangle``), so
+that the comparison is of the same model.
+
 Compared: the mean draught (``-Fx`` on the tool) over the window after the run-in, medium
-sweep within 10 % for each model, and the same ordering small < medium < large in both codes.
+sweep within 10 % for each model (the issue's bound), every pass within 2 %, and the same
+ordering small < medium < large in both codes. Measured: 0.0 to 0.4 % on all six passes.
 
 Why statistics and why 10 %: the pass is a granular flow of thousands of clumps, chaotic
 from the first collisions, so force series diverge particle by particle within a few hundred
 steps; only their means are reproducible. A mean over a short window (0.1 m, about two
 clump diameters of advance per 4 cm, i.e. a few dozen force chains building and failing in
-front of the blade) carries a sampling error of several per cent (the steady-window draught's
-coefficient of variation is ~25 % with ~10 independent samples in the window), and Yade
-counts a sphere on a shared mesh edge or vertex once per facet where the engine counts it
-once (DESIGN sec. 3; see the shared-edge case in test_contacts.py), which adds force on the
-blade's and shank's internal edges. 10 % covers these; a wrong law moves the draught by
+front of the blade) would carry a sampling error of several per cent between independent
+flows (the steady-window draught's coefficient of variation is ~25 % with ~10 independent
+samples in the window). Over these 739 steps the two flows have not yet separated much
+(round-off grows from 1e-16), hence the measured 0.4 % and the 2 % bound on every pass,
+which would catch a subtle difference of the tool contacts; a wrong law moves the draught by
 tens of per cent (e.g. the facet's reference radius 2R: x4/3 on every tool contact).
 """
 from pathlib import Path
@@ -41,7 +45,8 @@ SPEED = 2.0
 RUN_IN, WINDOW = 0.12, 0.10  # m of travel
 TOOLS = ("small", "medium", "large")
 MODELS = ("friction", "cohesion")
-TOL = 0.10
+TOL = 0.10  # the issue's bound, medium sweep
+TOL_EVERY = 0.02  # every pass (0.4 % measured)
 
 
 @pytest.fixture(scope="module")
@@ -99,6 +104,11 @@ def test_medium_sweep_mean_draught_within_10_percent(draughts, model):
     d = draughts[model, "medium"]
     assert d["yade"] > 0 and d["engine"] > 0
     assert abs(d["engine"] / d["yade"] - 1.0) < TOL, d
+
+
+def test_every_pass_within_2_percent(draughts):
+    off = {k: d["engine"] / d["yade"] - 1.0 for k, d in draughts.items()}
+    assert all(abs(v) < TOL_EVERY for v in off.values()), off
 
 
 @pytest.mark.parametrize("model", MODELS)
