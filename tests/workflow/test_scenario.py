@@ -168,7 +168,7 @@ def test_run_file_records_the_energy_balance_of_the_pass(tiny_run):
     order dt, and the -1 % of Yade's ratcheting-corrected shear kinematics, see
     tests/engine/test_energy.py)."""
     from soilbin.workflow.run import execute_run
-    from soilbin.workflow.tillage import DISSIPATED, ENERGY_SERIES, energy_attribute
+    from soilbin.workflow.pass_energy import DISSIPATED, ENERGY_SERIES, energy_attribute
 
     tmp, _, spec, _, _ = tiny_run
     path, _ = execute_run(spec, tmp / "results")
