@@ -25,6 +25,10 @@ class Extension:
     cohesive_only: bool = False  # acts on the cohesive soil model only
     off: Optional[float] = None  # the value that means "off" when the parameter is None
 
+    def acts_on(self, law: str) -> bool:
+        """Whether the extension acts on a soil model of contact law ``law``."""
+        return not self.cohesive_only or law == "cohfrict"
+
 EXTENSIONS = {e.name: e for e in (
     Extension("contact_stiffness", "base.contact.young", 5.0e4, 1.0e7, True,
               "Young's modulus of the soil contacts (Yade's young), Pa"),

@@ -35,7 +35,7 @@ def calibration_conditions(effects, extension, exp, widths, chosen=None):
     c = exp.campaign
 
     def applies(model):
-        return not extension.cohesive_only or exp.models[model].law == "cohfrict"
+        return extension.acts_on(exp.models[model].law)
 
     if chosen:
         return sorted(cond for cond in chosen if applies(cond[2]))
@@ -66,8 +66,7 @@ def _current_value(specs, extension):
     """The value the extension's parameter has in the campaign (its first run of a model the
     extension acts on; a parameter that is off has its ``off`` value); None when unknown or
     off the extension's (log) scale."""
-    spec = next((s for s in specs if not extension.cohesive_only or s.model.law == "cohfrict"),
-                None)
+    spec = next((s for s in specs if extension.acts_on(s.model.law)), None)
     try:
         value = get_path(spec.model_dump(), extension.parameter) if spec else None
     except KeyError:
