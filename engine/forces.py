@@ -93,13 +93,13 @@ def contact_law(mats, mix, ma, ra, mb, rb, hist, flags, k, fresh, un, n, shear_i
                 twist, dw, v_contact, m_eff, settings, lost):
     """Apply the law of the material pair (ma, mb) with reference radii (ra, rb) [m], then the
     pair's dashpots (:mod:`.viscous`) if its damping ratio is not 0 (:func:`has_dashpots`:
-    the callers compute the dashpots' inputs only then, and pass zeros otherwise). ``v_contact`` (3,)
-    [m/s] is the velocity of b against a at the contact point (the arms of the forces, no
-    ratcheting correction: the dashpots' work is then exact to O(dt)), ``m_eff`` [kg] the
-    contact's effective mass. The slot's plastic
-    dissipation [J] goes to ``hist[k, H_DISSIPATED]``, the energy of ruptures, erasures and
-    dashpots [J] to ``lost[k]`` (columns E_RUPTURE, E_ERASED, E_VISCOUS). Inlined into the
-    force loops: a call per contact would cost a quarter of the loop's time.
+    the callers compute the dashpots' inputs only then, and pass zeros otherwise).
+    ``v_contact`` (3,) [m/s] is the velocity of b against a at the contact point (the arms of
+    the forces, no ratcheting correction: the dashpots' work is then exact to O(dt)),
+    ``m_eff`` [kg] the contact's effective mass. The slot's plastic dissipation [J] goes to
+    ``hist[k, H_DISSIPATED]``, the energy of ruptures, erasures and dashpots [J] to
+    ``lost[k]`` (columns E_RUPTURE, E_ERASED, E_VISCOUS). Inlined into the force loops: a
+    call per contact would cost a quarter of the loop's time.
 
     Returns ``(keep, f, m, broken)``: survival, force on body a [N], moment ``m`` [N m]
     (a receives ``-m``, b ``+m``), bonds broken (0 or 1).
