@@ -13,9 +13,10 @@ from soilbin.engine import Material, SceneBuilder, Simulation
 from soilbin.engine.massprops import matrix_from_quaternion
 from soilbin.engine.materials import material_table, mix_table
 from soilbin.engine.mesh import distances_to_mesh, make_mesh
-from soilbin.engine.packing import add_clumps_for_spheres, default_templates, sphere_cloud
 from soilbin.engine.scene import remove_bodies
 from soilbin.engine.snapshot import load_scene, save_scene
+
+from beds import soft_clump_box
 
 G = 9.81
 E, R, RHO = 1e7, 0.01, 2600.0
@@ -239,16 +240,7 @@ RHO_SOIL = 2600.0
 @pytest.fixture(scope="module")
 def small_bed():
     """300 soft clumps (r <= 4 mm, E = 1e5 Pa) settled in a 120 x 60 mm box, 25 mm deep."""
-    rng = np.random.default_rng(3)
-    r = 0.004
-    lo, hi = np.zeros(3), np.array([0.12, 0.06, 0.3])
-    centers, radii = sphere_cloud(300, 0.7 * r, r, lo, hi, rng)
-    b = SceneBuilder()
-    m = b.add_material(Material(1e5, 0.3, math.radians(30), RHO_SOIL))
-    b.add_box(lo, hi, m)
-    add_clumps_for_spheres(b, centers, radii, m, RHO_SOIL, default_templates(), (0.2, 0.5, 0.3),
-                           rng)
-    scene = b.build()
+    scene, _ = soft_clump_box((0.12, 0.06, 0.3), seed=3, density=RHO_SOIL)
     sim = Simulation(scene, gravity=(0, 0, -G), damping=0.8)
     sim.run(15_000)
     return scene

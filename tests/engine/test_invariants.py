@@ -4,8 +4,10 @@ import numpy as np
 import pytest
 
 from soilbin.engine import Material, SceneBuilder, Simulation
-from soilbin.engine.packing import add_clumps_for_spheres, default_templates, sphere_cloud
+from soilbin.engine.packing import sphere_cloud
 from soilbin.engine.state import ACTIVE
+
+from beds import soft_clump_box
 
 E = 1e7
 RHO = 2600.0
@@ -72,15 +74,7 @@ def settling_box(threads):
     """300 clumps (pairs, triangles, tetrahedra) thrown at the floor of a box: a soft material
     (E = 1e5 Pa, dt = 29 us) so that 2000 steps (59 ms) compact a heap of some 300 pair and
     150 wall contacts, with ~100 neighbour rebuilds and spatial sorts on the way."""
-    rng = np.random.default_rng(7)
-    r = 0.004
-    lo, hi = np.zeros(3), np.array([0.08, 0.08, 0.3])
-    centers, radii = sphere_cloud(300, 0.7 * r, r, lo, hi, rng)
-    b = SceneBuilder()
-    m = b.add_material(Material(1e5, 0.3, np.radians(30), RHO))
-    b.add_box(lo, hi, m)
-    add_clumps_for_spheres(b, centers, radii, m, RHO, default_templates(), (0.2, 0.5, 0.3), rng)
-    scene = b.build()
+    scene, rng = soft_clump_box((0.08, 0.08, 0.3), seed=7, density=RHO)
     scene.bodies.vel[:] = rng.normal(0.0, 0.1, scene.bodies.vel.shape) + (0.0, 0.0, -1.0)
     scene.spheres.vel[:] = scene.bodies.vel[scene.spheres.body]
     return scene, Simulation(scene, gravity=(0, 0, -9.81), damping=0.5, threads=threads)
