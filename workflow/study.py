@@ -15,18 +15,13 @@ import numpy as np
 import xarray as xr
 
 from .campaign import DONE, run_state
-from .campaign_data import batch_mean_se
+from .campaign_data import SCALARS, batch_mean_se
 from .config import Study, resolve_run
 from .run import run_path
 
-RESPONSES = dict(
-    draught_mean=("N", "steady-window mean draught"),
-    draught_std=("N", "steady-window standard deviation of the draught"),
-    draught_se=("N", "standard error of the steady-window mean (batch means)"),
-    work_per_metre=("J m-1", "work done by the tool per metre of travel"),
-    dissipated_per_metre=("J m-1", "energy dissipated per metre of travel (friction, bond "
-                                   "rupture, erased springs, dashpots)"),
-)
+# (units, long name) of the responses: the campaign dataset's definitions
+RESPONSES = {k: SCALARS[k] for k in ("draught_mean", "draught_std", "draught_se",
+                                     "work_per_metre", "dissipated_per_metre")}
 COSTS = dict(dt=("s", "time step"), steps=("1", "time steps of the pass"),
              wall_time=("s", "wall time of the pass"),
              bed_wall_time=("s", "wall time of settling the point's bed"),
