@@ -2,8 +2,10 @@
 
 Each slot computes its geometry (Yade's Ig2_Sphere_Sphere_ScGeom(6D) /
 Ig2_Facet_Sphere_ScGeom(6D)), applies the contact law of its material pair and writes its
-force and torques to ``out``; nothing is accumulated here, so the loops are race-free and the
-per-body sums (in the integrator) happen in a fixed order whatever the thread count.
+force and torques to ``out``, and the pair pass sums the loads of each sphere's own row (the
+slots where it is a) too; every write has one owner, so the loops are race-free, and the
+per-body sums (in the integrator) run in an order fixed by the lists whatever the thread
+count.
 
 Contact life cycle (Yade's): a pair becomes a contact when the overlap ``un >= 0``; the law
 decides when it ends (CundallStrack: as soon as ``un < 0``; CohesionMoment: see
@@ -49,6 +51,7 @@ from .state import (
     H_VISCOUS_N,
     N_HIST,
     O_FORCE,
+    O_PAIR_TORQUE_B,
     O_TORQUE_A,
     O_TORQUE_B,
 )
@@ -191,57 +194,72 @@ def sphere_pair_forces(bodies, spheres, mats, mix, pairs, settings, lost):
     ``lost`` (capacity, N_SLOT_ENERGY) [J] accumulates each slot's ruptures, erasures and the
     dissipation of its contacts that ended.
 
+    The rows of the list (the slots where a sphere is a) run in parallel. Each sums the loads
+    of its slots on its sphere a into ``spheres.pair_load``, in slot order, and leaves every
+    active slot's force on a and torque on b in ``out`` for the integrator's gather on b.
+
     Returns ``(bonds_broken, bonds_created)`` in this step.
     """
     dt = settings.dt
     pos, rad, vel, mat, owner = spheres.pos, spheres.radius, spheres.vel, spheres.material, spheres.body
-    angvel = bodies.angvel
-    flags, hist, out = pairs.flags, pairs.hist, pairs.out
-    sa, sb = pairs.a, pairs.b
+    angvel, load = bodies.angvel, spheres.pair_load
+    flags, hist, out, row = pairs.flags, pairs.hist, pairs.out, pairs.row
+    sb = pairs.b
     broken = 0
     created = 0
-    for k in prange(pairs.n[0]):
-        i = sa[k]
-        j = sb[k]
-        d = sub(load3(pos, j), load3(pos, i))
-        dist2 = dot(d, d)
+    for i in prange(rad.shape[0]):
+        f_i = (0.0, 0.0, 0.0)
+        t_i = (0.0, 0.0, 0.0)
+        xi = load3(pos, i)
         ri = rad[i]
-        rj = rad[j]
-        fresh = (flags[k] & ACTIVE) == 0
-        if fresh and dist2 > (ri + rj) * (ri + rj):
-            continue
-        mi = mat[i]
-        mj = mat[j]
-        if fresh:
-            open_contact(hist, flags, k)
-            if settings.bond_new_contacts:
-                created += bond_contact(mats, mix, mi, ri, mj, rj, hist, flags, k)
-        dist = math.sqrt(dist2)
-        un = ri + rj - dist
-        n = scale(1.0 / dist, d)
-        wi = load3(angvel, owner[i])
-        wj = load3(angvel, owner[j])
-        orth, twist = frame_motion(hist, k, fresh, n, add(wi, wj), dt)
-        # incident velocity with Yade's avoidGranularRatcheting correction
-        alpha = (ri + rj) / (ri + rj - un)
-        dv = sub(load3(vel, j), load3(vel, i))
-        v_rel = sub(sub(scale(alpha, dv), cross(wj, scale(rj, n))), cross(wi, scale(ri, n)))
-        shear_inc = scale(dt, sub(v_rel, scale(dot(n, v_rel), n)))
-        v_contact = (0.0, 0.0, 0.0)
-        m_eff = 0.0
-        if has_dashpots(mix, mi, mj):
-            v_contact = sub(sub(dv, cross(wj, scale(rj - 0.5 * un, n))),
-                            cross(wi, scale(ri - 0.5 * un, n)))
-            m_eff = reduced_mass(bodies, owner[i], owner[j])
-        keep, f, m, b = contact_law(mats, mix, mi, ri, mj, rj, hist, flags, k, fresh, un, n,
-                                    shear_inc, orth, twist, sub(wj, wi), v_contact, m_eff,
-                                    settings, lost)
-        broken += b
-        if not keep:
-            end_contact(hist, flags, out, lost, k)
-            continue
-        nf = cross(n, f)
-        _store_out(out, k, f, sub(scale(ri - 0.5 * un, nf), m), add(scale(rj - 0.5 * un, nf), m))
+        for k in range(row[i], row[i + 1]):
+            j = sb[k]
+            d = sub(load3(pos, j), xi)
+            dist2 = dot(d, d)
+            rj = rad[j]
+            fresh = (flags[k] & ACTIVE) == 0
+            if fresh and dist2 > (ri + rj) * (ri + rj):
+                continue
+            mi = mat[i]
+            mj = mat[j]
+            if fresh:
+                open_contact(hist, flags, k)
+                if settings.bond_new_contacts:
+                    created += bond_contact(mats, mix, mi, ri, mj, rj, hist, flags, k)
+            dist = math.sqrt(dist2)
+            un = ri + rj - dist
+            n = scale(1.0 / dist, d)
+            wi = load3(angvel, owner[i])
+            wj = load3(angvel, owner[j])
+            orth, twist = frame_motion(hist, k, fresh, n, add(wi, wj), dt)
+            # incident velocity with Yade's avoidGranularRatcheting correction
+            alpha = (ri + rj) / (ri + rj - un)
+            dv = sub(load3(vel, j), load3(vel, i))
+            v_rel = sub(sub(scale(alpha, dv), cross(wj, scale(rj, n))), cross(wi, scale(ri, n)))
+            shear_inc = scale(dt, sub(v_rel, scale(dot(n, v_rel), n)))
+            v_contact = (0.0, 0.0, 0.0)
+            m_eff = 0.0
+            if has_dashpots(mix, mi, mj):
+                v_contact = sub(sub(dv, cross(wj, scale(rj - 0.5 * un, n))),
+                                cross(wi, scale(ri - 0.5 * un, n)))
+                m_eff = reduced_mass(bodies, owner[i], owner[j])
+            keep, f, m, b = contact_law(mats, mix, mi, ri, mj, rj, hist, flags, k, fresh, un, n,
+                                        shear_inc, orth, twist, sub(wj, wi), v_contact, m_eff,
+                                        settings, lost)
+            broken += b
+            if not keep:
+                end_contact(hist, flags, out, lost, k)
+                continue
+            nf = cross(n, f)
+            f_i = add(f_i, f)
+            t_i = add(t_i, sub(scale(ri - 0.5 * un, nf), m))
+            t_j = add(scale(rj - 0.5 * un, nf), m)
+            for c in range(3):
+                out[k, O_FORCE + c] = f[c]
+                out[k, O_PAIR_TORQUE_B + c] = t_j[c]
+        for c in range(3):
+            load[i, c] = f_i[c]
+            load[i, 3 + c] = t_i[c]
     return broken, created
 
 

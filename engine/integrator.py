@@ -1,8 +1,10 @@
 """Yade's NewtonIntegrator: leapfrog with Cundall local damping, rigid clumps.
 
 One parallel pass over bodies does, per body and in a fixed order:
-1. the sum of its member spheres' contact forces and torques (CSR gathers, so the sum order
-   does not depend on the thread count): ``F = sum f_s``, ``T = sum t_s + (x_s - x_b) x f_s``;
+1. the sum of its member spheres' contact forces and torques (each sphere's own pair row
+   summed by the force pass, then CSR gathers, so the sum order does not depend on the
+   thread count):
+   ``F = sum f_s``, ``T = sum t_s + (x_s - x_b) x f_s``;
 2. the translation ``v += dt a`` with ``a = F/m + g`` damped per component
    (``a_i *= 1 - lambda sign(a_i (v_i + a_i dt/2))``, gravity damped when ``damp_gravity``);
 3. the rotation: for spherical bodies ``w += dt T/I`` damped likewise, ``q <- dq(w dt) q``;
@@ -19,7 +21,7 @@ import math
 
 from numba import njit, prange
 
-from .state import ACTIVE, ASPHERICAL, DYNAMIC, O_FORCE, O_TORQUE_A, O_TORQUE_B
+from .state import ACTIVE, ASPHERICAL, DYNAMIC, O_FORCE, O_PAIR_TORQUE_B, O_TORQUE_A
 from .vec import (
     JIT,
     add,
@@ -48,18 +50,19 @@ def _add_slot(out, k, sign, torque_col, f, t):
 
 
 @njit(**JIT)
-def sphere_force(s, pairs, wall_contacts, tool_contacts):
+def sphere_force(s, spheres, pairs, wall_contacts, tool_contacts):
     """Total contact force and torque ``(f, t)`` on sphere ``s`` from the last force pass:
-    slots where ``s`` is a, slots where it is b (force reversed), its wall and tool slots.
+    the sum of the pair slots where ``s`` is a (summed by the force pass), the pair slots
+    where it is b (force reversed), its wall and tool slots, in this order.
 
-    Pair slots are summed whatever their flags: an inactive slot's output is zero, and adding
-    a zero leaves the bits of the sums unchanged (they start at +0 and so are never -0)."""
-    f = (0.0, 0.0, 0.0)
-    t = (0.0, 0.0, 0.0)
-    for k in range(pairs.row[s], pairs.row[s + 1]):
-        f, t = _add_slot(pairs.out, k, 1.0, O_TORQUE_A, f, t)
+    Pair slots where ``s`` is b are summed whatever their flags: an inactive slot's output is
+    zero, and adding a zero leaves the bits of the sums unchanged (they start at +0 and so
+    are never -0)."""
+    load = spheres.pair_load
+    f = (load[s, 0], load[s, 1], load[s, 2])
+    t = (load[s, 3], load[s, 4], load[s, 5])
     for q in range(pairs.tr_row[s], pairs.tr_row[s + 1]):
-        f, t = _add_slot(pairs.out, pairs.tr_slot[q], -1.0, O_TORQUE_B, f, t)
+        f, t = _add_slot(pairs.out, pairs.tr_slot[q], -1.0, O_PAIR_TORQUE_B, f, t)
     for k in range(wall_contacts.row[s], wall_contacts.row[s + 1]):
         if wall_contacts.flags[k] & ACTIVE:
             f, t = _add_slot(wall_contacts.out, k, 1.0, O_TORQUE_A, f, t)
@@ -168,7 +171,7 @@ def integrate(bodies, spheres, pairs, wall_contacts, tool_contacts, settings, da
         first = first_all[b]
         last = first + count_all[b]
         for s in range(first, last):
-            fs, ts = sphere_force(s, pairs, wall_contacts, tool_contacts)
+            fs, ts = sphere_force(s, spheres, pairs, wall_contacts, tool_contacts)
             f = add(f, fs)
             t = add(add(t, ts), cross(sub(load3(spos, s), xb), fs))
         store3(force, b, f)

@@ -22,6 +22,7 @@ from .state import (
     C_NEED_REBUILD,
     DYNAMIC,
     N_COUNTERS,
+    N_PAIR_OUT,
     Bodies,
     ContactList,
     Spheres,
@@ -213,7 +214,7 @@ class SceneBuilder:
             body=body_of, radius=np.concatenate([b["radii"] for b in self._bodies]).reshape(ns),
             offset=offsets, pos=pos, vel=vel, pos_ref=pos.copy(),
             material=np.repeat(np.array([b["material"] for b in self._bodies], np.int64), counts),
-            ident=np.arange(ns, dtype=np.int64),
+            ident=np.arange(ns, dtype=np.int64), pair_load=np.zeros((ns, 6)),
         )
         nw = len(self._walls)
         walls = Walls(
@@ -229,7 +230,7 @@ class SceneBuilder:
         mesh = self._mesh if self._mesh is not None else empty_mesh()
         return Scene(
             bodies=bodies, spheres=spheres, walls=walls, materials=mats, mix=mix_table(mats),
-            mesh=mesh, pairs=empty_contacts(capacity, ns),
+            mesh=mesh, pairs=empty_contacts(capacity, ns, N_PAIR_OUT),
             wall_contacts=empty_contacts(ns + 16, ns), tool_contacts=empty_contacts(256, ns),
             history_buffer=empty_contacts(capacity, ns),
             workspace=empty_workspace(nb, ns, max_cells),
@@ -275,7 +276,7 @@ def remove_bodies(scene: Scene, remove) -> Scene:
         if b_is_sphere:
             bb = new_sphere[bb]
             ok &= bb >= 0
-        new = empty_contacts(lst.a.shape[0], ns)
+        new = empty_contacts(lst.a.shape[0], ns, lst.out.shape[1])
         m = int(ok.sum())
         new.a[:m], new.b[:m] = a[ok], bb[ok]
         new.flags[:m], new.hist[:m], new.out[:m] = lst.flags[:n][ok], lst.hist[:n][ok], lst.out[:n][ok]

@@ -35,11 +35,14 @@ H_DISSIPATED = 15  # plastic dissipation not yet in the energy totals [J] (0 bet
 H_VISCOUS_N = 16  # normal force of the dashpot in the last step [N] (compressive positive)
 N_HIST = 17
 
-# columns of the per-step contact output
-O_FORCE = 0  # force on sphere a [N]
+# columns of the per-step contact output of the wall and tool lists
+O_FORCE = 0  # force on sphere a [N] (also the first columns of the pair list's output)
 O_TORQUE_A = 3  # torque on sphere a [N m]
 O_TORQUE_B = 6  # torque on b [N m]
 N_OUT = 9
+# columns of the pair list's output (the loads on a are summed by the force pass itself)
+O_PAIR_TORQUE_B = 3  # torque on b [N m]
+N_PAIR_OUT = 6
 
 # counters
 C_ITER = 0  # steps taken
@@ -104,7 +107,9 @@ class Spheres(NamedTuple):
     body (ns,) owning body; radius (ns,) [m]; offset (ns, 3) [m] position in the body frame;
     pos (ns, 3) [m] world position; vel (ns, 3) [m/s] velocity of the material point at the
     centre (body velocity plus w x arm); pos_ref (ns, 3) [m] position at the last rebuild;
-    material (ns,) row of the material table; ident (ns,) original id.
+    material (ns,) row of the material table; ident (ns,) original id; pair_load (ns, 6)
+    force [N] and torque [N m] on the sphere from the pair slots of its own row (where it is
+    a) in the last force pass (the integrator adds the slots where it is b).
     """
 
     body: np.ndarray
@@ -115,6 +120,7 @@ class Spheres(NamedTuple):
     pos_ref: np.ndarray
     material: np.ndarray
     ident: np.ndarray
+    pair_load: np.ndarray
 
 
 class Walls(NamedTuple):
@@ -131,12 +137,12 @@ class Walls(NamedTuple):
 class ContactList(NamedTuple):
     """Candidate contacts (a Verlet list) with their persistent history.
 
-    Slots ``0 .. n[0]-1`` are used. ``a`` is a sphere; ``b`` a sphere (``a < b``) or a wall id.
-    flags (cap,) ACTIVE | BONDED; hist (cap, N_HIST); out (cap, N_OUT) forces of the last step
-    (zero in every slot that is not ACTIVE: the integrator sums pair slots without their flags);
-    row (ns + 1,) CSR of slots by ``a``; tr_row (ns + 1,), tr_slot (cap,) CSR of slots by ``b``
-    (sphere pairs only; in the rebuild's history buffer, tr_slot holds the slot every saved
-    entry came from).
+    Slots ``0 .. n[0]-1`` are used. ``a`` is a sphere; ``b`` a sphere, a wall or a triangle.
+    flags (cap,) ACTIVE | BONDED; hist (cap, N_HIST); out forces of the last step, zero in
+    every slot that is not ACTIVE: (cap, N_OUT) columns O_* for walls and the tool, (cap,
+    N_PAIR_OUT) columns O_FORCE, O_PAIR_TORQUE_B for sphere pairs; row (ns + 1,) CSR of slots
+    by ``a``; tr_row (ns + 1,), tr_slot (cap,) CSR of slots by ``b`` (sphere pairs only; in
+    the rebuild's history buffer, tr_slot holds the slot every saved entry came from).
     """
 
     a: np.ndarray
@@ -246,15 +252,16 @@ def empty_energy(n_bodies, pair_capacity, wall_capacity, tool_capacity):
                   tool=np.zeros((tool_capacity, N_SLOT_ENERGY)), bodies=np.zeros(n_bodies))
 
 
-def empty_contacts(capacity, n_spheres):
-    """A :class:`ContactList` able to hold ``capacity`` slots."""
+def empty_contacts(capacity, n_spheres, out_width=N_OUT):
+    """A :class:`ContactList` able to hold ``capacity`` slots (``out_width``: N_OUT, or
+    N_PAIR_OUT for the sphere-pair list)."""
     capacity = max(int(capacity), 16)
     return ContactList(
         a=np.zeros(capacity, np.int64),
         b=np.zeros(capacity, np.int64),
         flags=np.zeros(capacity, np.int64),
         hist=np.zeros((capacity, N_HIST)),
-        out=np.zeros((capacity, N_OUT)),
+        out=np.zeros((capacity, out_width)),
         row=np.zeros(n_spheres + 1, np.int64),
         tr_row=np.zeros(n_spheres + 1, np.int64),
         tr_slot=np.zeros(capacity, np.int64),
@@ -264,7 +271,7 @@ def empty_contacts(capacity, n_spheres):
 
 def grown_contacts(old, capacity):
     """A copy of ``old`` with room for ``capacity`` slots (used slots preserved)."""
-    new = empty_contacts(capacity, old.row.shape[0] - 1)
+    new = empty_contacts(capacity, old.row.shape[0] - 1, old.out.shape[1])
     n = int(old.n[0])
     for name in ("a", "b", "flags", "hist", "out", "tr_slot"):
         getattr(new, name)[:n] = getattr(old, name)[:n]

@@ -112,7 +112,7 @@ def test_contact_list_growth_keeps_history():
     from soilbin.engine.state import empty_contacts
 
     def larger(old, capacity):  # a copy with more slots, independent of the engine's growth
-        new = empty_contacts(capacity, old.row.shape[0] - 1)
+        new = empty_contacts(capacity, old.row.shape[0] - 1, old.out.shape[1])
         n = int(old.n[0])
         for name in ("a", "b", "flags", "hist", "out", "tr_slot"):
             getattr(new, name)[:n] = getattr(old, name)[:n]
