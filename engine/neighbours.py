@@ -5,8 +5,9 @@ one. It optionally reorders particles in Morton order, bins spheres into cells o
 ``>= 2 r_max + skin``, lists every pair of spheres of different bodies closer than
 ``r_a + r_b + skin`` once (in the CSR row of the sphere whose half-stencil search found it,
 so ``a`` may be larger than ``b``), lists sphere-wall pairs closer than
-``r + skin``, and carries the history of every active contact over to its new slot. The
-lists are built by a per-sphere search into a buffer, a prefix sum and a copy, so that slots
+``r + skin``, and carries the history of every active contact over to its new slot (found
+through the rows of the old list, which a copy keeps; after a spatial sort, through a
+counting sort of the old list by the spheres' new names). The lists are built by a per-sphere search into a buffer, a prefix sum and a copy, so that slots
 are deterministic whatever the thread count; overflow is reported, never raised, and the
 caller grows the lists.
 """
@@ -154,25 +155,28 @@ def _pair_search(spheres, skin, nx, ny, nz, work, counts):
         counts[i + 1] = k
 
 
-@njit(**JIT)
+@njit(parallel=True, **JIT)
 def _keep_stretched(spheres, pairs, skin, work, counts):
     """Append to ``work.candidates`` the active contacts of the current ``pairs`` whose spheres
     are farther apart than ``ri + rj + skin`` (bonds stretched in tension: the search cannot
     find them, and the law, not the list, decides when a contact ends, as in Yade). Counts
-    as :func:`_pair_search` (an overflow is grown and retried by the caller)."""
+    as :func:`_pair_search` (an overflow is grown and retried by the caller). The rows of
+    ``pairs`` group its slots by ``a`` (a spatial sort renames ``a`` but keeps the groups), so
+    the rows run in parallel, each appending to the candidates of its own sphere."""
     pos, rad = spheres.pos, spheres.radius
     cap = work.candidates.shape[1]
-    for k in range(pairs.n[0]):
-        if pairs.flags[k] & ACTIVE:
-            a, b = pairs.a[k], pairs.b[k]
-            d2 = ((pos[a, 0] - pos[b, 0]) ** 2 + (pos[a, 1] - pos[b, 1]) ** 2
-                  + (pos[a, 2] - pos[b, 2]) ** 2)
-            cut = rad[a] + rad[b] + skin
-            if not d2 < cut * cut:  # the complement of the search's test
-                j = counts[a + 1]
-                if j < cap:
-                    work.candidates[a, j] = b
-                counts[a + 1] = j + 1
+    for r in prange(pairs.row.shape[0] - 1):
+        for k in range(pairs.row[r], pairs.row[r + 1]):
+            if pairs.flags[k] & ACTIVE:
+                a, b = pairs.a[k], pairs.b[k]
+                d2 = ((pos[a, 0] - pos[b, 0]) ** 2 + (pos[a, 1] - pos[b, 1]) ** 2
+                      + (pos[a, 2] - pos[b, 2]) ** 2)
+                cut = rad[a] + rad[b] + skin
+                if not d2 < cut * cut:  # the complement of the search's test
+                    j = counts[a + 1]
+                    if j < cap:
+                        work.candidates[a, j] = b
+                    counts[a + 1] = j + 1
 
 
 @njit(parallel=True, **JIT)
@@ -301,6 +305,60 @@ def restore_history(lst, hbuf, n_keys, symmetric):
                     break
 
 
+@njit(parallel=True, **JIT)
+def copy_pair_list(pairs, hbuf, ns):
+    """Copy the pair list into ``hbuf`` slot for slot (its rows, pairs, flags, and the history
+    of active slots), for :func:`restore_pair_history`; ``hbuf.n[0]`` gets the number of
+    active slots. Needs rows by ``a``, which every rebuild leaves (no spatial sort since)."""
+    n = pairs.n[0]
+    row, b, flags, hist = pairs.row, pairs.b, pairs.flags, pairs.hist
+    saved_row, saved_b, saved_flags, saved_hist = hbuf.row, hbuf.b, hbuf.flags, hbuf.hist
+    saved_row[:ns + 1] = row[:ns + 1]
+    saved_b[:n] = b[:n]
+    saved_flags[:n] = flags[:n]
+    active = 0
+    for k in prange(n):
+        if flags[k] & ACTIVE:
+            active += 1
+            for c in range(N_HIST):
+                saved_hist[k, c] = hist[k, c]
+    hbuf.n[0] = active
+
+
+@njit(**JIT)
+def _find_active(hbuf, i, j):
+    """Slot of the active pair (i, j) in row ``i`` of the copied list, or -1."""
+    for q in range(hbuf.row[i], hbuf.row[i + 1]):
+        if hbuf.b[q] == j and hbuf.flags[q] & ACTIVE:
+            return q
+    return -1
+
+
+@njit(parallel=True, **JIT)
+def restore_pair_history(pairs, hbuf, ns):
+    """Give every new slot of ``pairs`` (rows by ``a``) the history its pair had in the list
+    copied by :func:`copy_pair_list`, where it was (a, b) in row a or (b, a) in row b (then
+    with the vector columns' signs flipped, as the two bodies swap roles), or none."""
+    row, a, b, flags, hist, out = pairs.row, pairs.a, pairs.b, pairs.flags, pairs.hist, pairs.out
+    for i in prange(ns):
+        for k in range(row[i], row[i + 1]):
+            a[k] = i
+            flags[k] = 0
+            for c in range(out.shape[1]):  # zero unless the contact is live (see ContactList)
+                out[k, c] = 0.0
+            q = _find_active(hbuf, i, b[k])
+            sign = 1.0
+            if q < 0:
+                q = _find_active(hbuf, b[k], i)
+                sign = -1.0
+            if q >= 0:
+                flags[k] = hbuf.flags[q]
+                for c in range(H_VECTOR_END):
+                    hist[k, c] = sign * hbuf.hist[q, c]
+                for c in range(H_VECTOR_END, N_HIST):
+                    hist[k, c] = hbuf.hist[q, c]
+
+
 @njit(**JIT)
 def history_lost(lst, hbuf):
     """Number of saved active contacts that found no slot in the new list (must be 0)."""
@@ -329,16 +387,26 @@ def _transpose(pairs, ns, counts):
         counts[b] += 1
 
 
+@njit(parallel=True, **JIT)
+def _reset_displacements(bodies, spheres):
+    """Positions at this rebuild become the reference of the displacement check."""
+    for s in prange(spheres.radius.shape[0]):
+        for c in range(3):
+            spheres.pos_ref[s, c] = spheres.pos[s, c]
+    for b in prange(bodies.mass.shape[0]):
+        bodies.disp[b] = 0.0
+
+
 @njit(**JIT)
 def rebuild(bodies, spheres, walls, pairs, wall_contacts, tool_contacts, hbuf, work, settings,
             counters):
     """Rebuild the sphere-pair and sphere-wall Verlet lists (and sort spatially when due;
     the sphere-tool list is then remapped and must be rebuilt next). Returns a status code."""
     ns = spheres.radius.shape[0]
-    nb = bodies.mass.shape[0]
     max_cells = work.cell_start.shape[0] - 1
     lo, h, nx, ny, nz = _grid(spheres.pos, ns, settings.cell_size, max_cells)
-    if settings.sort_interval > 0 and counters[C_REBUILDS] % settings.sort_interval == 0:
+    sort = settings.sort_interval > 0 and counters[C_REBUILDS] % settings.sort_interval == 0
+    if sort:
         spatial_sort(bodies, spheres, lo, h, work)
         inv = work.inv
         for k in range(pairs.n[0]):
@@ -376,13 +444,20 @@ def rebuild(bodies, spheres, walls, pairs, wall_contacts, tool_contacts, hbuf, w
     if n_walls > wall_contacts.a.shape[0]:
         counters[C_REQUIRED] = n_walls
         return WALL_OVERFLOW
-    # sphere pairs: save history, fill, restore
-    save_history(pairs, hbuf, ns, True, work.ibuf)
+    # sphere pairs: save history, fill, restore (slot for slot through the old rows, or, after
+    # a sort has renamed the spheres, by a counting sort on the new names)
+    if sort:
+        save_history(pairs, hbuf, ns, True, work.ibuf)
+    else:
+        copy_pair_list(pairs, hbuf, ns)
     for i in range(ns + 1):
         pairs.row[i] = work.counts[i]
     pairs.n[0] = n_pairs
     _pair_fill(work, pairs.row, pairs.b, ns)
-    restore_history(pairs, hbuf, ns, True)
+    if sort:
+        restore_history(pairs, hbuf, ns, True)
+    else:
+        restore_pair_history(pairs, hbuf, ns)
     lost = history_lost(pairs, hbuf)
     _transpose(pairs, ns, work.ibuf)
     # sphere-wall pairs
@@ -393,11 +468,7 @@ def rebuild(bodies, spheres, walls, pairs, wall_contacts, tool_contacts, hbuf, w
     lost += history_lost(wall_contacts, hbuf)
     if lost != 0:
         raise RuntimeError("neighbour rebuild lost active contacts (skin too small?)")
-    for s in range(ns):
-        for c in range(3):
-            spheres.pos_ref[s, c] = spheres.pos[s, c]
-    for b in range(nb):
-        bodies.disp[b] = 0.0
+    _reset_displacements(bodies, spheres)
     counters[C_REBUILDS] += 1
     counters[C_NEED_REBUILD] = 0
     counters[C_NEED_TOOL_REBUILD] = 1

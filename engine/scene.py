@@ -277,9 +277,11 @@ def remove_bodies(scene: Scene, remove) -> Scene:
             bb = new_sphere[bb]
             ok &= bb >= 0
         new = empty_contacts(lst.a.shape[0], ns, lst.out.shape[1])
-        m = int(ok.sum())
-        new.a[:m], new.b[:m] = a[ok], bb[ok]
-        new.flags[:m], new.hist[:m], new.out[:m] = lst.flags[:n][ok], lst.hist[:n][ok], lst.out[:n][ok]
+        order = np.flatnonzero(ok)[np.argsort(a[ok], kind="stable")]  # rows by a, as rebuilds leave them
+        m = order.size
+        new.a[:m], new.b[:m] = a[order], bb[order]
+        new.flags[:m], new.hist[:m], new.out[:m] = lst.flags[:n][order], lst.hist[:n][order], lst.out[:n][order]
+        new.row[:] = np.searchsorted(new.a[:m], np.arange(ns + 1))
         new.n[0] = m
         return new
 
