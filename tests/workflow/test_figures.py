@@ -30,7 +30,8 @@ def check_png(fig, path):
         img.load()
         assert img.format == "PNG"
         w, h = fig.get_size_inches() * figures.DPI
-        assert img.size == (round(w), round(h))
+        # matplotlib may truncate a size a hair below an integer: allow one pixel
+        assert abs(img.size[0] - w) < 1 and abs(img.size[1] - h) < 1
 
 
 def out(tmp_path, name):
