@@ -163,19 +163,22 @@ def _keep_stretched(spheres, pairs, skin, work, counts):
     as :func:`_pair_search` (an overflow is grown and retried by the caller). The rows of
     ``pairs`` group its slots by ``a`` (a spatial sort renames ``a`` but keeps the groups), so
     the rows run in parallel, each appending to the candidates of its own sphere."""
+    # (arrays are taken out of the tuples before the parallel loop: numba loses writes made
+    # through a tuple's attribute inside prange)
     pos, rad = spheres.pos, spheres.radius
-    cap = work.candidates.shape[1]
-    for r in prange(pairs.row.shape[0] - 1):
-        for k in range(pairs.row[r], pairs.row[r + 1]):
-            if pairs.flags[k] & ACTIVE:
-                a, b = pairs.a[k], pairs.b[k]
+    row, sa, sb, flags, candidates = pairs.row, pairs.a, pairs.b, pairs.flags, work.candidates
+    cap = candidates.shape[1]
+    for r in prange(row.shape[0] - 1):
+        for k in range(row[r], row[r + 1]):
+            if flags[k] & ACTIVE:
+                a, b = sa[k], sb[k]
                 d2 = ((pos[a, 0] - pos[b, 0]) ** 2 + (pos[a, 1] - pos[b, 1]) ** 2
                       + (pos[a, 2] - pos[b, 2]) ** 2)
                 cut = rad[a] + rad[b] + skin
                 if not d2 < cut * cut:  # the complement of the search's test
                     j = counts[a + 1]
                     if j < cap:
-                        work.candidates[a, j] = b
+                        candidates[a, j] = b
                     counts[a + 1] = j + 1
 
 
@@ -311,7 +314,7 @@ def copy_pair_list(pairs, hbuf, ns):
     of active slots), for :func:`restore_pair_history`; ``hbuf.n[0]`` gets the number of
     active slots. Needs rows by ``a``, which every rebuild leaves (no spatial sort since)."""
     n = pairs.n[0]
-    row, b, flags, hist = pairs.row, pairs.b, pairs.flags, pairs.hist
+    row, b, flags, hist = pairs.row, pairs.b, pairs.flags, pairs.hist  # (see _keep_stretched)
     saved_row, saved_b, saved_flags, saved_hist = hbuf.row, hbuf.b, hbuf.flags, hbuf.hist
     saved_row[:ns + 1] = row[:ns + 1]
     saved_b[:n] = b[:n]
@@ -390,11 +393,12 @@ def _transpose(pairs, ns, counts):
 @njit(parallel=True, **JIT)
 def _reset_displacements(bodies, spheres):
     """Positions at this rebuild become the reference of the displacement check."""
-    for s in prange(spheres.radius.shape[0]):
+    pos, ref, disp = spheres.pos, spheres.pos_ref, bodies.disp  # (see _keep_stretched)
+    for s in prange(pos.shape[0]):
         for c in range(3):
-            spheres.pos_ref[s, c] = spheres.pos[s, c]
-    for b in prange(bodies.mass.shape[0]):
-        bodies.disp[b] = 0.0
+            ref[s, c] = pos[s, c]
+    for b in prange(disp.shape[0]):
+        disp[b] = 0.0
 
 
 @njit(**JIT)
