@@ -145,3 +145,16 @@ def test_contact_list_growth_keeps_history():
     assert np.array_equal(grown[0], reference[0])
     assert np.array_equal(grown[1], reference[1])
     assert grown[2] == reference[2]
+
+
+def test_lists_are_rebuilt_when_a_sphere_has_moved_half_the_skin():
+    """A lone sphere drifting 0.1 mm per step with a 1 mm skin: after the first rebuild the
+    lists are rebuilt every time it has moved more than 0.5 mm since the last one, that is
+    every 5 or 6 steps (round-off decides at exactly 0.5 mm), never more often."""
+    b = SceneBuilder()
+    m = b.add_material(Material(E, 0.3, 0.5, RHO))
+    b.add_sphere((0.0, 0.0, 0.0), 0.01, m, velocity=(1.0, 0.0, 0.0))
+    sim = Simulation(b.build(), dt=1e-4, damping=0.0, skin=1e-3)
+    sim.run(120)
+    assert 1 + 120 // 6 <= sim.rebuilds <= 1 + 120 // 5
+    assert np.abs(sim.scene.spheres.pos - sim.scene.spheres.pos_ref).max() <= 0.5e-3 + 1e-12
