@@ -7,9 +7,10 @@ one. It optionally reorders particles in Morton order, bins spheres into cells o
 so ``a`` may be larger than ``b``), lists sphere-wall pairs closer than
 ``r + skin``, and carries the history of every active contact over to its new slot (found
 through the rows of the old list, which a copy keeps; after a spatial sort, through a
-counting sort of the old list by the spheres' new names). The lists are built by a per-sphere search into a buffer, a prefix sum and a copy, so that slots
-are deterministic whatever the thread count; overflow is reported, never raised, and the
-caller grows the lists.
+counting sort of the old list by the spheres' new names). The lists are built by a
+per-sphere search into a buffer, a prefix sum and a copy, so that slots are deterministic
+whatever the thread count; overflow is reported, never raised, and the caller grows the
+lists.
 """
 import numpy as np
 from numba import njit, prange
@@ -163,8 +164,8 @@ def _keep_stretched(spheres, pairs, skin, work, counts):
     as :func:`_pair_search` (an overflow is grown and retried by the caller). The rows of
     ``pairs`` group its slots by ``a`` (a spatial sort renames ``a`` but keeps the groups), so
     the rows run in parallel, each appending to the candidates of its own sphere."""
-    # (arrays are taken out of the tuples before the parallel loop: numba loses writes made
-    # through a tuple's attribute inside prange)
+    # (arrays are taken out of the tuples before every parallel loop: numba drops writes made
+    # through a named tuple's attribute inside prange, numba issues #5872 and #7135)
     pos, rad = spheres.pos, spheres.radius
     row, sa, sb, flags, candidates = pairs.row, pairs.a, pairs.b, pairs.flags, work.candidates
     cap = candidates.shape[1]
@@ -311,8 +312,8 @@ def restore_history(lst, hbuf, n_keys, symmetric):
 @njit(parallel=True, **JIT)
 def copy_pair_list(pairs, hbuf, ns):
     """Copy the pair list into ``hbuf`` slot for slot (its rows, pairs, flags, and the history
-    of active slots), for :func:`restore_pair_history`; ``hbuf.n[0]`` gets the number of
-    active slots. Needs rows by ``a``, which every rebuild leaves (no spatial sort since)."""
+    of active slots), for :func:`restore_pair_history`; returns the number of active slots.
+    Needs rows by ``a``, which every rebuild leaves (no spatial sort since)."""
     n = pairs.n[0]
     row, b, flags, hist = pairs.row, pairs.b, pairs.flags, pairs.hist  # (see _keep_stretched)
     saved_row, saved_b, saved_flags, saved_hist = hbuf.row, hbuf.b, hbuf.flags, hbuf.hist
@@ -325,7 +326,7 @@ def copy_pair_list(pairs, hbuf, ns):
             active += 1
             for c in range(N_HIST):
                 saved_hist[k, c] = hist[k, c]
-    hbuf.n[0] = active
+    return active
 
 
 @njit(**JIT)
@@ -453,7 +454,7 @@ def rebuild(bodies, spheres, walls, pairs, wall_contacts, tool_contacts, hbuf, w
     if sort:
         save_history(pairs, hbuf, ns, True, work.ibuf)
     else:
-        copy_pair_list(pairs, hbuf, ns)
+        hbuf.n[0] = copy_pair_list(pairs, hbuf, ns)
     for i in range(ns + 1):
         pairs.row[i] = work.counts[i]
     pairs.n[0] = n_pairs
