@@ -226,6 +226,25 @@ def _wall_pass(spheres, walls, skin, row, wb, fill):
             row[s + 1] = k
 
 
+@njit(**JIT)
+def _copy_history_row(dst, k, src, q, sign):
+    """``dst[k] = src[q]``, the vector columns times ``sign`` (-1 when the two bodies of the
+    contact swap roles)."""
+    for c in range(H_VECTOR_END):
+        dst[k, c] = sign * src[q, c]
+    for c in range(H_VECTOR_END, N_HIST):
+        dst[k, c] = src[q, c]
+
+
+@njit(**JIT)
+def _clear_slot(a, flags, out, k, i):
+    """Slot ``k`` of a new list, in the row of sphere ``i``: no contact, zero output."""
+    a[k] = i
+    flags[k] = 0
+    for c in range(out.shape[1]):  # zero unless the contact is live (see ContactList)
+        out[k, c] = 0.0
+
+
 @njit(parallel=True, **JIT)
 def _copy_saved_history(lst, hbuf, m):
     """Copy the history rows of the ``m`` saved slots (``hbuf.tr_slot[j]`` is the slot of
@@ -233,11 +252,7 @@ def _copy_saved_history(lst, hbuf, m):
     src, hist, saved = hbuf.tr_slot, lst.hist, hbuf.hist
     for j in prange(m):
         k = src[j]
-        sign = -1.0 if hbuf.a[j] != lst.a[k] else 1.0
-        for c in range(H_VECTOR_END):
-            saved[j, c] = sign * hist[k, c]
-        for c in range(H_VECTOR_END, N_HIST):
-            saved[j, c] = hist[k, c]
+        _copy_history_row(saved, j, hist, k, -1.0 if hbuf.a[j] != lst.a[k] else 1.0)
 
 
 @njit(**JIT)
@@ -290,22 +305,15 @@ def restore_history(lst, hbuf, n_keys, symmetric):
     hrow, hb, hflags, hhist = hbuf.row, hbuf.b, hbuf.flags, hbuf.hist
     for i in prange(n_keys):
         for k in range(row[i], row[i + 1]):
-            a[k] = i
+            _clear_slot(a, flags, out, k, i)
             ai = a[k]  # (int64: the prange index may be unsigned)
-            flags[k] = 0
-            for c in range(out.shape[1]):  # zero unless the contact is live (see ContactList)
-                out[k, c] = 0.0
             flip = symmetric and b[k] < ai
             key = b[k] if flip else ai
             other = ai if flip else b[k]
             for q in range(hrow[key], hrow[key + 1]):
                 if hb[q] == other:
                     flags[k] = hflags[q]
-                    sign = -1.0 if flip else 1.0
-                    for c in range(H_VECTOR_END):
-                        hist[k, c] = sign * hhist[q, c]
-                    for c in range(H_VECTOR_END, N_HIST):
-                        hist[k, c] = hhist[q, c]
+                    _copy_history_row(hist, k, hhist, q, -1.0 if flip else 1.0)
                     break
 
 
@@ -346,21 +354,16 @@ def restore_pair_history(pairs, hbuf, ns):
     row, a, b, flags, hist, out = pairs.row, pairs.a, pairs.b, pairs.flags, pairs.hist, pairs.out
     for i in prange(ns):
         for k in range(row[i], row[i + 1]):
-            a[k] = i
-            flags[k] = 0
-            for c in range(out.shape[1]):  # zero unless the contact is live (see ContactList)
-                out[k, c] = 0.0
-            q = _find_active(hbuf, i, b[k])
+            _clear_slot(a, flags, out, k, i)
+            ai = a[k]  # (int64: the prange index may be unsigned)
+            q = _find_active(hbuf, ai, b[k])
             sign = 1.0
             if q < 0:
-                q = _find_active(hbuf, b[k], i)
+                q = _find_active(hbuf, b[k], ai)
                 sign = -1.0
             if q >= 0:
                 flags[k] = hbuf.flags[q]
-                for c in range(H_VECTOR_END):
-                    hist[k, c] = sign * hbuf.hist[q, c]
-                for c in range(H_VECTOR_END, N_HIST):
-                    hist[k, c] = hbuf.hist[q, c]
+                _copy_history_row(hist, k, hbuf.hist, q, sign)
 
 
 @njit(**JIT)
