@@ -6,7 +6,6 @@ stepper's order and with its rebuild triggers, and adds the wall time of every c
 phase. The state it produces is the stepper's (the benchmark checks this); the Python
 overhead of the calls (some microseconds each) lands in ``other``.
 """
-import math
 import time
 
 from soilbin.engine import stepper
@@ -25,7 +24,7 @@ def _step_growing_lists(sim, energy, reach):
     sc = sim.scene
     stepper.collect_energy(energy, sc.pairs, sc.wall_contacts, sc.tool_contacts, reach)
     sim.run(1)
-    return (sim._energy, stepper._largest_displacement(sc.bodies),
+    return (sim._energy, stepper.largest_displacement(sc.bodies)[0],
             (sc.pairs.n[0], sc.wall_contacts.n[0], sc.tool_contacts.n[0]))
 
 
@@ -41,7 +40,7 @@ def timed_steps(sim, n_steps):
     has_tool = sc.mesh.triangles.shape[0] > 0
     clock = time.perf_counter
     t_start = clock()
-    largest = stepper._largest_displacement(sc.bodies)
+    largest, _ = stepper.largest_displacement(sc.bodies)
     reach = (sc.pairs.n[0], sc.wall_contacts.n[0], sc.tool_contacts.n[0])
     step = 0
     while step < n_steps:
@@ -89,15 +88,7 @@ def timed_steps(sim, n_steps):
             mesh.origin[:] += settings.dt * mesh.velocity
         sc.counters[C_ITER] += 1
         sc.clock[0] += settings.dt
-        largest = stepper._largest_displacement(sc.bodies)
-        if largest > 0.5 * settings.skin:
-            sc.counters[C_NEED_REBUILD] = 1
-        if has_tool:
-            moved = math.sqrt((mesh.origin[0] - mesh.ref[0]) ** 2
-                              + (mesh.origin[1] - mesh.ref[1]) ** 2
-                              + (mesh.origin[2] - mesh.ref[2]) ** 2)
-            if moved + largest + mesh.ref[3] > 0.5 * settings.tool_skin:
-                sc.counters[C_NEED_TOOL_REBUILD] = 1
+        largest = stepper.mark_rebuilds(sc.bodies, mesh, settings, sc.counters, has_tool)
         t7 = clock()
         times["rebuild"] += t1 - t0
         times["tool"] += (t2 - t1) + (t5 - t4)

@@ -1,16 +1,20 @@
 """Neighbour search: cell list, Verlet lists of sphere pairs and sphere-wall pairs, history.
 
-A rebuild (``rebuild``) runs when a sphere has moved more than half the skin since the last
-one. It optionally reorders particles in Morton order, bins spheres into cells of size
-``>= 2 r_max + skin``, lists every pair of spheres of different bodies closer than
-``r_a + r_b + skin`` once (in the CSR row of the sphere whose half-stencil search found it,
-so ``a`` may be larger than ``b``), lists sphere-wall pairs closer than
-``r + skin``, and carries the history of every active contact over to its new slot (found
-through the rows of the old list, which a copy keeps; after a spatial sort, through a
-counting sort of the old list by the spheres' new names). The lists are built by a
-per-sphere search into a buffer, a prefix sum and a copy, so that slots are deterministic
-whatever the thread count; overflow is reported, never raised, and the caller grows the
-lists.
+Every body has a skin (Verlet distance) of its own, sized at each rebuild for its speed
+(:func:`assign_skins`): the few fast bodies that the tool pushes get room to move, the slow
+bulk keeps short lists. A sphere's reach is ``r + skin/2`` of its body. A rebuild
+(``rebuild``) runs when a sphere has moved more than half its body's skin since the last one:
+a pair missing from the list was then farther apart than the sum of the reaches, and each of
+the two has moved less than half its skin, so neither can touch the other yet. The rebuild
+optionally reorders particles in Morton order, bins spheres into cells of twice the largest
+reach, lists every pair of spheres of different bodies closer than the sum of their reaches
+once (in the CSR row of the sphere whose half-stencil search found it, so ``a`` may be larger
+than ``b``), lists sphere-wall pairs closer than ``r + skin``, and carries the history of
+every active contact over to its new slot (found through the rows of the old list, which a
+copy keeps; after a spatial sort, through a counting sort of the old list by the spheres' new
+names). The lists are built by a per-sphere search into a buffer, a prefix sum and a copy, so
+that slots are deterministic whatever the thread count; overflow is reported, never raised,
+and the caller grows the lists.
 """
 import numpy as np
 from numba import njit, prange
@@ -56,6 +60,30 @@ def _grid(pos, n, cell_size, max_cells):
         h *= 1.25
 
 
+@njit(parallel=True, **JIT)
+def assign_skins(bodies, spheres, skin, max_skin, horizon):
+    """Give every body the skin [m] ``2 v horizon`` clamped to ``[skin, max_skin]``, ``v``
+    [m/s] being the speed of its fastest member sphere (``horizon`` [s]: the time a body may
+    keep its speed before its own motion forces a rebuild). Returns the cell size [m] of the
+    search, twice the largest reach."""
+    vel, first, count, body_skin = spheres.vel, bodies.first, bodies.count, bodies.skin
+    for b in prange(first.shape[0]):
+        v2 = 0.0
+        for s in range(first[b], first[b] + count[b]):
+            v2 = max(v2, vel[s, 0] * vel[s, 0] + vel[s, 1] * vel[s, 1] + vel[s, 2] * vel[s, 2])
+        body_skin[b] = min(max_skin, max(skin, 2.0 * horizon * np.sqrt(v2)))
+    widest = 0.0
+    for s in range(spheres.radius.shape[0]):
+        widest = max(widest, _reach(spheres.radius, spheres.body, body_skin, s))
+    return 2.0 * widest
+
+
+@njit(**JIT)
+def _reach(rad, body, body_skin, s):
+    """Search radius [m] of sphere ``s``: its radius plus half its body's skin."""
+    return rad[s] + 0.5 * body_skin[body[s]]
+
+
 @njit(**JIT)
 def _bin_spheres(pos, n, lo, h, nx, ny, nz, work):
     """Counting sort of spheres into cells: cell ``c`` holds
@@ -88,8 +116,8 @@ _FORWARD_ROWS = ((1, 0), (-1, 1), (0, 1), (1, 1))
 
 
 @njit(parallel=True, **JIT)
-def _pack_cells(spheres, n, work):
-    """Copy every sphere's centre and radius into ``work.fbuf`` and its body into
+def _pack_cells(spheres, body_skin, n, work):
+    """Copy every sphere's centre and reach into ``work.fbuf`` and its body into
     ``work.ibuf`` in cell order (row ``q`` is sphere ``cell_items[q]``), so that the pair
     search reads the spheres of a cell contiguously."""
     pos, rad, body, items = spheres.pos, spheres.radius, spheres.body, work.cell_items
@@ -99,15 +127,15 @@ def _pack_cells(spheres, n, work):
         packed[q, 0] = pos[i, 0]
         packed[q, 1] = pos[i, 1]
         packed[q, 2] = pos[i, 2]
-        packed[q, 3] = rad[i]
+        packed[q, 3] = _reach(rad, body, body_skin, i)
         packed_body[q] = body[i]
 
 
 @njit(inline="always", **JIT)
-def _offer_range(q0, q1, i, xi, yi, zi, ri, bi, work, skin, k):
+def _offer_range(q0, q1, i, xi, yi, zi, ri, bi, work, k):
     """Append to ``candidates[i]`` (up to its width) every sphere of the cell-ordered rows
     ``q0 .. q1-1`` (:func:`_pack_cells`) that is a candidate partner of ``i``: another body,
-    closer than ``ri + rj + skin``; returns the new count (branch-free: a slot past the count
+    closer than the sum of the reaches (``ri`` is that of ``i``); returns the new count (branch-free: a slot past the count
     is written and then overwritten or ignored)."""
     packed, packed_body, items, out = work.fbuf, work.ibuf, work.cell_items, work.candidates
     cap = out.shape[1]
@@ -115,7 +143,7 @@ def _offer_range(q0, q1, i, xi, yi, zi, ri, bi, work, skin, k):
         dx = packed[q, 0] - xi
         dy = packed[q, 1] - yi
         dz = packed[q, 2] - zi
-        cut = ri + packed[q, 3] + skin
+        cut = ri + packed[q, 3]
         hit = (dx * dx + dy * dy + dz * dz < cut * cut) & (packed_body[q] != bi)
         if k < cap:
             out[i, k] = items[q]
@@ -124,7 +152,7 @@ def _offer_range(q0, q1, i, xi, yi, zi, ri, bi, work, skin, k):
 
 
 @njit(parallel=True, **JIT)
-def _pair_search(spheres, skin, nx, ny, nz, work, counts):
+def _pair_search(spheres, body_skin, nx, ny, nz, work, counts):
     """Candidate partners of every sphere ``i`` (half stencil: same cell with a higher index,
     and the 13 forward cells) into ``work.candidates[i]``; their number into
     ``counts[i + 1]`` (it may exceed the buffer: the caller then grows it and searches again).
@@ -138,35 +166,35 @@ def _pair_search(spheres, skin, nx, ny, nz, work, counts):
         iz = c // (nx * ny)
         iy = (c - iz * nx * ny) // nx
         ix = c - nx * (iy + ny * iz)
-        xi, yi, zi, ri, bi = pos[i, 0], pos[i, 1], pos[i, 2], rad[i], body[i]
+        xi, yi, zi, bi = pos[i, 0], pos[i, 1], pos[i, 2], body[i]
+        ri = _reach(rad, body, body_skin, i)
         q0, q1 = start[c], start[c + 1]
         while q0 < q1 and items[q0] <= i:  # partners of higher index only (cells are sorted)
             q0 += 1
-        k = _offer_range(q0, q1, i, xi, yi, zi, ri, bi, work, skin, 0)
+        k = _offer_range(q0, q1, i, xi, yi, zi, ri, bi, work, 0)
         if ix + 1 < nx:
-            k = _offer_range(start[c + 1], start[c + 2], i, xi, yi, zi, ri, bi, work, skin, k)
+            k = _offer_range(start[c + 1], start[c + 2], i, xi, yi, zi, ri, bi, work, k)
         x0, x1 = max(ix - 1, 0), min(ix + 1, nx - 1)
         for row in _FORWARD_ROWS:
             y, z = iy + row[0], iz + row[1]
             if y < 0 or y >= ny or z >= nz:
                 continue
             cc = nx * (y + ny * z)
-            k = _offer_range(start[cc + x0], start[cc + x1 + 1], i, xi, yi, zi, ri, bi, work,
-                             skin, k)
+            k = _offer_range(start[cc + x0], start[cc + x1 + 1], i, xi, yi, zi, ri, bi, work, k)
         counts[i + 1] = k
 
 
 @njit(parallel=True, **JIT)
-def _keep_stretched(spheres, pairs, skin, work, counts):
+def _keep_stretched(spheres, body_skin, pairs, work, counts):
     """Append to ``work.candidates`` the active contacts of the current ``pairs`` whose spheres
-    are farther apart than ``ri + rj + skin`` (bonds stretched in tension: the search cannot
+    are farther apart than the sum of their reaches (bonds stretched in tension: the search cannot
     find them, and the law, not the list, decides when a contact ends, as in Yade). Counts
     as :func:`_pair_search` (an overflow is grown and retried by the caller). The rows of
     ``pairs`` group its slots by ``a`` (a spatial sort renames ``a`` but keeps the groups), so
     the rows run in parallel, each appending to the candidates of its own sphere."""
     # (arrays are taken out of the tuples before every parallel loop: numba drops writes made
     # through a named tuple's attribute inside prange, numba issues #5872 and #7135)
-    pos, rad = spheres.pos, spheres.radius
+    pos, rad, body = spheres.pos, spheres.radius, spheres.body
     row, sa, sb, flags, candidates = pairs.row, pairs.a, pairs.b, pairs.flags, work.candidates
     cap = candidates.shape[1]
     for r in prange(row.shape[0] - 1):
@@ -175,7 +203,7 @@ def _keep_stretched(spheres, pairs, skin, work, counts):
                 a, b = sa[k], sb[k]
                 d2 = ((pos[a, 0] - pos[b, 0]) ** 2 + (pos[a, 1] - pos[b, 1]) ** 2
                       + (pos[a, 2] - pos[b, 2]) ** 2)
-                cut = rad[a] + rad[b] + skin
+                cut = _reach(rad, body, body_skin, a) + _reach(rad, body, body_skin, b)
                 if not d2 < cut * cut:  # the complement of the search's test
                     j = counts[a + 1]
                     if j < cap:
@@ -210,15 +238,15 @@ def _wall_distance(spheres, walls, s, w):
 
 
 @njit(parallel=True, **JIT)
-def _wall_pass(spheres, walls, skin, row, wb, fill):
-    """Count or write the walls within ``r + skin`` of every sphere."""
+def _wall_pass(spheres, walls, body_skin, row, wb, fill):
+    """Count or write the walls within ``r + skin`` of every sphere (its body's skin)."""
     n = spheres.radius.shape[0]
     nw = walls.normal.shape[0]
-    rad = spheres.radius
+    rad, body = spheres.radius, spheres.body
     for s in prange(n):
         k = row[s] if fill else 0
         for w in range(nw):
-            if abs(_wall_distance(spheres, walls, s, w)) < rad[s] + skin:
+            if abs(_wall_distance(spheres, walls, s, w)) < rad[s] + body_skin[body[s]]:
                 if fill:
                     wb[k] = w
                 k += 1
@@ -412,7 +440,9 @@ def rebuild(bodies, spheres, walls, pairs, wall_contacts, tool_contacts, hbuf, w
     the sphere-tool list is then remapped and must be rebuilt next). Returns a status code."""
     ns = spheres.radius.shape[0]
     max_cells = work.cell_start.shape[0] - 1
-    lo, h, nx, ny, nz = _grid(spheres.pos, ns, settings.cell_size, max_cells)
+    cell_size = assign_skins(bodies, spheres, settings.skin, settings.max_skin,
+                             settings.skin_horizon)
+    lo, h, nx, ny, nz = _grid(spheres.pos, ns, cell_size, max_cells)
     sort = settings.sort_interval > 0 and counters[C_REBUILDS] % settings.sort_interval == 0
     if sort:
         spatial_sort(bodies, spheres, lo, h, work)
@@ -431,10 +461,10 @@ def rebuild(bodies, spheres, walls, pairs, wall_contacts, tool_contacts, hbuf, w
     work.grid[3] = h
     work.dims[0], work.dims[1], work.dims[2] = nx, ny, nz
     # candidates (one search, buffered per sphere)
-    skin = settings.skin
-    _pack_cells(spheres, ns, work)
-    _pair_search(spheres, skin, nx, ny, nz, work, work.counts)
-    _keep_stretched(spheres, pairs, skin, work, work.counts)
+    body_skin = bodies.skin
+    _pack_cells(spheres, body_skin, ns, work)
+    _pair_search(spheres, body_skin, nx, ny, nz, work, work.counts)
+    _keep_stretched(spheres, body_skin, pairs, work, work.counts)
     widest = 0
     for i in range(ns):
         widest = max(widest, work.counts[i + 1])
@@ -446,7 +476,7 @@ def rebuild(bodies, spheres, walls, pairs, wall_contacts, tool_contacts, hbuf, w
     if n_pairs > pairs.a.shape[0] or n_pairs > hbuf.a.shape[0]:
         counters[C_REQUIRED] = n_pairs
         return PAIR_OVERFLOW
-    _wall_pass(spheres, walls, skin, wall_contacts.row, wall_contacts.b, False)
+    _wall_pass(spheres, walls, body_skin, wall_contacts.row, wall_contacts.b, False)
     prefix_sum(wall_contacts.row, ns)
     n_walls = wall_contacts.row[ns]
     if n_walls > wall_contacts.a.shape[0]:
@@ -471,7 +501,7 @@ def rebuild(bodies, spheres, walls, pairs, wall_contacts, tool_contacts, hbuf, w
     # sphere-wall pairs
     save_history(wall_contacts, hbuf, ns, False, work.ibuf)
     wall_contacts.n[0] = n_walls
-    _wall_pass(spheres, walls, skin, wall_contacts.row, wall_contacts.b, True)
+    _wall_pass(spheres, walls, body_skin, wall_contacts.row, wall_contacts.b, True)
     restore_history(wall_contacts, hbuf, ns, False)
     lost += history_lost(wall_contacts, hbuf)
     if lost != 0:

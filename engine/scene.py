@@ -199,7 +199,7 @@ class SceneBuilder:
             mass=np.array([b["mass"] for b in self._bodies], float).reshape(nb),
             inertia=inertia, flags=flags, first=first, count=counts,
             ident=np.arange(nb, dtype=np.int64), force=np.zeros((nb, 3)),
-            torque=np.zeros((nb, 3)), disp=np.zeros(nb),
+            torque=np.zeros((nb, 3)), disp=np.zeros(nb), skin=np.zeros(nb),
         )
         body_of = np.repeat(np.arange(nb, dtype=np.int64), counts)
         offsets = np.concatenate([b["offsets"] for b in self._bodies]).reshape(ns, 3)

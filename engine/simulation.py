@@ -49,8 +49,13 @@ class Simulation:
         gravity: (3,) [m/s2] (Yade's default is zero).
         damping: Cundall local damping coefficient (Yade's default 0.2).
         damp_gravity: damp gravity together with contact forces (Yade's default True).
-        skin: Verlet distance [m] (default 0.3 x the smallest radius); lists are rebuilt when a
-            sphere moved more than ``skin / 2``.
+        skin: smallest Verlet distance of a body [m] (default 0.3 x the smallest radius);
+            lists are rebuilt when a sphere moved more than half its body's skin.
+        max_skin: largest Verlet distance of a body [m] (default ``5 skin``; ``skin`` gives
+            every body the same). At each rebuild a body gets ``2 v skin_steps dt`` for its
+            fastest member's speed ``v``, clamped to ``[skin, max_skin]``: the bodies a tool
+            pushes then no longer force a rebuild every few steps.
+        skin_steps: steps of motion at its current speed a body's skin makes room for.
         sort_interval: Morton-sort particles every this many rebuilds (0 = never).
         threads: Numba threads for this simulation's steps (default: Numba's setting).
         always_use_moment_law: rolling/twisting moments on unbonded cohesive-law contacts too.
@@ -58,8 +63,8 @@ class Simulation:
             setCohesionOnNewContacts); see :meth:`set_cohesion_now` for the usual way.
         unp_max: plastic tensile displacement limit of non-fragile bonds [m] (< 0: unlimited;
             Yade's default 0 breaks a non-fragile bond at its first tensile yield).
-        tool_skin: Verlet distance of the sphere-tool list [m] (default: ``2 skin``, so that
-            the tool's own motion rarely rebuilds the list between sphere rebuilds).
+        tool_skin: Verlet distance of the sphere-tool list [m] (default: ``2 max_skin``, so
+            that the tool's own motion rarely rebuilds the list between sphere rebuilds).
         tool_contacts_per_triangle: Yade's rule for the tool mesh, one contact per triangle
             (a sphere on an edge shared by two triangles is pushed twice); a parity option.
             Default False: one contact per touching face, edge or vertex (DESIGN: a shared
@@ -67,7 +72,8 @@ class Simulation:
     """
 
     def __init__(self, scene, dt=None, timestep_factor=0.1, gravity=(0.0, 0.0, 0.0),
-                 damping=0.2, damp_gravity=True, skin=None, sort_interval=10, threads=None,
+                 damping=0.2, damp_gravity=True, skin=None, max_skin=None, skin_steps=60,
+                 sort_interval=10, threads=None,
                  always_use_moment_law=False, bond_new_contacts=False, unp_max=0.0,
                  tool_skin=None, tool_contacts_per_triangle=False):
         self.scene = scene
@@ -79,12 +85,17 @@ class Simulation:
         self.damp_gravity = bool(damp_gravity)
         rmin = float(scene.spheres.radius.min())
         self.skin = float(0.3 * rmin if skin is None else skin)
+        self.max_skin = float(5.0 * self.skin if max_skin is None else max_skin)
+        self.skin_steps = float(skin_steps)
+        if not (self.max_skin >= self.skin > 0.0 and self.skin_steps >= 0.0):
+            raise ValueError(f"need max_skin >= skin > 0 and skin_steps >= 0; got skin={self.skin}, "
+                             f"max_skin={self.max_skin}, skin_steps={self.skin_steps}")
         self.sort_interval = int(sort_interval)
         self.threads = threads
         self.always_use_moment_law = bool(always_use_moment_law)
         self.bond_new_contacts = bool(bond_new_contacts)
         self.unp_max = float(unp_max)
-        self.tool_skin = float(2.0 * self.skin if tool_skin is None else tool_skin)
+        self.tool_skin = float(2.0 * self.max_skin if tool_skin is None else tool_skin)
         self.tool_contacts_per_triangle = bool(tool_contacts_per_triangle)
         self._energy = empty_energy(scene.n_bodies, scene.pairs.a.shape[0],
                                     scene.wall_contacts.a.shape[0], scene.tool_contacts.a.shape[0])
@@ -96,10 +107,10 @@ class Simulation:
 
     # --- settings -------------------------------------------------------------------------
     def settings(self):
-        rmax = float(self.scene.spheres.radius.max())
         g = self.gravity
         return Settings(self.dt, self.damping, float(g[0]), float(g[1]), float(g[2]),
-                        int(self.damp_gravity), self.skin, 2.0 * rmax + self.skin,
+                        int(self.damp_gravity), self.skin, self.max_skin,
+                        self.skin_steps * self.dt,
                         self.sort_interval, int(self.always_use_moment_law),
                         int(self.bond_new_contacts), self.unp_max, self.tool_skin,
                         int(self.tool_contacts_per_triangle))

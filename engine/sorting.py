@@ -118,6 +118,7 @@ def spatial_sort(bodies, spheres, lo, h, work):
     _permute_rows(bodies.torque, perm, nb, fb)
     _permute_vector(bodies.mass, perm, nb, fb[:, 0])
     _permute_vector(bodies.disp, perm, nb, fb[:, 0])
+    _permute_vector(bodies.skin, perm, nb, fb[:, 0])
     _permute_vector(bodies.flags, perm, nb, ib)
     _permute_vector(bodies.count, perm, nb, ib)
     _permute_vector(bodies.ident, perm, nb, ib)

@@ -82,7 +82,9 @@ class Bodies(NamedTuple):
     mass (nb,) [kg]; inertia (nb, 3) [kg m2] principal; flags (nb,) DYNAMIC | ASPHERICAL;
     first, count (nb,) member range; ident (nb,) original id;
     force, torque (nb, 3) [N], [N m] contact force and torque of the last step (about pos);
-    disp (nb,) [m^2] squared largest member displacement since the last rebuild.
+    disp (nb,) [m^2] squared largest member displacement since the last rebuild;
+    skin (nb,) [m] Verlet distance of the body's spheres in the current lists (set at each
+    rebuild, see :func:`~.neighbours.assign_skins`).
     """
 
     pos: np.ndarray
@@ -99,6 +101,7 @@ class Bodies(NamedTuple):
     force: np.ndarray
     torque: np.ndarray
     disp: np.ndarray
+    skin: np.ndarray
 
 
 class Spheres(NamedTuple):
@@ -199,9 +202,10 @@ class Settings(NamedTuple):
 
     dt [s]; damping: Cundall local damping coefficient [-]; gravity (gx, gy, gz) [m/s2];
     damp_gravity: 1 to damp gravity with the contact forces (Yade's default);
-    skin [m]: Verlet distance; a rebuild happens when a sphere moved more than skin/2;
-    cell_size [m]: at least 2 r_max + skin; sort_interval: Morton sort every that many rebuilds
-    (0 = never); always_moment: apply the moment law to unbonded cohesive-law contacts too
+    skin, max_skin [m]: smallest and largest Verlet distance of a body; skin_horizon [s]: a
+    body gets room for this long at its fastest member's speed (see
+    :func:`~.neighbours.assign_skins`); a rebuild happens when a sphere moved more than half
+    its body's skin; sort_interval: Morton sort every that many rebuilds (0 = never); always_moment: apply the moment law to unbonded cohesive-law contacts too
     (Yade's always_use_moment_law); bond_new_contacts: bond contacts as they form (Yade's
     setCohesionOnNewContacts); unp_max [m]: largest plastic tensile displacement of a
     non-fragile bond (< 0: unlimited; Yade's default 0 breaks it at the first yield);
@@ -217,7 +221,8 @@ class Settings(NamedTuple):
     gz: float
     damp_gravity: int
     skin: float
-    cell_size: float
+    max_skin: float
+    skin_horizon: float
     sort_interval: int
     always_moment: int
     bond_new_contacts: int

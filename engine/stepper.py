@@ -36,16 +36,36 @@ from .vec import JIT
 
 
 @njit(**JIT)
-def _largest_displacement(bodies):
-    """Largest member displacement since the last rebuild [m]; NaN if any is not finite."""
+def largest_displacement(bodies):
+    """``(largest, due)``: the largest member displacement since the last rebuild [m] (NaN if
+    any is not finite) and whether a body has moved more than half its skin."""
     largest = 0.0
+    due = False
     for b in range(bodies.mass.shape[0]):
         d = bodies.disp[b]
-        if d > largest:
-            largest = d
-        elif not d >= 0.0:
-            return math.nan
-    return math.sqrt(largest)
+        if not d >= 0.0:
+            return math.nan, True
+        largest = max(largest, d)
+        due |= d > 0.25 * bodies.skin[b] * bodies.skin[b]
+    return math.sqrt(largest), due
+
+
+@njit(**JIT)
+def mark_rebuilds(bodies, mesh, settings, counters, has_tool):
+    """After a step: flag the sphere lists for a rebuild when a body has moved more than half
+    its skin, and the tool list when the tool's displacement plus the spheres' (bounded by
+    the largest since the sphere rebuild, plus that at the tool list's rebuild) exceeds half
+    the tool skin. Returns the largest displacement [m] (NaN: a position is not finite)."""
+    largest, due = largest_displacement(bodies)
+    if due:
+        counters[C_NEED_REBUILD] = 1
+    if has_tool:
+        moved = math.sqrt((mesh.origin[0] - mesh.ref[0]) ** 2
+                          + (mesh.origin[1] - mesh.ref[1]) ** 2
+                          + (mesh.origin[2] - mesh.ref[2]) ** 2)
+        if moved + largest + mesh.ref[3] > 0.5 * settings.tool_skin:
+            counters[C_NEED_TOOL_REBUILD] = 1
+    return largest
 
 
 @njit(**JIT)
@@ -87,7 +107,7 @@ def run_steps(bodies, spheres, walls, mesh, mats, mix, pairs, wall_contacts, too
     dissipated energies and the tool's work.
     """
     has_tool = mesh.triangles.shape[0] > 0
-    largest = _largest_displacement(bodies)
+    largest, _ = largest_displacement(bodies)
     reach = (pairs.n[0], wall_contacts.n[0], tool_contacts.n[0])  # slots written so far
     for step in range(n_steps):
         if counters[C_NEED_REBUILD]:
@@ -124,17 +144,9 @@ def run_steps(bodies, spheres, walls, mesh, mats, mix, pairs, wall_contacts, too
                 mesh.origin[c] += settings.dt * mesh.velocity[c]
         counters[C_ITER] += 1
         clock[0] += settings.dt
-        largest = _largest_displacement(bodies)
+        largest = mark_rebuilds(bodies, mesh, settings, counters, has_tool)
         if not largest >= 0.0:
             collect_energy(energy, pairs, wall_contacts, tool_contacts, reach)
             return step + 1, DIVERGED
-        if largest > 0.5 * settings.skin:
-            counters[C_NEED_REBUILD] = 1
-        if has_tool:
-            moved = math.sqrt((mesh.origin[0] - mesh.ref[0]) ** 2
-                              + (mesh.origin[1] - mesh.ref[1]) ** 2
-                              + (mesh.origin[2] - mesh.ref[2]) ** 2)
-            if moved + largest + mesh.ref[3] > 0.5 * settings.tool_skin:
-                counters[C_NEED_TOOL_REBUILD] = 1
     collect_energy(energy, pairs, wall_contacts, tool_contacts, reach)
     return n_steps, OK

@@ -3,8 +3,8 @@
 The tool (a translating :class:`~.mesh.Mesh`) has a list of (sphere, triangle) candidates of
 its own, so that its motion never forces a rebuild of the sphere-pair lists. Triangles are
 binned in the cell grid of the last sphere rebuild, with their bounding box grown by
-``r_max + tool_skin + skin/2`` (spheres may have moved up to ``skin/2`` since they were
-binned); each sphere then tests the triangles of its cell. The list is rebuilt after every
+``r_max + tool_skin + max_skin/2`` (spheres may have moved up to half their skin since they
+were binned); each sphere then tests the triangles of its cell. The list is rebuilt after every
 sphere rebuild and whenever ``|tool displacement| + (largest sphere displacement since the
 list was built) > tool_skin/2``.
 
@@ -120,7 +120,7 @@ def rebuild_tool_list(spheres, mesh, tool_contacts, hbuf, work, bins, settings, 
     margin = 0.0
     for s in range(ns):
         margin = max(margin, spheres.radius[s])
-    margin += settings.tool_skin + 0.5 * settings.skin
+    margin += settings.tool_skin + 0.5 * settings.max_skin
     need = _bin_triangles(mesh, work, bins, margin)
     if need > 0:
         counters[C_REQUIRED] = need

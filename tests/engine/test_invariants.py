@@ -73,7 +73,8 @@ def test_cloud_conserves_momentum_through_many_collisions():
 def settling_box(threads):
     """300 clumps (pairs, triangles, tetrahedra) thrown at the floor of a box: a soft material
     (E = 1e5 Pa, dt = 29 us) so that 2000 steps (59 ms) compact a heap of some 300 pair and
-    150 wall contacts, with ~100 neighbour rebuilds and spatial sorts on the way."""
+    150 wall contacts, with some 40 neighbour rebuilds (bodies of different skins) and spatial
+    sorts on the way."""
     scene, rng = soft_clump_box((0.08, 0.08, 0.3), seed=7, density=RHO)
     scene.bodies.vel[:] = rng.normal(0.0, 0.1, scene.bodies.vel.shape) + (0.0, 0.0, -1.0)
     scene.spheres.vel[:] = scene.bodies.vel[scene.spheres.body]
@@ -97,7 +98,7 @@ def test_one_and_two_threads_give_identical_results():
         numba.set_num_threads(previous)  # Simulation(threads=...) sets it process-wide
     (p1, q1, v1, c1, r1), (p2, q2, v2, c2, r2) = results
     assert c1[0] > 200 and c1[1] > 100, "the scene should be a settling packing with contacts"
-    assert r1 > 50
+    assert r1 > 30
     assert np.array_equal(p1, p2)
     assert np.array_equal(q1, q2)
     assert np.array_equal(v1, v2)
@@ -147,14 +148,93 @@ def test_contact_list_growth_keeps_history():
     assert grown[2] == reference[2]
 
 
-def test_lists_are_rebuilt_when_a_sphere_has_moved_half_the_skin():
-    """A lone sphere drifting 0.1 mm per step with a 1 mm skin: after the first rebuild the
-    lists are rebuilt every time it has moved more than 0.5 mm since the last one, that is
-    every 5 or 6 steps (round-off decides at exactly 0.5 mm), never more often."""
+@pytest.mark.parametrize("max_skin, skin_steps, every", [
+    (1e-3, 60, (5, 6)),  # one skin for all: rebuilt each 0.5 mm
+    (5e-3, 20, (20, 21)),  # 2 v (20 dt) = 4 mm of skin: rebuilt each 2 mm
+    (5e-3, 100, (25, 26)),  # 2 v (100 dt) = 20 mm, capped at 5 mm: rebuilt each 2.5 mm
+])
+def test_lists_are_rebuilt_when_a_sphere_has_moved_half_its_skin(max_skin, skin_steps, every):
+    """A lone sphere drifting 0.1 mm per step (1 m/s, dt 0.1 ms) with a skin of at least 1 mm:
+    after the first rebuild the lists are rebuilt every time it has moved more than half its
+    skin since the last one (round-off decides at exactly half), never more often."""
     b = SceneBuilder()
     m = b.add_material(Material(E, 0.3, 0.5, RHO))
     b.add_sphere((0.0, 0.0, 0.0), 0.01, m, velocity=(1.0, 0.0, 0.0))
-    sim = Simulation(b.build(), dt=1e-4, damping=0.0, skin=1e-3)
+    sim = Simulation(b.build(), dt=1e-4, damping=0.0, skin=1e-3, max_skin=max_skin,
+                     skin_steps=skin_steps)
     sim.run(120)
-    assert 1 + 120 // 6 <= sim.rebuilds <= 1 + 120 // 5
-    assert np.abs(sim.scene.spheres.pos - sim.scene.spheres.pos_ref).max() <= 0.5e-3 + 1e-12
+    skin = sim.scene.bodies.skin[0]
+    assert skin == pytest.approx(min(max_skin, max(1e-3, 2 * 1.0 * skin_steps * 1e-4)), rel=1e-12)
+    assert 1 + 120 // every[1] <= sim.rebuilds <= 1 + 120 // every[0]
+    assert np.abs(sim.scene.spheres.pos - sim.scene.spheres.pos_ref).max() <= 0.5 * skin + 1e-12
+
+
+def listed_pairs(scene):
+    """Set of (sphere id, sphere id) of every slot of the sphere-pair list."""
+    p = scene.pairs
+    n = int(p.n[0])
+    ident = scene.spheres.ident
+    a, b = ident[p.a[:n]], ident[p.b[:n]]
+    return set(zip(np.minimum(a, b).tolist(), np.maximum(a, b).tolist()))
+
+
+def touching_pairs(scene):
+    """Set of (sphere id, sphere id) of every two spheres closer than the sum of their radii."""
+    sp = scene.spheres
+    d = np.linalg.norm(sp.pos[:, None, :] - sp.pos[None, :, :], axis=-1)
+    i, j = np.nonzero(np.triu(d < sp.radius[:, None] + sp.radius[None, :], k=1))
+    a, b = sp.ident[i], sp.ident[j]
+    return set(zip(np.minimum(a, b).tolist(), np.maximum(a, b).tolist()))
+
+
+@pytest.mark.parametrize("gap_ratio, listed", [(0.94, True), (1.06, False)])
+def test_a_pair_is_listed_within_the_sum_of_its_reaches(gap_ratio, listed):
+    """A sphere at 1 m/s (skin 2 v 20 dt = 4 mm) heads for one at rest (skin 1 mm): their
+    pair is listed when the gap is below half the sum of the skins (2.5 mm), and not above.
+    Either way the contact starts in the first step the two overlap."""
+    r, dt = 0.01, 1e-4
+    gap = gap_ratio * 0.5 * (4e-3 + 1e-3)
+    b = SceneBuilder()
+    m = b.add_material(Material(E, 0.3, 0.5, RHO))
+    b.add_sphere((0.0, 0.0, 0.0), r, m, velocity=(1.0, 0.0, 0.0))
+    b.add_sphere((2 * r + gap, 0.0, 0.0), r, m)
+    scene = b.build()
+    sim = Simulation(scene, dt=dt, damping=0.0, skin=1e-3, max_skin=5e-3, skin_steps=20)
+    sim.run(1)
+    assert scene.bodies.skin[0] == pytest.approx(4e-3) and scene.bodies.skin[1] == 1e-3
+    assert (int(scene.pairs.n[0]) == 1) == listed
+    touch = int(gap // (1.0 * dt)) + 1  # A moves 0.1 mm per step: they overlap after this many
+    for step in range(2, touch + 3):
+        sim.run(1)  # the force pass of step n sees the positions after n - 1 moves
+        assert (sim.n_contacts()[0] == 1) == (step > touch), step
+
+
+def test_bodies_of_different_skins_miss_no_contact():
+    """300 spheres at speeds from 1 cm/s to 3 m/s get skins from one to five times the
+    smallest. Between two rebuilds, every two spheres that touch must be in the list: the
+    Verlet guarantee with one skin per body."""
+    from soilbin.engine.state import C_NEED_REBUILD
+
+    rng = np.random.default_rng(5)
+    r = 0.005
+    centers, radii = sphere_cloud(300, 0.8 * r, r, (0, 0, 0), (0.1, 0.1, 0.1), rng, gap=0.003)
+    b = SceneBuilder()
+    m = b.add_material(Material(E, 0.3, np.radians(30), RHO))
+    for c, rad in zip(centers, radii):
+        speed = 10 ** rng.uniform(-2, 0.5)
+        b.add_sphere(c, rad, m, velocity=speed * rng.normal(0.0, 1.0, 3) / np.sqrt(3))
+    scene = b.build()
+    sim = Simulation(scene, damping=0.0, threads=1, skin_steps=1000)  # wide skins from 0.2 m/s
+    seen, collisions, checked = set(), 0, 0
+    for _ in range(1000):
+        sim.run(1)
+        touching = touching_pairs(scene)
+        collisions += len(touching - seen)
+        seen = touching
+        if not scene.counters[C_NEED_REBUILD]:
+            missing = touching - listed_pairs(scene)
+            assert not missing, f"touching pairs missing from the list: {sorted(missing)}"
+            checked += 1
+    assert collisions > 200
+    assert np.median(scene.bodies.skin) > 2 * sim.skin
+    assert checked > 0.9 * sim.iteration
