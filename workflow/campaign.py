@@ -163,13 +163,28 @@ def _reason(exc) -> str:
     return f"{type(exc).__name__}: {text}"
 
 
+# From this bed size on, one run at a time on all cores beats one run per core: two runs'
+# contact lists no longer fit the shared cache together. Measured on 2 cores, settled beds
+# under the cohesive law (benchmarks/engine_throughput.py beds): 20,000 clumps 6.1 ms per step
+# on 2 threads against 13.1-13.8 ms for each of two 1-thread runs at once; 10,000 clumps 3.05
+# against 5.4-5.5 ms, where one run per core still wins.
+SHARED_CACHE_CLUMPS = 15_000
+
+
+def local_jobs(specs, cores):
+    """Parallel runs on this machine when none are asked for: one per core, or one at a time
+    (on all cores) when a bed has SHARED_CACHE_CLUMPS clumps or more."""
+    largest = max(s.base.particles.scaled()[0] for s in specs)
+    return 1 if largest >= SHARED_CACHE_CLUMPS else cores
+
+
 def execute_campaign(specs, results="results", config_dir=".", jobs=1, threads=None,
                      scheduler=None, on_outcome=None, on_phase=None) -> list[Outcome]:
     """Run every spec that is not done; returns the outcomes of the runs it executed.
 
-    ``jobs`` worker processes (loky) with ``threads`` Numba threads each (default: the cores
-    shared out), or the Dask cluster at ``scheduler`` (``jobs`` then caps the tasks in flight,
-    -1 for all workers). ``on_phase(name, n)`` announces a phase of ``n`` tasks,
+    ``jobs`` worker processes (loky; None: :func:`local_jobs`) with ``threads`` Numba threads
+    each (default: the cores shared out), or the Dask cluster at ``scheduler`` (``jobs`` then
+    caps the tasks in flight, -1 for all workers). ``on_phase(name, n)`` announces a phase of ``n`` tasks,
     ``on_outcome(outcome_or_None)`` reports each finished task (None for a settled bed).
     """
     results = str(results)
@@ -182,6 +197,8 @@ def execute_campaign(specs, results="results", config_dir=".", jobs=1, threads=N
     for s in todo:
         beds.setdefault(bed_key(s.base), s)
     cores = os.cpu_count() or 1
+    if jobs is None:
+        jobs = local_jobs(todo, cores)
     settle_jobs = max(1, min(jobs, len(beds))) if jobs > 0 else jobs
     if threads is None:
         # the cores shared out, in each phase (a campaign with one bed settles it on all)

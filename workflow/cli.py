@@ -179,9 +179,12 @@ def _campaign_arguments(p, matrix=False, measured=False, variant=False):
 
 
 def _execution_arguments(p, cluster=True):
+    from .campaign import SHARED_CACHE_CLUMPS
+
     p.add_argument("--jobs", type=int, default=None,
-                   help="parallel runs (default: the number of cores; -1 with --scheduler: "
-                        "all workers)")
+                   help="parallel runs (default: one per core, or one at a time on all "
+                        f"cores for beds of {SHARED_CACHE_CLUMPS:,} clumps or more; -1 with "
+                        "--scheduler: all workers)")
     p.add_argument("--threads", type=int, default=None,
                    help="Numba threads per run (default: cores / jobs; 1 on Dask)")
     if cluster:

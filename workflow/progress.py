@@ -1,5 +1,4 @@
 """The progress display of campaign-like executions, and the job count of --jobs."""
-import os
 
 from tqdm import tqdm
 
@@ -30,10 +29,11 @@ class Progress:
             self.bar = None
 
 
-def job_count(jobs, scheduler=None) -> int:
-    """Parallel runs for ``--jobs`` (None or < 0: the cores, or -1 = all Dask workers)."""
+def job_count(jobs, scheduler=None):
+    """Parallel runs for ``--jobs``: the count given; -1 for all Dask workers; None (not given
+    or < 0, on this machine) lets :func:`~.campaign.execute_campaign` choose by bed size."""
     if jobs == 0:
         raise ValueError("--jobs: 0; allowed: a positive count, or -1 for all cores/workers")
     if jobs is None or jobs < 0:
-        return -1 if scheduler else (os.cpu_count() or 1)
+        return -1 if scheduler else None
     return jobs

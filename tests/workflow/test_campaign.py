@@ -115,3 +115,20 @@ def test_a_diverging_run_is_reported_and_the_others_complete(tmp_path, capsys):
     assert np.isnan(ds.draught_mean.sel(model="unstable").item())
     assert ds.draught_mean.sel(model="friction").item() > 0
     assert int(ds.attrs["runs_done"]) == 1
+
+
+def test_large_beds_run_one_at_a_time_on_all_cores_unless_told():
+    """--jobs not given: the smoke preset's 1,500-clump bed runs one run per core, the paper's
+    20,000-clump bed one run at a time (see SHARED_CACHE_CLUMPS); a count given is kept."""
+    from pathlib import Path
+
+    from soilbin.workflow.campaign import SHARED_CACHE_CLUMPS, local_jobs
+    from soilbin.workflow.progress import job_count
+
+    exp = load_experiments(Path(__file__).parents[2] / "experiments.yaml")
+    smoke, paper = campaign_specs(exp, "smoke"), campaign_specs(exp, "paper")
+    assert max(s.base.particles.count for s in smoke) < SHARED_CACHE_CLUMPS
+    assert min(s.base.particles.count for s in paper) >= SHARED_CACHE_CLUMPS
+    assert local_jobs(smoke, 2) == 2 and local_jobs(paper, 2) == 1
+    assert job_count(None) is None and job_count(-1) is None
+    assert job_count(None, "tcp://host:8786") == -1 and job_count(3) == 3
