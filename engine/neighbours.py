@@ -135,8 +135,8 @@ def _pack_cells(spheres, body_skin, n, work):
 def _offer_range(q0, q1, i, xi, yi, zi, ri, bi, work, k):
     """Append to ``candidates[i]`` (up to its width) every sphere of the cell-ordered rows
     ``q0 .. q1-1`` (:func:`_pack_cells`) that is a candidate partner of ``i``: another body,
-    closer than the sum of the reaches (``ri`` is that of ``i``); returns the new count (branch-free: a slot past the count
-    is written and then overwritten or ignored)."""
+    closer than the sum of the reaches (``ri`` is that of ``i``); returns the new count
+    (branch-free: a slot past the count is written and then overwritten or ignored)."""
     packed, packed_body, items, out = work.fbuf, work.ibuf, work.cell_items, work.candidates
     cap = out.shape[1]
     for q in range(q0, q1):
@@ -187,11 +187,11 @@ def _pair_search(spheres, body_skin, nx, ny, nz, work, counts):
 @njit(parallel=True, **JIT)
 def _keep_stretched(spheres, body_skin, pairs, work, counts):
     """Append to ``work.candidates`` the active contacts of the current ``pairs`` whose spheres
-    are farther apart than the sum of their reaches (bonds stretched in tension: the search cannot
-    find them, and the law, not the list, decides when a contact ends, as in Yade). Counts
-    as :func:`_pair_search` (an overflow is grown and retried by the caller). The rows of
-    ``pairs`` group its slots by ``a`` (a spatial sort renames ``a`` but keeps the groups), so
-    the rows run in parallel, each appending to the candidates of its own sphere."""
+    are farther apart than the sum of their reaches (bonds stretched in tension: the search
+    cannot find them, and the law, not the list, decides when a contact ends, as in Yade).
+    Counts as :func:`_pair_search` (an overflow is grown and retried by the caller). The rows
+    of ``pairs`` group its slots by ``a`` (a spatial sort renames ``a`` but keeps the groups),
+    so the rows run in parallel, each appending to the candidates of its own sphere."""
     # (arrays are taken out of the tuples before every parallel loop: numba drops writes made
     # through a named tuple's attribute inside prange, numba issues #5872 and #7135)
     pos, rad, body = spheres.pos, spheres.radius, spheres.body

@@ -88,8 +88,9 @@ class Simulation:
         self.max_skin = float(5.0 * self.skin if max_skin is None else max_skin)
         self.skin_steps = float(skin_steps)
         if not (self.max_skin >= self.skin > 0.0 and self.skin_steps >= 0.0):
-            raise ValueError(f"need max_skin >= skin > 0 and skin_steps >= 0; got skin={self.skin}, "
-                             f"max_skin={self.max_skin}, skin_steps={self.skin_steps}")
+            raise ValueError(f"need max_skin >= skin > 0 and skin_steps >= 0; got "
+                             f"skin={self.skin}, max_skin={self.max_skin}, "
+                             f"skin_steps={self.skin_steps}")
         self.sort_interval = int(sort_interval)
         self.threads = threads
         self.always_use_moment_law = bool(always_use_moment_law)

@@ -205,7 +205,8 @@ class Settings(NamedTuple):
     skin, max_skin [m]: smallest and largest Verlet distance of a body; skin_horizon [s]: a
     body gets room for this long at its fastest member's speed (see
     :func:`~.neighbours.assign_skins`); a rebuild happens when a sphere moved more than half
-    its body's skin; sort_interval: Morton sort every that many rebuilds (0 = never); always_moment: apply the moment law to unbonded cohesive-law contacts too
+    its body's skin; sort_interval: Morton sort every that many rebuilds (0 = never);
+    always_moment: apply the moment law to unbonded cohesive-law contacts too
     (Yade's always_use_moment_law); bond_new_contacts: bond contacts as they form (Yade's
     setCohesionOnNewContacts); unp_max [m]: largest plastic tensile displacement of a
     non-fragile bond (< 0: unlimited; Yade's default 0 breaks it at the first yield);

@@ -184,8 +184,9 @@ def execute_campaign(specs, results="results", config_dir=".", jobs=1, threads=N
 
     ``jobs`` worker processes (loky; None: :func:`local_jobs`) with ``threads`` Numba threads
     each (default: the cores shared out), or the Dask cluster at ``scheduler`` (``jobs`` then
-    caps the tasks in flight, -1 for all workers). ``on_phase(name, n)`` announces a phase of ``n`` tasks,
-    ``on_outcome(outcome_or_None)`` reports each finished task (None for a settled bed).
+    caps the tasks in flight, -1 for all workers). ``on_phase(name, n)`` announces a phase of
+    ``n`` tasks, ``on_outcome(outcome_or_None)`` reports each finished task (None for a
+    settled bed).
     """
     results = str(results)
     # slowest runs first (their step count goes as 1 / speed): the last task to start is a
