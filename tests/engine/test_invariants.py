@@ -36,6 +36,19 @@ def momenta(scene):
             np.abs(p).sum(), np.abs(orbital).sum() + np.abs(spin).sum())
 
 
+def sphere_gas(n, seed, gap, velocity):
+    """``n`` frictional spheres of radius 4-5 mm, at least ``gap`` [m] apart in a 10 cm box,
+    with the velocities ``velocity(rng)`` (3,) [m/s]; no walls."""
+    rng = np.random.default_rng(seed)
+    r = 0.005
+    centers, radii = sphere_cloud(n, 0.8 * r, r, (0, 0, 0), (0.1, 0.1, 0.1), rng, gap=gap)
+    b = SceneBuilder()
+    m = b.add_material(Material(E, 0.3, np.radians(30), RHO))
+    for c, rad in zip(centers, radii):
+        b.add_sphere(c, rad, m, velocity=velocity(rng))
+    return b.build()
+
+
 def test_cloud_conserves_momentum_through_many_collisions():
     """500 frictional spheres, no walls, no gravity, no damping, random velocities: every
     contact force acts equally and oppositely on its pair, so sum m v is conserved.
@@ -44,14 +57,7 @@ def test_cloud_conserves_momentum_through_many_collisions():
     so the pair's forces and torques have zero total moment; and with the leapfrog's
     (x at t + dt, v at t + dt/2) pairing the discrete sum x x m v + I w is conserved exactly
     (x_{n+1} x v_{n+1/2} = x_n x v_{n+1/2}), friction and rotation included."""
-    rng = np.random.default_rng(20240501)
-    r = 0.005
-    centers, radii = sphere_cloud(500, 0.8 * r, r, (0, 0, 0), (0.1, 0.1, 0.1), rng, gap=0.02)
-    b = SceneBuilder()
-    m = b.add_material(Material(E, 0.3, np.radians(30), RHO))
-    for c, rad in zip(centers, radii):
-        b.add_sphere(c, rad, m, velocity=rng.normal(0.0, 1.0, 3))
-    scene = b.build()
+    scene = sphere_gas(500, 20240501, 0.02, lambda rng: rng.normal(0.0, 1.0, 3))
     sim = Simulation(scene, damping=0.0, threads=1)
     p0, l0, p_scale, l_scale = momenta(scene)
     seen = set()
@@ -215,15 +221,10 @@ def test_bodies_of_different_skins_miss_no_contact():
     Verlet guarantee with one skin per body."""
     from soilbin.engine.state import C_NEED_REBUILD
 
-    rng = np.random.default_rng(5)
-    r = 0.005
-    centers, radii = sphere_cloud(300, 0.8 * r, r, (0, 0, 0), (0.1, 0.1, 0.1), rng, gap=0.003)
-    b = SceneBuilder()
-    m = b.add_material(Material(E, 0.3, np.radians(30), RHO))
-    for c, rad in zip(centers, radii):
-        speed = 10 ** rng.uniform(-2, 0.5)
-        b.add_sphere(c, rad, m, velocity=speed * rng.normal(0.0, 1.0, 3) / np.sqrt(3))
-    scene = b.build()
+    def velocity(rng):
+        return 10 ** rng.uniform(-2, 0.5) * rng.normal(0.0, 1.0, 3) / np.sqrt(3)
+
+    scene = sphere_gas(300, 5, 0.003, velocity)
     sim = Simulation(scene, damping=0.0, threads=1, skin_steps=1000)  # wide skins from 0.2 m/s
     seen, collisions, checked = set(), 0, 0
     for _ in range(1000):
