@@ -344,8 +344,8 @@ def test_pair_shear_increment_has_ratcheting_factor_and_drags_partner():
 # --------------------------------------------------------------------------------------------
 def sheared_pair(sort_interval):
     """Sphere A fixed, sphere B (prescribed velocity, not integrated) sliding past it along
-    +y, plus a far fixed sphere C at the origin that pins the cell grid. With cell size
-    h = 2.3 R, A sits in cell (1, 0) and B starts in (0, 0), then crosses into (0, 1) after
+    +y, plus a far fixed sphere C at the origin that pins the cell grid. With a skin of 0.3 R
+    (the bodies are slow: none gets more) the cell size is h = 2.3 R; A sits in cell (1, 0) and B starts in (0, 0), then crosses into (0, 1) after
     0.05 R: Morton keys B < A before, A < B after, so a spatial sort at a later rebuild swaps
     the pair's (a, b) roles, which flips the sign of its vector history."""
     b = SceneBuilder()
@@ -355,7 +355,7 @@ def sheared_pair(sort_interval):
     b_id = b.add_sphere((1.70 * R, 2.25 * R, 0), R, m, velocity=(0, v, 0), dynamic=False)
     b.add_sphere((0, 0, 0), R, m, dynamic=False)
     scene = b.build()
-    sim = Simulation(scene, damping=0.0, sort_interval=sort_interval, threads=1)
+    sim = Simulation(scene, damping=0.0, sort_interval=sort_interval, threads=1, skin=0.3 * R)
     return scene, sim, a_id, b_id
 
 
