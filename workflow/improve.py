@@ -4,7 +4,10 @@ For the diagnosed effect(s), every extension of the catalogue (:mod:`.catalogue`
 its one parameter is calibrated (:mod:`.calibrate`) on a calibration subset of conditions, the
 whole campaign matrix is re-run with the calibrated value (a campaign variant), and the
 relative error of eq. (1) is compared before and after on the conditions *not* used for the
-calibration. The variant is diagnosed again: a good extension leaves no effect behind.
+calibration. The variant is diagnosed again: a good extension leaves no effect behind. The
+best extension is one that leaves none, and among those the one of the lowest held-out error
+(a parameter that trades the diagnosed bias for another systematic error, such as a friction
+angle pushed to its bound that fits the mean but leaves a speed trend, ranks after it).
 
 Calibration subsets (DESIGN 6.2): the study calibrated on the medium sweep at 2 m/s; an effect
 is identifiable only if the subset spans its factor, so speed effects add the slowest speed
@@ -83,6 +86,12 @@ def _re(table, keys):
     return unsigned_error(sel.simulated_N, sel.measured_N) if len(sel) else float("nan")
 
 
+def trial_rank(trial):
+    """Sort key of an extension's trial: those that leave no effect behind first, then by the
+    held-out relative error [%]."""
+    return trial["rediagnosis"]["effect"] != "none", trial["re_after"]
+
+
 def improve(exp, preset, measured, diagnosis, results, widths, config_dir=".", jobs=1,
             threads=None, on_outcome=None, on_phase=None, where="experiments.yaml",
             calibrate_on=None, extensions=None):
@@ -133,7 +142,7 @@ def improve(exp, preset, measured, diagnosis, results, widths, config_dir=".", j
         return dict(extension=None, parameter=None, value=None, calibration_conditions=[],
                     heldout_conditions=[], re_before=None, re_after=None,
                     rediagnosis=diagnosis.verdict, trials=[], skipped=skipped, note=why)
-    best = min(trials, key=lambda t: t["re_after"])
+    best = min(trials, key=trial_rank)
     return dict({k: best[k] for k in ("extension", "parameter", "value", "calibration_conditions",
                                       "heldout_conditions", "re_before", "re_after",
                                       "rediagnosis")},

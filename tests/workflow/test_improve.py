@@ -6,8 +6,9 @@ draught falls by about 30 %). The diagnosis must find the effect; `improve`, cal
 the three sweeps at 0.5 and 2 m/s (``--on``, 12 conditions; the 6 at 1 m/s are held out),
 must bring the contact stiffness back to within 25 % and halve the held-out relative error
 with it, and the variant must leave no effect behind. Measured: diagnosis scale; contact
-modulus 7.2e4 Pa (+20 %), held-out RE 31.7 % -> 5.8 %, re-diagnosis none; the friction angle,
-also tried, only reaches 14.8 %.
+modulus 6.6e4 Pa (+11 %), held-out RE 33.6 % -> 8.4 %, re-diagnosis none. The friction angle,
+also tried, went to 17 deg (near its 15 deg bound) and reached 6.7 %, but left a speed trend
+behind (speed_linear, p = 0.003), so it ranks second (an earlier engine's run: 14.8 %).
 
 Why the contact modulus, and why this subset: on the tiny bed (500 clumps of the study's
 20-24 mm particles, 80 mm deep) the steady-window draught scatters by 5-10 % from run to run,

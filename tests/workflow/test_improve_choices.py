@@ -1,7 +1,7 @@
 """What improve tries and where it calibrates (the fast part; test_improve.py runs it)."""
 from soilbin.workflow.catalogue import EXTENSIONS
 from soilbin.workflow.config import load_experiments
-from soilbin.workflow.improve import calibration_conditions, extensions_to_try
+from soilbin.workflow.improve import calibration_conditions, extensions_to_try, trial_rank
 
 from tiny import tiny_config
 
@@ -50,3 +50,14 @@ def test_current_value_of_an_extension(tmp_path):
     assert _current_value(specs, EXTENSIONS["contact_damping"]) is None  # off, log scale
     cohesion = _current_value(specs, EXTENSIONS["bond_strength"])
     assert cohesion == next(s for s in specs if s.model.law == "cohfrict").model.cohesion_scale
+
+
+def test_an_extension_that_leaves_no_effect_ranks_before_a_lower_error():
+    """The stiffness fixes the bias and leaves nothing; the friction angle fits the held-out
+    mean better but leaves a speed trend: the stiffness comes first."""
+    trials = [dict(extension="friction_angle", re_after=6.7,
+                   rediagnosis=dict(effect="speed_linear")),
+              dict(extension="contact_stiffness", re_after=8.4, rediagnosis=dict(effect="none")),
+              dict(extension="bed_density", re_after=9.0, rediagnosis=dict(effect="none"))]
+    assert [t["extension"] for t in sorted(trials, key=trial_rank)] == [
+        "contact_stiffness", "bed_density", "friction_angle"]
