@@ -104,6 +104,8 @@ def test_one_and_two_threads_give_identical_results():
         numba.set_num_threads(previous)  # Simulation(threads=...) sets it process-wide
     (p1, q1, v1, c1, r1), (p2, q2, v2, c2, r2) = results
     assert c1[0] > 200 and c1[1] > 100, "the scene should be a settling packing with contacts"
+    # premise, not a tolerance: the run must exercise many rebuilds and sorts (about 100 with
+    # one skin for all; 43 since fast bodies get wider skins, hence 30 rather than 50)
     assert r1 > 30
     assert np.array_equal(p1, p2)
     assert np.array_equal(q1, q2)
