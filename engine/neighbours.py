@@ -6,16 +6,20 @@ bulk keeps short lists. A sphere's reach is ``r + skin/2`` of its body. A rebuil
 (``rebuild``) runs when a sphere has moved more than half its body's skin since the last one:
 a pair missing from the list was then farther apart than the sum of the reaches, and each of
 the two has moved less than half its skin, so neither can touch the other yet. The rebuild
-optionally reorders particles in Morton order, bins spheres into cells of twice the largest
-reach, lists every pair of spheres of different bodies closer than the sum of their reaches
-once (in the CSR row of the sphere whose half-stencil search found it, so ``a`` may be larger
-than ``b``), lists sphere-wall pairs closer than ``r + skin``, and carries the history of
-every active contact over to its new slot (found through the rows of the old list, which a
-copy keeps; after a spatial sort, through a counting sort of the old list by the spheres' new
+optionally reorders particles in Morton order, bins spheres into cells of twice the bulk's
+reach (:func:`assign_skins`), lists every pair of spheres of different bodies closer than the
+sum of their reaches once (in the CSR row of the sphere whose search found it, so ``a`` may
+be larger than ``b``: the bulk searches a half stencil of cells, each of the few fast spheres
+that reach farther a full stencil of its own, so that they do not widen everyone's cells),
+lists sphere-wall pairs closer than ``r + skin``, and carries the history of every active
+contact over to its new slot (found through the rows of the old list, which a copy keeps;
+after a spatial sort, through a counting sort of the old list by the spheres' new
 names). The lists are built by a per-sphere search into a buffer, a prefix sum and a copy, so
 that slots are deterministic whatever the thread count; overflow is reported, never raised,
 and the caller grows the lists.
 """
+import math
+
 import numpy as np
 from numba import njit, prange
 
@@ -60,22 +64,42 @@ def _grid(pos, n, cell_size, max_cells):
         h *= 1.25
 
 
+# a search in cells sized for the bulk pays off while few spheres reach farther than the bulk
+# (each of them then searches a wide full stencil of its own); above this share of all spheres
+# the cells are sized for the widest reach instead
+WIDE_SHARE = 0.05
+
+
 @njit(parallel=True, **JIT)
 def assign_skins(bodies, spheres, skin, max_skin, horizon):
     """Give every body the skin [m] ``2 v horizon`` clamped to ``[skin, max_skin]``, ``v``
     [m/s] being the speed of its fastest member sphere (``horizon`` [s]: the time a body may
-    keep its speed before its own motion forces a rebuild). Returns the cell size [m] of the
-    search, twice the largest reach."""
+    keep its speed before its own motion forces a rebuild), and choose the search's cells.
+
+    Returns ``(cell_size, wide, widest)`` [m]: spheres whose reach exceeds ``wide`` search a
+    full stencil of their own (:func:`_pair_search`), the others a half stencil of cells of
+    ``cell_size = 2 wide``; ``widest`` is the largest reach. ``wide`` is the bulk's reach
+    ``r_max + skin/2``, or the widest reach when more than WIDE_SHARE of the spheres reach
+    farther than that."""
     vel, first, count, body_skin = spheres.vel, bodies.first, bodies.count, bodies.skin
     for b in prange(first.shape[0]):
         v2 = 0.0
         for s in range(first[b], first[b] + count[b]):
             v2 = max(v2, vel[s, 0] * vel[s, 0] + vel[s, 1] * vel[s, 1] + vel[s, 2] * vel[s, 2])
         body_skin[b] = min(max_skin, max(skin, 2.0 * horizon * np.sqrt(v2)))
-    widest = 0.0
-    for s in range(spheres.radius.shape[0]):
-        widest = max(widest, _reach(spheres.radius, spheres.body, body_skin, s))
-    return 2.0 * widest
+    n = spheres.radius.shape[0]
+    bulk = 0.0
+    for s in range(n):
+        bulk = max(bulk, spheres.radius[s])
+    bulk += 0.5 * skin
+    widest = bulk
+    n_wide = 0
+    for s in range(n):
+        reach = _reach(spheres.radius, spheres.body, body_skin, s)
+        widest = max(widest, reach)
+        n_wide += reach > bulk
+    wide = bulk if n_wide <= WIDE_SHARE * n else widest
+    return 2.0 * wide, wide, widest
 
 
 @njit(**JIT)
@@ -132,11 +156,13 @@ def _pack_cells(spheres, body_skin, n, work):
 
 
 @njit(inline="always", **JIT)
-def _offer_range(q0, q1, i, xi, yi, zi, ri, bi, work, k):
+def _offer_range(q0, q1, i, xi, yi, zi, ri, bi, wide, i_wide, work, k):
     """Append to ``candidates[i]`` (up to its width) every sphere of the cell-ordered rows
     ``q0 .. q1-1`` (:func:`_pack_cells`) that is a candidate partner of ``i``: another body,
-    closer than the sum of the reaches (``ri`` is that of ``i``); returns the new count
-    (branch-free: a slot past the count is written and then overwritten or ignored)."""
+    closer than the sum of the reaches (``ri`` is that of ``i``), and found by ``i``'s search:
+    a partner of reach up to ``wide``, or, when ``i`` is wide itself (``i_wide``), a wide
+    partner of higher index. Returns the new count (branch-free: a slot past the count is
+    written and then overwritten or ignored)."""
     packed, packed_body, items, out = work.fbuf, work.ibuf, work.cell_items, work.candidates
     cap = out.shape[1]
     for q in range(q0, q1):
@@ -144,43 +170,77 @@ def _offer_range(q0, q1, i, xi, yi, zi, ri, bi, work, k):
         dy = packed[q, 1] - yi
         dz = packed[q, 2] - zi
         cut = ri + packed[q, 3]
-        hit = (dx * dx + dy * dy + dz * dz < cut * cut) & (packed_body[q] != bi)
+        hit = ((dx * dx + dy * dy + dz * dz < cut * cut) & (packed_body[q] != bi)
+               & ((packed[q, 3] <= wide) | (i_wide & (items[q] > i))))
         if k < cap:
             out[i, k] = items[q]
         k += hit
     return k
 
 
+@njit(**JIT)
+def _cell_span(x, span, lo, h, n):
+    """First and last cell index (clamped to ``0 .. n-1``) of the interval ``x +- span``."""
+    return max(0, int(math.floor((x - span - lo) / h))), min(n - 1, int(math.floor((x + span - lo) / h)))
+
+
+@njit(**JIT)
+def _wide_search(i, xi, yi, zi, ri, bi, lo, h, nx, ny, nz, wide, widest, work):
+    """Candidates of a wide sphere ``i`` (reach ``ri > wide``): every cell within
+    ``ri + widest`` of its centre. Returns their number."""
+    start = work.cell_start
+    span = ri + widest
+    x0, x1 = _cell_span(xi, span, lo[0], h, nx)
+    y0, y1 = _cell_span(yi, span, lo[1], h, ny)
+    z0, z1 = _cell_span(zi, span, lo[2], h, nz)
+    k = 0
+    for z in range(z0, z1 + 1):
+        for y in range(y0, y1 + 1):
+            cc = nx * (y + ny * z)
+            k = _offer_range(start[cc + x0], start[cc + x1 + 1], i, xi, yi, zi, ri, bi, wide,
+                             True, work, k)
+    return k
+
+
 @njit(parallel=True, **JIT)
-def _pair_search(spheres, body_skin, nx, ny, nz, work, counts):
-    """Candidate partners of every sphere ``i`` (half stencil: same cell with a higher index,
-    and the 13 forward cells) into ``work.candidates[i]``; their number into
+def _pair_search(spheres, body_skin, lo, h, nx, ny, nz, wide, widest, work, counts):
+    """Candidate partners of every sphere ``i`` into ``work.candidates[i]``, their number into
     ``counts[i + 1]`` (it may exceed the buffer: the caller then grows it and searches again).
-    A pair is stored once, in the row of the sphere that found it. Needs the cell-ordered
-    copies of :func:`_pack_cells`."""
+
+    A sphere of reach up to ``wide`` (cells are ``h >= 2 wide``) searches a half stencil (same
+    cell with a higher index, and the 13 forward cells) for partners of reach up to ``wide``;
+    a wider one searches every cell within its reach plus ``widest`` (:func:`_wide_search`)
+    for all its partners but the wide ones of lower index. A pair is so stored once, in the
+    row of the sphere that found it. Needs the cell-ordered copies of :func:`_pack_cells`."""
     n = spheres.radius.shape[0]
     pos, rad, body = spheres.pos, spheres.radius, spheres.body
     start, items, cell = work.cell_start, work.cell_items, work.sphere_cell
     for i in prange(n):
+        xi, yi, zi, bi = pos[i, 0], pos[i, 1], pos[i, 2], body[i]
+        ri = _reach(rad, body, body_skin, i)
+        if ri > wide:
+            counts[i + 1] = _wide_search(i, xi, yi, zi, ri, bi, lo, h, nx, ny, nz, wide, widest,
+                                         work)
+            continue
         c = cell[i]
         iz = c // (nx * ny)
         iy = (c - iz * nx * ny) // nx
         ix = c - nx * (iy + ny * iz)
-        xi, yi, zi, bi = pos[i, 0], pos[i, 1], pos[i, 2], body[i]
-        ri = _reach(rad, body, body_skin, i)
         q0, q1 = start[c], start[c + 1]
         while q0 < q1 and items[q0] <= i:  # partners of higher index only (cells are sorted)
             q0 += 1
-        k = _offer_range(q0, q1, i, xi, yi, zi, ri, bi, work, 0)
+        k = _offer_range(q0, q1, i, xi, yi, zi, ri, bi, wide, False, work, 0)
         if ix + 1 < nx:
-            k = _offer_range(start[c + 1], start[c + 2], i, xi, yi, zi, ri, bi, work, k)
+            k = _offer_range(start[c + 1], start[c + 2], i, xi, yi, zi, ri, bi, wide, False,
+                             work, k)
         x0, x1 = max(ix - 1, 0), min(ix + 1, nx - 1)
         for row in _FORWARD_ROWS:
             y, z = iy + row[0], iz + row[1]
             if y < 0 or y >= ny or z >= nz:
                 continue
             cc = nx * (y + ny * z)
-            k = _offer_range(start[cc + x0], start[cc + x1 + 1], i, xi, yi, zi, ri, bi, work, k)
+            k = _offer_range(start[cc + x0], start[cc + x1 + 1], i, xi, yi, zi, ri, bi, wide,
+                             False, work, k)
         counts[i + 1] = k
 
 
@@ -440,8 +500,8 @@ def rebuild(bodies, spheres, walls, pairs, wall_contacts, tool_contacts, hbuf, w
     the sphere-tool list is then remapped and must be rebuilt next). Returns a status code."""
     ns = spheres.radius.shape[0]
     max_cells = work.cell_start.shape[0] - 1
-    cell_size = assign_skins(bodies, spheres, settings.skin, settings.max_skin,
-                             settings.skin_horizon)
+    cell_size, wide, widest = assign_skins(bodies, spheres, settings.skin, settings.max_skin,
+                                           settings.skin_horizon)
     lo, h, nx, ny, nz = _grid(spheres.pos, ns, cell_size, max_cells)
     sort = settings.sort_interval > 0 and counters[C_REBUILDS] % settings.sort_interval == 0
     if sort:
@@ -463,7 +523,7 @@ def rebuild(bodies, spheres, walls, pairs, wall_contacts, tool_contacts, hbuf, w
     # candidates (one search, buffered per sphere)
     body_skin = bodies.skin
     _pack_cells(spheres, body_skin, ns, work)
-    _pair_search(spheres, body_skin, nx, ny, nz, work, work.counts)
+    _pair_search(spheres, body_skin, lo, h, nx, ny, nz, wide, widest, work, work.counts)
     _keep_stretched(spheres, body_skin, pairs, work, work.counts)
     widest = 0
     for i in range(ns):

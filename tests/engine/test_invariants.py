@@ -241,3 +241,31 @@ def test_bodies_of_different_skins_miss_no_contact():
     assert collisions > 200
     assert np.median(scene.bodies.skin) > 2 * sim.skin
     assert checked > 0.9 * sim.iteration
+
+
+@pytest.mark.parametrize("fast_share", [0.02, 0.3])
+def test_the_list_holds_exactly_the_pairs_within_the_sum_of_their_reaches(fast_share):
+    """Right after a rebuild the pair list holds each pair of spheres closer than the sum of
+    their reaches ``r + skin/2`` once, and no other. With 2 % of the spheres fast, their
+    wide reaches are searched apart from the bulk's cells (the premise is checked: some
+    spheres, fewer than WIDE_SHARE, reach beyond the bulk's ``r_max + skin/2``); with 30 %
+    the cells are sized for the widest reach."""
+    from soilbin.engine.neighbours import WIDE_SHARE
+
+    def velocity(rng):
+        speed = 3.0 if rng.random() < fast_share else 0.01
+        return speed * rng.normal(0.0, 1.0, 3) / np.sqrt(3)
+
+    scene = sphere_gas(1500, 11, 0.0005, velocity)
+    sim = Simulation(scene, damping=0.0, threads=1)
+    sim.run(1)
+    sp, skins = scene.spheres, scene.bodies.skin
+    reach = sp.radius + 0.5 * skins[sp.body]
+    beyond = np.mean(reach > sp.radius.max() + 0.5 * sim.skin)
+    assert (0.0 < beyond < WIDE_SHARE) == (fast_share < WIDE_SHARE)
+    d = np.linalg.norm(sp.pos_ref[:, None, :] - sp.pos_ref[None, :, :], axis=-1)
+    i, j = np.nonzero(np.triu(d < reach[:, None] + reach[None, :], k=1))
+    a, b = sp.ident[i], sp.ident[j]
+    expected = set(zip(np.minimum(a, b).tolist(), np.maximum(a, b).tolist()))
+    assert listed_pairs(scene) == expected
+    assert int(scene.pairs.n[0]) == len(expected)  # no pair twice
