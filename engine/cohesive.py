@@ -99,7 +99,7 @@ def _released(hist, k, ks, kr, ktw, with_moments):
     return e
 
 
-@njit(**JIT)
+@njit(inline="always", **JIT)
 def cohesion_moment_force(hist, flags, k, fresh, kn, ks, tan_phi, kr, ktw, max_roll, max_twist,
                           moment_law, fragile_bond, always_moment, unp_max, un, n, shear_inc,
                           orth, twist, dw, dt, lost):
@@ -108,6 +108,8 @@ def cohesion_moment_force(hist, flags, k, fresh, kn, ks, tan_phi, kr, ktw, max_r
 
     Returns ``(keep, f, m, broken)``: whether the contact survives, the force on body a [N],
     the moment ``Mb + Mt`` [N m] (body a receives ``-m``) and 1 if a bond broke in this step.
+    Inlined into the force loops: LLVM keeps a function this large out of line, and the call
+    passed its arrays' fields through the stack (12 % of the pair loop on the paper bed).
     """
     bonded = (flags[k] & BONDED) != 0
     fragile = (not bonded) or fragile_bond

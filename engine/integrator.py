@@ -127,7 +127,7 @@ def _dot_q(w, q):
     )
 
 
-@njit(**JIT)
+@njit(inline="always", **JIT)
 def leapfrog_aspherical(q, angmom, torque, inertia, dt):
     """Allen & Tildesley (1989) leapfrog for a free rigid body, as Yade implements it.
 
