@@ -10,10 +10,11 @@ membership, union masses, materials, walls, tool, time step) to a Yade script
 (:mod:`soilbin.workflow.yade_export`), then ``--warmup`` and ``--steps`` steps run in Yade
 (``yade -j2``) and in the engine (2 Numba threads); only the ``--steps`` are timed (Yade:
 inside the script, around ``O.run``; the engine: around ``Simulation.run``, after its JIT
-warm-up).
+warm-up). Both run ``--repeat`` times from the same exported state, a Yade run and an engine
+run in turn (a slow spell of a shared machine then hits both), and the medians are compared.
 
-Prints one JSON line per engine (spheres, contacts at the end, steps, seconds,
-sphere-steps per second) and one with the ratio engine / Yade::
+Prints one JSON line per engine (spheres, contacts at the end, steps, median seconds and
+every repetition's, sphere-steps per second) and one with the ratio engine / Yade::
 
     python benchmarks/vs_yade.py --clumps 1500 --steps 500
     python benchmarks/vs_yade.py            # the paper's bed
@@ -21,7 +22,9 @@ sphere-steps per second) and one with the ratio engine / Yade::
 When Yade is not installed it says so and exits 0.
 """
 import argparse
+import copy
 import json
+import statistics
 import sys
 import tempfile
 import time
@@ -54,6 +57,28 @@ def scene_base(exp, clumps):
     return Base.model_validate(base)
 
 
+def engine_run(scene, settings, cohesive, warmup, steps):
+    """The engine's run of the exported scene (a copy of it): the first step, bonds if
+    ``cohesive``, the rest of the warm-up, then ``steps`` timed. Returns (simulation,
+    seconds)."""
+    sim = Simulation(copy.deepcopy(scene), **settings)
+    sim.run(1)  # (the JIT compiles here)
+    if cohesive:
+        sim.set_cohesion_now()
+    sim.run(max(warmup - 1, 0))
+    t0 = time.perf_counter()
+    sim.run(steps)
+    return sim, time.perf_counter() - t0
+
+
+def timing(seconds, sphere_steps):
+    """JSON fields of repeated runs: median and all seconds, sphere-steps per second."""
+    median = statistics.median(seconds)
+    return dict(repeat=len(seconds), seconds=round(median, 3),
+                runs_seconds=[round(x, 3) for x in seconds],
+                sphere_steps_per_s=round(sphere_steps / median))
+
+
 def main(argv=None):
     p = argparse.ArgumentParser(description=__doc__.split("\n\n")[0],
                                 formatter_class=argparse.RawDescriptionHelpFormatter,
@@ -66,6 +91,8 @@ def main(argv=None):
     p.add_argument("--timeout", type=float, default=3600.0,
                    help="give up on Yade after this many seconds (default 3600)")
     p.add_argument("--threads", type=int, default=2, help="engine threads and yade -j")
+    p.add_argument("--repeat", type=int, default=3,
+                   help="runs of each engine, in turn; their medians are compared (default 3)")
     p.add_argument("--results", default=str(ROOT / "results"), help="where the bed cache is")
     args = p.parse_args(argv)
     yade = yade_executable()
@@ -84,38 +111,35 @@ def main(argv=None):
     model = exp.models[args.model]
     scene, _ = prepare_pass(scene, base, model, vertices, triangles, 2.0)
     drop_contact_history(scene)
-    sim = Simulation(scene, timestep_factor=base.timestep_factor, gravity=GRAVITY, damping=0.0,
-                     always_use_moment_law=base.contact.rolling_on_frictional,
-                     threads=args.threads)
+    settings = dict(timestep_factor=base.timestep_factor, gravity=GRAVITY, damping=0.0,
+                    always_use_moment_law=base.contact.rolling_on_frictional,
+                    threads=args.threads)
     cohesive = model.law == "cohfrict"
     # the first step places the contacts; bonds are set before the rest of the warm-up
     phases = [Phase(1, name="first")]
     if args.warmup > 1:
         phases.append(Phase(args.warmup - 1, name="warmup", cohesion_now=cohesive))
     phases.append(Phase(args.steps, name="timed", cohesion_now=cohesive and args.warmup <= 1))
+    yade_seconds, engine_seconds = [], []
     with tempfile.TemporaryDirectory(prefix="vs_yade_") as tmp:
-        text = export_script(scene, sim, tmp, phases, Recording(every=0))
-        rec = run_script(text, tmp, threads=args.threads, yade=yade, timeout=args.timeout)
-    timed = rec.phase("timed")
+        text = export_script(scene, Simulation(copy.deepcopy(scene), **settings), tmp, phases,
+                             Recording(every=0))
+        for _ in range(args.repeat):
+            rec = run_script(text, tmp, threads=args.threads, yade=yade, timeout=args.timeout)
+            timed = rec.phase("timed")
+            yade_seconds.append(timed["seconds"])
+            sim, seconds = engine_run(scene, settings, cohesive, args.warmup, args.steps)
+            engine_seconds.append(seconds)
     n_spheres = scene.n_spheres
-    # engine: the same phases (the JIT compiles during the first ones)
-    sim.run(1)
-    if cohesive:
-        sim.set_cohesion_now()
-    sim.run(max(args.warmup - 1, 0))
-    t1 = time.perf_counter()
-    sim.run(args.steps)
-    seconds = time.perf_counter() - t1
     lines = [
         dict(engine="soilbin", version="numba " + numba.__version__,
              threads=args.threads, model=args.model, spheres=n_spheres,
              clumps=scene.n_bodies, contacts=int(sum(sim.n_contacts())), steps=args.steps,
-             seconds=round(seconds, 3), sphere_steps_per_s=round(n_spheres * args.steps / seconds)),
+             **timing(engine_seconds, n_spheres * args.steps)),
         dict(engine="yade", version=rec.meta["yade_version"], threads=args.threads,
              model=args.model, spheres=n_spheres, clumps=scene.n_bodies,
              contacts=int(timed["contacts"]), steps=int(timed["steps"]),
-             seconds=round(timed["seconds"], 3),
-             sphere_steps_per_s=round(n_spheres * timed["steps"] / timed["seconds"])),
+             **timing(yade_seconds, n_spheres * int(timed["steps"]))),
     ]
     for line in lines:
         print(json.dumps(line))
