@@ -19,6 +19,8 @@ energy is not tracked per step but recomputed on demand from ``out`` and the his
 """
 import math
 
+import numpy as np
+
 from numba import njit, prange
 
 from .cohesive import cohesion_moment_force, moment_springs, stored_moment_energy
@@ -212,8 +214,11 @@ def sphere_pair_forces(bodies, spheres, mats, mix, pairs, settings, lost):
         t_i = (0.0, 0.0, 0.0)
         xi = load3(pos, i)
         ri = rad[i]
-        for k in range(row[i], row[i + 1]):
-            j = sb[k]
+        for slot in range(row[i], row[i + 1]):
+            # unsigned indices: Numba then skips the negative-index wrap-around of every
+            # access (3-6 % of this loop)
+            k = np.uint64(slot)
+            j = np.uint64(sb[k])
             d = sub(load3(pos, j), xi)
             dist2 = dot(d, d)
             rj = rad[j]
@@ -229,8 +234,8 @@ def sphere_pair_forces(bodies, spheres, mats, mix, pairs, settings, lost):
             dist = math.sqrt(dist2)
             un = ri + rj - dist
             n = scale(1.0 / dist, d)
-            wi = load3(angvel, owner[i])
-            wj = load3(angvel, owner[j])
+            wi = load3(angvel, np.uint64(owner[i]))
+            wj = load3(angvel, np.uint64(owner[j]))
             orth, twist = frame_motion(hist, k, fresh, n, add(wi, wj), dt)
             # incident velocity with Yade's avoidGranularRatcheting correction
             alpha = (ri + rj) / (ri + rj - un)
