@@ -181,7 +181,9 @@ def _offer_range(q0, q1, i, xi, yi, zi, ri, bi, wide, i_wide, work, k):
 @njit(**JIT)
 def _cell_span(x, span, lo, h, n):
     """First and last cell index (clamped to ``0 .. n-1``) of the interval ``x +- span``."""
-    return max(0, int(math.floor((x - span - lo) / h))), min(n - 1, int(math.floor((x + span - lo) / h)))
+    first = int(math.floor((x - span - lo) / h))
+    last = int(math.floor((x + span - lo) / h))
+    return max(0, first), min(n - 1, last)
 
 
 @njit(**JIT)
