@@ -20,7 +20,6 @@ energy is not tracked per step but recomputed on demand from ``out`` and the his
 import math
 
 import numpy as np
-
 from numba import njit, prange
 
 from .cohesive import cohesion_moment_force, moment_springs, stored_moment_energy

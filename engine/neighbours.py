@@ -64,9 +64,11 @@ def _grid(pos, n, cell_size, max_cells):
         h *= 1.25
 
 
-# a search in cells sized for the bulk pays off while few spheres reach farther than the bulk
-# (each of them then searches a wide full stencil of its own); above this share of all spheres
-# the cells are sized for the widest reach instead
+# a search in cells sized for the bulk pays off while few spheres reach farther than the bulk:
+# each of them searches a full stencil of its own, 27 to 64 cells against the bulk's 14 with
+# the default skins, where cells sized for the widest reach would make every sphere test about
+# twice as many candidates. Above this share of all spheres (a conservative bound, not tuned;
+# the paper's pass has about 0.2 %) the cells are sized for the widest reach instead
 WIDE_SHARE = 0.05
 
 

@@ -262,7 +262,10 @@ def test_the_list_holds_exactly_the_pairs_within_the_sum_of_their_reaches(fast_s
     sp, skins = scene.spheres, scene.bodies.skin
     reach = sp.radius + 0.5 * skins[sp.body]
     beyond = np.mean(reach > sp.radius.max() + 0.5 * sim.skin)
-    assert (0.0 < beyond < WIDE_SHARE) == (fast_share < WIDE_SHARE)
+    if fast_share < WIDE_SHARE:
+        assert 0.0 < beyond < WIDE_SHARE
+    else:
+        assert beyond > WIDE_SHARE
     d = np.linalg.norm(sp.pos_ref[:, None, :] - sp.pos_ref[None, :, :], axis=-1)
     i, j = np.nonzero(np.triu(d < reach[:, None] + reach[None, :], k=1))
     a, b = sp.ident[i], sp.ident[j]
