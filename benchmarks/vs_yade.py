@@ -95,6 +95,8 @@ def main(argv=None):
                    help="runs of each engine, in turn; their medians are compared (default 3)")
     p.add_argument("--results", default=str(ROOT / "results"), help="where the bed cache is")
     args = p.parse_args(argv)
+    if args.repeat < 1 or args.steps < 1:
+        p.error(f"--repeat and --steps must be at least 1 (got {args.repeat}, {args.steps})")
     yade = yade_executable()
     if yade is None:
         print("vs_yade: Yade is not installed (no `yade` command; Debian: apt-get install "
