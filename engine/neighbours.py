@@ -181,11 +181,10 @@ def _offer_range(q0, q1, i, xi, yi, zi, ri, bi, wide, i_wide, work, k):
 
 
 @njit(**JIT)
-def _cell_span(x, span, lo, h, n):
-    """First and last cell index (clamped to ``0 .. n-1``) of the interval ``x +- span``."""
-    first = int(math.floor((x - span - lo) / h))
-    last = int(math.floor((x + span - lo) / h))
-    return max(0, first), min(n - 1, last)
+def cell_range(x0, x1, lo, h, n):
+    """First and last cell index along one axis (cells of size ``h`` [m] from ``lo``, clamped
+    to ``0 .. n-1``; empty when the interval misses the grid) of the interval ``[x0, x1]``."""
+    return max(0, int(math.floor((x0 - lo) / h))), min(n - 1, int(math.floor((x1 - lo) / h)))
 
 
 @njit(**JIT)
@@ -194,9 +193,9 @@ def _wide_search(i, xi, yi, zi, ri, bi, lo, h, nx, ny, nz, wide, widest, work):
     ``ri + widest`` of its centre. Returns their number."""
     start = work.cell_start
     span = ri + widest
-    x0, x1 = _cell_span(xi, span, lo[0], h, nx)
-    y0, y1 = _cell_span(yi, span, lo[1], h, ny)
-    z0, z1 = _cell_span(zi, span, lo[2], h, nz)
+    x0, x1 = cell_range(xi - span, xi + span, lo[0], h, nx)
+    y0, y1 = cell_range(yi - span, yi + span, lo[1], h, ny)
+    z0, z1 = cell_range(zi - span, zi + span, lo[2], h, nz)
     k = 0
     for z in range(z0, z1 + 1):
         for y in range(y0, y1 + 1):

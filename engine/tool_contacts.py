@@ -17,7 +17,7 @@ from numba import njit, prange
 from .forces import contact_law, end_contact, history_energy, open_contact
 from .frictional import frame_motion
 from .mesh import owns_contact, triangle_closest
-from .neighbours import history_lost, prefix_sum, restore_history, save_history
+from .neighbours import cell_range, history_lost, prefix_sum, restore_history, save_history
 from .state import (
     ACTIVE,
     BIN_OVERFLOW,
@@ -44,10 +44,7 @@ def _triangle_cells(mesh, t, c, margin, grid, dims):
         x = mesh.origin[c] + mesh.vertices[mesh.triangles[t, i], c]
         vmin = min(vmin, x)
         vmax = max(vmax, x)
-    h = grid[3]
-    a = max(0, int(math.floor((vmin - margin - grid[c]) / h)))
-    b = min(dims[c] - 1, int(math.floor((vmax + margin - grid[c]) / h)))
-    return a, b
+    return cell_range(vmin - margin, vmax + margin, grid[c], grid[3], dims[c])
 
 
 @njit(**JIT)
