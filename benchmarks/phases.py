@@ -30,8 +30,14 @@ def _step_growing_lists(sim, energy, reach):
 
 def timed_steps(sim, n_steps):
     """Advance ``sim`` by ``n_steps`` steps; returns ``{phase: seconds}`` (PHASES) and the
-    total wall time. A step whose list rebuild overflows is taken by ``sim.run(1)``, which
-    grows the list (its time counts as rebuild)."""
+    total wall time. The kernels run with the simulation's threads and chunks
+    (``Simulation.parallel_loops``). A step whose list rebuild overflows is taken by
+    ``sim.run(1)``, which grows the list (its time counts as rebuild)."""
+    with sim.parallel_loops():
+        return _timed_steps(sim, n_steps)
+
+
+def _timed_steps(sim, n_steps):
     sc = sim.scene
     settings = sim.settings()
     sim.run(0)  # sizes the energy ledger

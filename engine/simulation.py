@@ -1,4 +1,6 @@
 """Python driver of a scene: settings, the compiled time loop, list growth, diagnostics."""
+import contextlib
+
 import numba
 import numpy as np
 
@@ -33,6 +35,21 @@ from .state import (
     empty_tool_bins,
     grown_contacts,
 )
+
+
+# the parallel loops are cut into chunks that the threads take as they finish (Numba's default
+# gives each thread one equal share of the iterations, and the thread with the denser half of
+# the bed, or the one the host slows down, then keeps the others waiting: 13 % more contacts in
+# one half of the paper's bed; 7-10 % per step measured with chunks of 1024). A chunk is at
+# most MAX_CHUNK iterations and at least CHUNKS_PER_THREAD chunks of bodies go to each thread.
+# Results do not depend on the chunks: every write in a parallel loop has one owner
+MAX_CHUNK = 1024
+CHUNKS_PER_THREAD = 4
+
+
+def parallel_chunk(n_bodies, threads):
+    """Iterations per chunk of the parallel loops for a scene of ``n_bodies`` bodies."""
+    return max(1, min(MAX_CHUNK, n_bodies // (CHUNKS_PER_THREAD * max(1, threads))))
 
 
 class SimulationDiverged(RuntimeError):
@@ -118,13 +135,28 @@ class Simulation:
                         int(self.tool_contacts_per_triangle))
 
     # --- running --------------------------------------------------------------------------
-    def run(self, n_steps):
-        """Advance ``n_steps`` steps; grows contact lists as needed."""
+    @contextlib.contextmanager
+    def parallel_loops(self):
+        """Context for calling the kernels: sets Numba's thread count (``threads``, if given;
+        process-wide and left so) and this thread's chunk size of parallel loops
+        (:func:`parallel_chunk`, restored on exit)."""
         if self.threads is not None:
             numba.set_num_threads(int(self.threads))
+        previous = numba.set_parallel_chunksize(
+            parallel_chunk(self.scene.n_bodies, numba.get_num_threads()))
+        try:
+            yield
+        finally:
+            numba.set_parallel_chunksize(previous)
+
+    def run(self, n_steps):
+        """Advance ``n_steps`` steps; grows contact lists as needed."""
+        with self.parallel_loops():
+            self._run(int(n_steps))
+
+    def _run(self, left):
         sc = self.scene
         settings = self.settings()
-        left = int(n_steps)
         while left > 0:
             self._fit_energy()
             done, status = run_steps(sc.bodies, sc.spheres, sc.walls, sc.mesh, sc.materials,

@@ -88,13 +88,17 @@ def settling_box(threads):
 
 
 @pytest.mark.skipif(numba.config.NUMBA_NUM_THREADS < 2, reason="needs 2 Numba threads")
-def test_one_and_two_threads_give_identical_results():
+def test_threads_and_chunks_of_the_parallel_loops_do_not_change_a_bit(monkeypatch):
     """The force pass writes per-contact outputs and the integrator gathers them in a fixed
-    (CSR) order, so the thread count must not change a single bit."""
+    (CSR) order, so neither the thread count nor the chunks the threads take (37 and 75
+    iterations here, and 1 when MAX_CHUNK is 1) may change a single bit."""
+    from soilbin.engine import simulation
+
     results = []
     previous = numba.get_num_threads()
     try:
-        for threads in (1, 2):
+        for threads, max_chunk in ((1, simulation.MAX_CHUNK), (2, simulation.MAX_CHUNK), (2, 1)):
+            monkeypatch.setattr(simulation, "MAX_CHUNK", max_chunk)
             scene, sim = settling_box(threads)
             sim.run(2000)
             order = scene.body_order()
@@ -102,15 +106,16 @@ def test_one_and_two_threads_give_identical_results():
                             scene.bodies.vel[order].copy(), sim.n_contacts(), sim.rebuilds))
     finally:
         numba.set_num_threads(previous)  # Simulation(threads=...) sets it process-wide
-    (p1, q1, v1, c1, r1), (p2, q2, v2, c2, r2) = results
+    p1, q1, v1, c1, r1 = results[0]
     assert c1[0] > 200 and c1[1] > 100, "the scene should be a settling packing with contacts"
     # premise, not a tolerance: the run must exercise many rebuilds and sorts (about 100 with
     # one skin for all; 43 since fast bodies get wider skins, hence 30 rather than 50)
     assert r1 > 30
-    assert np.array_equal(p1, p2)
-    assert np.array_equal(q1, q2)
-    assert np.array_equal(v1, v2)
-    assert c1 == c2 and r1 == r2
+    for p2, q2, v2, c2, r2 in results[1:]:
+        assert np.array_equal(p1, p2)
+        assert np.array_equal(q1, q2)
+        assert np.array_equal(v1, v2)
+        assert c1 == c2 and r1 == r2
 
 
 def test_contact_list_growth_keeps_history():
