@@ -37,12 +37,14 @@ from .state import (
 )
 
 
-# the parallel loops are cut into chunks that the threads take as they finish (Numba's default
+# the parallel loops are cut into chunks that the threads take as they finish. Numba's default
 # gives each thread one equal share of the iterations, and the thread with the denser half of
-# the bed, or the one the host slows down, then keeps the others waiting: 13 % more contacts in
-# one half of the paper's bed; 7-10 % per step measured with chunks of 1024). A chunk is at
-# most MAX_CHUNK iterations and at least CHUNKS_PER_THREAD chunks of bodies go to each thread.
-# Results do not depend on the chunks: every write in a parallel loop has one owner
+# the bed (13 % more contacts in one half of the paper's bed), or the one the host slows down,
+# then keeps the others waiting. Chunks of 1024 gave 3-11 % per step (median of interleaved
+# rounds, five comparisons on 60,000 spheres) under TBB; under OpenMP's layer, no difference.
+# A chunk is at most MAX_CHUNK iterations and at least CHUNKS_PER_THREAD chunks of bodies go
+# to each thread. Results do not depend on the chunks: every write in a parallel loop has one
+# owner
 MAX_CHUNK = 1024
 CHUNKS_PER_THREAD = 4
 
