@@ -41,7 +41,8 @@ from .state import (
 # gives each thread one equal share of the iterations, and the thread with the denser half of
 # the bed (13 % more contacts in one half of the paper's bed), or the one the host slows down,
 # then keeps the others waiting. Chunks of 1024 gave 3-11 % per step (median of interleaved
-# rounds, five comparisons on 60,000 spheres) under TBB; under OpenMP's layer, no difference.
+# rounds, five comparisons on 60,000 spheres) under TBB; under OpenMP's layer, which deals
+# the chunks out up front, no difference (hence the dependency on tbb).
 # A chunk is at most MAX_CHUNK iterations and at least CHUNKS_PER_THREAD chunks of bodies go
 # to each thread. Results do not depend on the chunks: every write in a parallel loop has one
 # owner
