@@ -158,6 +158,14 @@ def _pack_cells(spheres, body_skin, n, work):
 
 
 @njit(inline="always", **JIT)
+def _closer_than(dx, dy, dz, cut):
+    """``|d| < cut``, as ``d.d < cut^2``: the search's test and its complement in
+    :func:`_keep_stretched` share this one expression, so that under fused multiply-adds
+    (``vec.FASTMATH``) they round alike and a pair is found by exactly one of them."""
+    return dx * dx + dy * dy + dz * dz < cut * cut
+
+
+@njit(inline="always", **JIT)
 def _offer_range(q0, q1, i, xi, yi, zi, ri, bi, wide, i_wide, work, k):
     """Append to ``candidates[i]`` (up to its width) every sphere of the cell-ordered rows
     ``q0 .. q1-1`` (:func:`_pack_cells`) that is a candidate partner of ``i``: another body,
@@ -171,8 +179,7 @@ def _offer_range(q0, q1, i, xi, yi, zi, ri, bi, wide, i_wide, work, k):
         dx = packed[q, 0] - xi
         dy = packed[q, 1] - yi
         dz = packed[q, 2] - zi
-        cut = ri + packed[q, 3]
-        hit = ((dx * dx + dy * dy + dz * dz < cut * cut) & (packed_body[q] != bi)
+        hit = (_closer_than(dx, dy, dz, ri + packed[q, 3]) & (packed_body[q] != bi)
                & ((packed[q, 3] <= wide) | (i_wide & (items[q] > i))))
         if k < cap:
             out[i, k] = items[q]
@@ -264,10 +271,9 @@ def _keep_stretched(spheres, body_skin, pairs, work, counts):
         for k in range(row[r], row[r + 1]):
             if flags[k] & ACTIVE:
                 a, b = sa[k], sb[k]
-                d2 = ((pos[a, 0] - pos[b, 0]) ** 2 + (pos[a, 1] - pos[b, 1]) ** 2
-                      + (pos[a, 2] - pos[b, 2]) ** 2)
                 cut = _reach(rad, body, body_skin, a) + _reach(rad, body, body_skin, b)
-                if not d2 < cut * cut:  # the complement of the search's test
+                if not _closer_than(pos[b, 0] - pos[a, 0], pos[b, 1] - pos[a, 1],
+                                    pos[b, 2] - pos[a, 2], cut):  # the search's complement
                     j = counts[a + 1]
                     if j < cap:
                         candidates[a, j] = b
