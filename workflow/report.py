@@ -212,7 +212,8 @@ def _provenance_section(report, ctx, campaign):
                     f"{c.status.item()} | {c.run_id.item()} | {c.draught_mean.item():.1f} | "
                     f"{c.run_wall_time.item():.1f} |")
     versions = ", ".join(f"{k.replace('_version', '')} {a[k]}" for k in a if k.endswith("_version"))
-    report.text("## Provenance", f"git revision {a.get('git_revision')}; {versions}; seed "
+    report.text("## Provenance", f"git revision {a.get('git_revision')}; {versions}; engine "
+                f"math {a.get('engine_math')}; seed "
                 f"{a.get('seed')}; {a.get('runs_done')} of {a.get('runs_total')} runs done; "
                 f"summed run wall time {a.get('run_wall_time_total', float('nan')):.0f} s. Full "
                 f"parameters of every run: the `parameters` variable of `campaign.nc` and the "

@@ -16,6 +16,7 @@ import numpy as np
 import xarray as xr
 
 from soilbin.engine import ENGINE_VERSION
+from soilbin.engine.vec import FASTMATH
 
 UNITS = dict(time="s", travel="m", draught="N", lateral_force="N", vertical_force="N",
              kinetic_energy="J", tool_work="J", potential_energy_change="J",
@@ -67,14 +68,16 @@ def git_revision(root=None):
 
 
 def provenance():
-    """Library versions and the code revision (attributes of every file)."""
+    """Library versions, the code revision and the engine's floating-point mode (attributes of
+    every file: results agree to the bit only between runs of the same mode and CPU kind)."""
     try:
         version = metadata.version("soilbin")
     except metadata.PackageNotFoundError:
         version = "unknown"
     return dict(soilbin_version=version, engine_version=ENGINE_VERSION, git_revision=git_revision(),
                 numba_version=numba.__version__, numpy_version=np.__version__,
-                xarray_version=xr.__version__, python_version=platform.python_version())
+                xarray_version=xr.__version__, python_version=platform.python_version(),
+                engine_math=f"fastmath {' '.join(sorted(FASTMATH))}" if FASTMATH else "strict IEEE")
 
 
 def pass_dataset(result, params: dict, run_id: str, extra_attrs=None):

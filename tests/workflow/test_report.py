@@ -2,6 +2,7 @@
 import re
 
 from soilbin.workflow.cli import main
+from soilbin.workflow.storage import provenance
 
 
 def test_report_has_the_table_the_figures_and_the_provenance(tiny_campaign, tmp_path, capsys):
@@ -22,6 +23,7 @@ def test_report_has_the_table_the_figures_and_the_provenance(tiny_campaign, tmp_
     for image in images:
         assert (folder / image).stat().st_size > 10_000
     assert "## Provenance" in md and "git revision" in md
+    assert f"engine math {provenance()['engine_math']};" in md
     html = (folder / "report.html").read_text()
     assert html.count("data:image/png;base64,") == len(images)
     assert "<table>" in html and "figures/" not in html.replace("data:image", "")
