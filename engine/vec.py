@@ -10,7 +10,7 @@ import os
 from numba import njit
 
 # LLVM may fuse multiply-adds and multiply by a shared reciprocal instead of dividing (both
-# local to one expression): 4-6 % per step on the paper bed, interleaved. Results change in
+# local to one expression): 5-8 % per step on the paper bed, interleaved. Results change in
 # the last bits against strict IEEE order and stay the same whatever the thread count, but a
 # CPU without FMA computes other last bits: SOILBIN_STRICT_MATH=1 (on every worker) keeps
 # IEEE order for bit-identical results across CPUs. Not "reassoc" and "nsz": 2 % more, but a
