@@ -2,19 +2,21 @@
 
 Numba keys a cached function on its own source file only: a kernel that calls into an edited
 module would keep running stale machine code. At import the engine hashes all of its sources
-(and the SOILBIN_STRICT_MATH setting, which changes the compiler's flags: see ``vec.py``) and
-clears its cache entries when the hash differs from the one recorded beside them.
+(and the compiler's floating-point flags, ``vec.FASTMATH``, which SOILBIN_STRICT_MATH changes)
+and clears its cache entries when the hash differs from the one recorded beside them.
 """
 import hashlib
 import os
 from pathlib import Path
+
+from .vec import FASTMATH  # (importing compiles nothing: kernels compile at their first call)
 
 _HERE = Path(__file__).resolve().parent
 
 
 def _sources_digest():
     h = hashlib.sha256()
-    h.update(os.environ.get("SOILBIN_STRICT_MATH", "").encode())
+    h.update(repr(sorted(FASTMATH)).encode())
     for path in sorted(_HERE.glob("*.py")):
         h.update(path.name.encode())
         h.update(path.read_bytes())
