@@ -6,8 +6,9 @@ the medium sweep placed at working depth and moving at 2 m/s, the frictional soi
 ``--model cohesion``: bonds set after the first step). The bed comes from the project's bed
 cache (``results/.beds``, shared with campaigns; settled first when absent, which at the
 paper's scale takes a long while). The scene is exported (sphere positions and radii, clump
-membership, union masses, materials, walls, tool, time step) to a Yade script
-(:mod:`soilbin.workflow.yade_export`), then ``--warmup`` and ``--steps`` steps run in Yade
+membership, union masses, velocities, materials, walls, tool, time step, and the live contacts
+with their shear forces, so that the bed starts settled in both codes, as in a campaign's pass)
+to a Yade script (:mod:`soilbin.workflow.yade_export`), then ``--warmup`` and ``--steps`` steps run in Yade
 (``yade -j2``) and in the engine (2 Numba threads); only the ``--steps`` are timed (Yade:
 inside the script, around ``O.run``; the engine: around ``Simulation.run``, after its JIT
 warm-up). Both run ``--repeat`` times from the same exported state, a Yade run and an engine
@@ -38,7 +39,7 @@ from soilbin.workflow.bed import GRAVITY, settled_bed
 from soilbin.workflow.config import Base, load_experiments, resolve_base
 from soilbin.workflow.run import bed_cache
 from soilbin.workflow.tillage import prepare_pass, tool_geometry
-from soilbin.workflow.yade_export import Phase, Recording, drop_contact_history, export_script
+from soilbin.workflow.yade_export import Phase, Recording, export_script
 from soilbin.workflow.yade_records import run_script, yade_executable
 
 ROOT = Path(__file__).resolve().parents[1]
@@ -112,7 +113,6 @@ def main(argv=None):
     vertices, triangles = tool_geometry(exp.tools["medium"], ROOT)
     model = exp.models[args.model]
     scene, _ = prepare_pass(scene, base, model, vertices, triangles, 2.0)
-    drop_contact_history(scene)
     settings = dict(timestep_factor=base.timestep_factor, gravity=GRAVITY, damping=0.0,
                     always_use_moment_law=base.contact.rolling_on_frictional,
                     threads=args.threads)

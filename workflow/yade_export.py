@@ -36,10 +36,19 @@ Mapping (the engine's semantics are Yade's, see ``reference/yade-physics.md``):
       a phase (Yade bonds during the phase's first step, the engine before it; the same
       contacts, plus any contact Yade creates in that very step).
 
+    * live contacts -> interactions made before the first phase (``createInteraction``,
+      sphere first for sphere pairs as the engine's a, the facet first for walls and the
+      tool as in the engine's law) with the engine's history: the previous normal
+      (``geom.normal``), the shear force and, on CohFrictPhys, the bending and twisting
+      moments. A settled bed then starts settled in both codes (without its shear springs
+      it slumps for hundreds of steps). A facet contact that no longer overlaps cannot be
+      made (Yade's functor refuses it); the engine ends it in its next step anyway. The
+      script counts them (``meta["contacts_missed"]``).
+
 Not exported (they have no Yade counterpart, the exporter refuses them): contact dashpots
-(``viscous_damping``), a non-zero ``unp_max``. Contact history is not exported either: Yade
-starts without interactions, so a scene with live contacts must have its history dropped in
-the engine too (:func:`drop_contact_history`) for the two to start from the same state.
+(``viscous_damping``), a non-zero ``unp_max``, and bonds or plastic normal displacement in
+the history (bond in both codes with a ``cohesion_now`` phase instead, or drop the history
+in the engine with :func:`drop_contact_history`).
 """
 from dataclasses import asdict, dataclass
 from pathlib import Path
@@ -64,7 +73,21 @@ from soilbin.engine.materials import (
     VISCOUS_DAMPING,
     YOUNG,
 )
-from soilbin.engine.state import ACTIVE, ASPHERICAL, C_NEED_REBUILD, C_NEED_TOOL_REBUILD, DYNAMIC
+from soilbin.engine.state import (
+    ACTIVE,
+    ASPHERICAL,
+    BONDED,
+    C_NEED_REBUILD,
+    C_NEED_TOOL_REBUILD,
+    DYNAMIC,
+    H_NORMAL,
+    H_ROLL,
+    H_SHEAR,
+    H_TWIST,
+    H_UNP,
+)
+
+from .yade_records import SPHERE, TOOL, WALL
 
 CLUMP_MASS = ("engine", "yade")
 
@@ -132,9 +155,43 @@ def drop_contact_history(scene):
     scene.counters[C_NEED_TOOL_REBUILD] = 1
 
 
-def _has_history(scene):
-    return any(np.any(lst.flags[: lst.n[0]] & ACTIVE)
-               for lst in (scene.pairs, scene.wall_contacts, scene.tool_contacts))
+def _live_contacts(scene):
+    """The live contacts of every list with the history Yade can receive.
+
+    Returns ``(rows, moments)``: rows (n, 9) ``[kind, id1, id2, normal (3), shear force (3)]``
+    in Yade's order (kind SPHERE: both sphere idents; WALL or TOOL: the wall or triangle,
+    then the sphere's ident), and (n, 6) ``[bending, twisting]`` moments [N m], or None when
+    every moment is zero. Raises ValueError for bonds and plastic normal displacement.
+    """
+    ident = scene.spheres.ident
+    rows, moments = [], []
+    for kind, lst in ((SPHERE, scene.pairs), (WALL, scene.wall_contacts),
+                      (TOOL, scene.tool_contacts)):
+        n = int(lst.n[0])
+        live = (lst.flags[:n] & ACTIVE) != 0
+        hist = lst.hist[:n][live]
+        if np.any(lst.flags[:n][live] & BONDED) or np.any(hist[:, H_UNP] != 0.0):
+            raise ValueError("the scene has bonded contacts (or plastic normal displacement) "
+                             "whose state the exporter cannot give Yade: bond in both codes "
+                             "with Phase(cohesion_now=True), or drop_contact_history(scene)")
+        a, b = ident[lst.a[:n][live]], lst.b[:n][live]
+        first, second = (a, ident[b]) if kind == SPHERE else (b, a)
+        rows.append(np.column_stack([np.full(len(a), kind), first, second,
+                                     hist[:, H_NORMAL:H_NORMAL + 3],
+                                     hist[:, H_SHEAR:H_SHEAR + 3]]))
+        moments.append(np.column_stack([hist[:, H_ROLL:H_ROLL + 3],
+                                        hist[:, H_TWIST:H_TWIST + 3]]))
+    rows, moments = np.concatenate(rows), np.concatenate(moments)
+    return rows, (moments if np.any(moments != 0.0) else None)
+
+
+def _exact_table(a):
+    """Python source reading back the float array ``a`` (n, m) exactly: one string of
+    ``repr`` floats (compiled in a blink, unlike a nested literal of a million numbers)."""
+    if a is None:
+        return "None"
+    text = " ".join(map(_f, np.asarray(a, float).ravel()))
+    return f"numpy.array({text!r}.split(), float).reshape({a.shape[0]}, {a.shape[1]})"
 
 
 def _material(row):
@@ -220,11 +277,10 @@ def _literal(obj):
     raise TypeError(f"cannot write {type(obj)} into the script")
 
 
-def export_script(scene, sim, out_dir, phases, recording=Recording(), clump_mass="engine",
-                  allow_history_loss=False):
-    """The Yade script (text) that rebuilds ``scene`` with the settings of ``sim`` (a
-    :class:`~soilbin.engine.Simulation`: dt, gravity, damping, damp_gravity,
-    always_use_moment_law, bond_new_contacts), runs ``phases`` and records into
+def export_script(scene, sim, out_dir, phases, recording=Recording(), clump_mass="engine"):
+    """The Yade script (text) that rebuilds ``scene`` with its live contacts and the
+    settings of ``sim`` (a :class:`~soilbin.engine.Simulation`: dt, gravity, damping,
+    damp_gravity, always_use_moment_law, bond_new_contacts), runs ``phases`` and records into
     ``out_dir``. Export the scene *before* the engine runs it."""
     if clump_mass not in CLUMP_MASS:
         raise ValueError(f"clump_mass must be one of {CLUMP_MASS}, got {clump_mass!r}")
@@ -236,10 +292,7 @@ def export_script(scene, sim, out_dir, phases, recording=Recording(), clump_mass
     if cohesive and sim.unp_max != 0.0 and np.any((mats[:, KIND] == 1) & (mats[:, FRAGILE] == 0)):
         raise ValueError("unp_max != 0 is a per-interaction attribute in Yade (CohFrictPhys."
                          "unpMax); not exported")
-    if _has_history(scene) and not allow_history_loss:
-        raise ValueError("the scene has live contacts whose history Yade cannot receive; "
-                         "call drop_contact_history(scene) first (and run the engine from it) "
-                         "or pass allow_history_loss=True")
+    contacts, moments = _live_contacts(scene)
     bodies = _bodies(scene, clump_mass)
     sp = scene.spheres
     lo = sp.pos.min(axis=0) - sp.radius.max()
@@ -258,6 +311,7 @@ def export_script(scene, sim, out_dir, phases, recording=Recording(), clump_mass
                 TOOL=tool, BODIES=bodies, SETTINGS=settings,
                 PHASES=[asdict(p) for p in phases], RECORD=asdict(recording))
     head = "\n".join(f"{k} = {_literal(v)}" for k, v in data.items())
+    head += f"\nCONTACTS = {_exact_table(contacts)}\nMOMENTS = {_exact_table(moments)}"
     return _HEADER + head + "\n" + _BODY
 
 
@@ -286,9 +340,12 @@ def build():
     O.reset()
     mat_ids = [O.materials.append(make_material(m)) for m in MATERIALS]
     kind = {}  # yade id -> (0 sphere | 1 wall | 2 tool, engine id)
+    wall_ids = []
     for w, wall in enumerate(WALLS):
-        kind[O.bodies.append(facet([Vector3(*v) for v in wall['vertices']],
-                                   material=mat_ids[wall['material']], fixed=True))] = (1, w)
+        i = O.bodies.append(facet([Vector3(*v) for v in wall['vertices']],
+                                  material=mat_ids[wall['material']], fixed=True))
+        kind[i] = (1, w)
+        wall_ids.append(i)
     tool_ids = []
     for t, tri in enumerate(TOOL['triangles']):
         i = O.bodies.append(facet([Vector3(*v) for v in tri], material=mat_ids[TOOL['material']],
@@ -329,15 +386,20 @@ def build():
             kind[mid] = (0, m[5])
         b.state.vel = Vector3(*body['vel'])
         b.state.angVel = Vector3(*body['angvel'])
+        if len(members) > 1:  # what Newton's first step would give (the forces need it)
+            for mid in mids:
+                ms = O.bodies[mid].state
+                ms.vel = b.state.vel + b.state.angVel.cross(ms.pos - b.state.pos)
+                ms.angVel = b.state.angVel
         if len(members) > 1 and b.aspherical:
             b.state.angMom = Vector3(*body['angmom'])
         if not body['dynamic']:
             b.state.blockedDOFs = 'xyzXYZ'
         body_yid.append(yid)
-    return kind, tool_ids, body_yid, [sphere_yid[s] for s in range(len(sphere_yid))]
+    return kind, wall_ids, tool_ids, body_yid, [sphere_yid[s] for s in range(len(sphere_yid))]
 
 
-KIND, TOOL_IDS, BODY_YID, SPHERE_YID = build()
+KIND, WALL_YID, TOOL_IDS, BODY_YID, SPHERE_YID = build()
 S = SETTINGS
 if S['cohesive']:
     ig2 = [Ig2_Sphere_Sphere_ScGeom6D(), Ig2_Facet_Sphere_ScGeom6D()]
@@ -360,6 +422,30 @@ O.engines = [
     PyRunner(iterPeriod=1, initRun=True, command='record()', label='recorder'),
 ]
 O.dt = S['dt']
+
+
+def restore_contacts():
+    """The engine's live contacts as interactions with their history (the engines must be
+    set: createInteraction runs their functors). Returns how many Yade could not make."""
+    first_ids = (SPHERE_YID, WALL_YID, TOOL_IDS)
+    missed = 0
+    for k, row in enumerate(CONTACTS if CONTACTS is not None else ()):
+        kind, id1, id2 = int(row[0]), int(row[1]), int(row[2])
+        try:
+            i = createInteraction(first_ids[kind][id1], SPHERE_YID[id2])
+        except RuntimeError:  # a facet the sphere no longer touches
+            missed += 1
+            continue
+        i.iterMadeReal = O.iter - 1  # not fresh: the laws zero a fresh contact's shear force
+        i.geom.normal = Vector3(*row[3:6])
+        i.phys.shearForce = Vector3(*row[6:9])
+        if MOMENTS is not None and MOMENTS[k].any():
+            if not hasattr(i.phys, 'moment_bending'):
+                raise RuntimeError('contact %d has moments but %s has no moment springs'
+                                   % (k, type(i.phys).__name__))
+            i.phys.moment_bending = Vector3(*MOMENTS[k, :3])
+            i.phys.moment_twist = Vector3(*MOMENTS[k, 3:])
+    return missed
 
 COLUMNS = ['step']
 for bid in RECORD['bodies']:
@@ -446,6 +532,7 @@ except Exception:
 META = dict(yade_version=YADE_VERSION, phases=[], done=False, columns=COLUMNS)
 try:
     os.makedirs(OUT, exist_ok=True)
+    META['contacts_missed'] = restore_contacts()
     for k, ph in enumerate(PHASES):
         name = ph['name'] or 'phase%d' % k
         if ph['cohesion_now']:

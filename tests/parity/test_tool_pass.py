@@ -4,16 +4,17 @@ Scene: the smoke preset's settled bed (the project's own settled bed, cached), t
 placed at working depth by :func:`soilbin.workflow.tillage.prepare_pass` (clumps overlapping
 it removed, soil model applied, local damping 0), dragged at 2 m/s for ``RUN_IN + WINDOW``
 of travel; both soil models (frictional with rolling friction on every contact; cohesive
-with bonds set by setCohesionNow after the first step). The contact history of the settled
-bed is dropped in the engine because Yade cannot receive it (both start with fresh contacts);
-Yade gets the engine's union clump masses.
+with bonds set by setCohesionNow after the first step). Yade receives the settled bed's
+contacts with their history (shear forces) and the engine's union clump masses, so both
+start from the state a campaign's pass starts from.
 
 The engine uses Yade's per-facet rule for the tool here (``tool_contacts_per_triangle``), so
 that the comparison is of the same model.
 
 Compared: the mean draught (``-Fx`` on the tool) over the window after the run-in, medium
 sweep within 10 % for each model (the issue's bound), every pass within 2 %, and the same
-ordering small < medium < large in both codes. Measured: 0.0 to 0.4 % on all six passes.
+ordering small < medium < large in both codes. Measured: 0.0 to 0.1 % on all six passes
+(0.0 to 0.4 % when both started from the bed without its contact history).
 
 Why statistics and why 10 %: the pass is a granular flow of thousands of clumps, chaotic
 from the first collisions, so force series diverge particle by particle within a few hundred
@@ -22,7 +23,7 @@ clump diameters of advance per 4 cm, i.e. a few dozen force chains building and 
 front of the blade) would carry a sampling error of several per cent between independent
 flows (the steady-window draught's coefficient of variation is ~25 % with ~10 independent
 samples in the window). Over these 739 steps the two flows have not yet separated much
-(round-off grows from 1e-16), hence the measured 0.4 % and the 2 % bound on every pass,
+(round-off grows from 1e-16), hence the measured 0.1 % and the 2 % bound on every pass,
 which would catch a subtle difference of the tool contacts; a wrong law moves the draught by
 tens of per cent (e.g. the facet's reference radius 2R: x4/3 on every tool contact).
 """
@@ -36,7 +37,6 @@ from soilbin.engine import Simulation
 from soilbin.workflow.bed import GRAVITY, settled_bed
 from soilbin.workflow.config import load_experiments, resolve_base
 from soilbin.workflow.tillage import prepare_pass, tool_geometry
-from soilbin.workflow.yade_export import drop_contact_history
 
 pytestmark = pytest.mark.yade
 
@@ -46,7 +46,7 @@ RUN_IN, WINDOW = 0.12, 0.10  # m of travel
 TOOLS = ("small", "medium", "large")
 MODELS = ("friction", "cohesion")
 TOL = 0.10  # the issue's bound, medium sweep
-TOL_EVERY = 0.02  # every pass (0.4 % measured)
+TOL_EVERY = 0.02  # every pass (0.1 % measured)
 
 
 @pytest.fixture(scope="module")
@@ -63,7 +63,6 @@ def one_pass(exp, base, cache, tool, model, work_dir):
     scene, _ = settled_bed(base, cache)
     vertices, triangles = tool_geometry(exp.tools[tool], ROOT)
     scene, place = prepare_pass(scene, base, exp.models[model], vertices, triangles, SPEED)
-    drop_contact_history(scene)
     # Yade's per-facet rule for the tool, so that the tolerance covers sampling only (the
     # engine's own rule drops the second contact of a sphere on a shared edge)
     sim = Simulation(scene, timestep_factor=base.timestep_factor, gravity=GRAVITY, damping=0.0,
