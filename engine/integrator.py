@@ -21,6 +21,7 @@ import math
 
 from numba import njit, prange
 
+from .prefetch import prefetch_row
 from .state import ACTIVE, ASPHERICAL, DYNAMIC, O_FORCE, O_PAIR_TORQUE_B, O_TORQUE_A
 from .vec import (
     JIT,
@@ -37,6 +38,10 @@ from .vec import (
     store4,
     sub,
 )
+
+# slots between a read of the transposed pair list and the read its prefetch serves: about
+# five bodies of three spheres ahead (16-40 measured alike on the paper bed; 6 gained less)
+PREFETCH_AHEAD = 32
 
 
 @njit(**JIT)
@@ -57,12 +62,17 @@ def sphere_force(s, spheres, pairs, wall_contacts, tool_contacts):
 
     Pair slots where ``s`` is b are summed whatever their flags: an inactive slot's output is
     zero, and adding a zero leaves the bits of the sums unchanged (they start at +0 and so
-    are never -0)."""
+    are never -0). They lie in the rows of ``s``'s neighbours, in no order the hardware can
+    guess: each read prefetches the slot ``PREFETCH_AHEAD`` places further in the transposed
+    list (a few bodies ahead)."""
     load = spheres.pair_load
     f = (load[s, 0], load[s, 1], load[s, 2])
     t = (load[s, 3], load[s, 4], load[s, 5])
+    tr_slot = pairs.tr_slot
+    last = tr_slot.shape[0] - 1
     for q in range(pairs.tr_row[s], pairs.tr_row[s + 1]):
-        f, t = _add_slot(pairs.out, pairs.tr_slot[q], -1.0, O_PAIR_TORQUE_B, f, t)
+        prefetch_row(pairs.out, tr_slot[min(q + PREFETCH_AHEAD, last)])
+        f, t = _add_slot(pairs.out, tr_slot[q], -1.0, O_PAIR_TORQUE_B, f, t)
     for k in range(wall_contacts.row[s], wall_contacts.row[s + 1]):
         if wall_contacts.flags[k] & ACTIVE:
             f, t = _add_slot(wall_contacts.out, k, 1.0, O_TORQUE_A, f, t)
