@@ -34,8 +34,7 @@ Mapping (the engine's semantics are Yade's, see ``reference/yade-physics.md``):
       detection factors stay 1 (bonds are set on touching contacts only);
     * :meth:`Simulation.set_cohesion_now` -> ``Ip2_CohFrict...setCohesionNow = True`` before
       a phase (Yade bonds during the phase's first step, the engine before it; the same
-      contacts, plus any contact Yade creates in that very step).
-
+      contacts, plus any contact Yade creates in that very step);
     * live contacts -> interactions made before the first phase (``createInteraction``,
       sphere first for sphere pairs as the engine's a, the facet first for walls and the
       tool as in the engine's law) with the engine's history: the previous normal
