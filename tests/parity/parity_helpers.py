@@ -14,7 +14,7 @@ import numpy as np
 
 from soilbin.engine.state import ACTIVE, O_FORCE
 from soilbin.workflow.yade_export import Phase, Recording, export_script
-from soilbin.workflow.yade_records import run_script
+from soilbin.workflow.yade_records import SPHERE, run_script
 
 YADE_REASON = ("Yade is not installed (no `yade` command): the parity suite needs the Debian "
                "package `yade` (apt-get install -y yade)")
@@ -114,35 +114,46 @@ def both(make_sim, phases, recording, work_dir, clump_mass="engine"):
     return engine, yade, sim
 
 
-def engine_contacts(scene):
-    """Active contacts of every list: ``(sphere a, kind of b, id of b, |force| [N])``, kind 0
-    for a sphere (ids are the builder's), 1 wall, 2 tool triangle."""
-    sp_id = scene.spheres.ident
-    rows = []
-    for kind, lst in ((0, scene.pairs), (1, scene.wall_contacts), (2, scene.tool_contacts)):
+def engine_contact_forces(scene):
+    """Active contacts of every list as ``{(kind, id1, id2): force on id2 [N]}`` in Yade's
+    order: kind 0 (SPHERE) for a sphere pair, keyed by the two sphere ids (the builder's)
+    smaller first; 1 (WALL) or 2 (TOOL) keyed by the wall or triangle, then the sphere."""
+    ident = scene.spheres.ident
+    out = {}
+    for kind, lst in enumerate((scene.pairs, scene.wall_contacts, scene.tool_contacts)):
         n = int(lst.n[0])
-        act = (lst.flags[:n] & ACTIVE) != 0
-        a = sp_id[lst.a[:n][act]]
-        b = lst.b[:n][act]
-        if kind == 0:
-            b = sp_id[b]
-        f = np.linalg.norm(lst.out[:n][act][:, O_FORCE:O_FORCE + 3], axis=1)
-        rows.append(np.column_stack([a, np.full(len(a), kind), b, f]))
-    return np.concatenate(rows)
+        for k in np.flatnonzero(lst.flags[:n] & ACTIVE):
+            a = int(ident[lst.a[k]])
+            f_a = lst.out[k, O_FORCE:O_FORCE + 3].copy()  # the list's rows change later
+            if kind == SPHERE:
+                b = int(ident[lst.b[k]])
+                out[(kind, a, b) if a < b else (kind, b, a)] = -f_a if a < b else f_a
+            else:  # the output of a wall's or triangle's slot is the force on the sphere
+                out[(kind, int(lst.b[k]), a)] = f_a
+    return out
 
 
-def yade_contacts(dump):
-    """The same from a Yade dump (sphere always first; |normalForce + shearForce|)."""
-    c = dump["contacts"]
-    if len(c) == 0:
-        return np.zeros((0, 4))
-    swap = c[:, 0] != 0  # a wall or the tool as Yade's body 1
-    a = np.where(swap, c[:, 3], c[:, 1])
-    kind = np.where(swap, c[:, 0], c[:, 2])
-    b = np.where(swap, c[:, 1], c[:, 3])
-    f = np.linalg.norm(c[:, 4:7] + c[:, 7:10], axis=1)
-    return np.column_stack([a, kind, b, f])
+def yade_contact_forces(dump):
+    """The same from a Yade dump (Yade's force on its body 2 is ``normalForce +
+    shearForce``)."""
+    out = {}
+    for ka, ea, kb, eb, *f in dump["contacts"]:
+        f2 = np.array(f[0:3]) + np.array(f[3:6])
+        ka, ea, kb, eb = int(ka), int(ea), int(kb), int(eb)
+        if ka == SPHERE and kb == SPHERE and ea > eb:
+            out[(SPHERE, eb, ea)] = -f2
+        else:
+            out[(kb if ka == SPHERE else ka, ea, eb)] = f2
+    return out
 
 
-__all__ = ["Phase", "Recording", "YADE_REASON", "both", "columns", "engine_contacts",
-           "rel_err", "run_engine", "run_yade", "yade_contacts"]
+def contact_table(forces):
+    """``(sphere, kind of the other side, its id, |force| [N])`` rows of a keyed contact dict
+    (:func:`engine_contact_forces`, :func:`yade_contact_forces`)."""
+    rows = [(i1, kind, i2) if kind == SPHERE else (i2, kind, i1) for kind, i1, i2 in forces]
+    norms = [np.linalg.norm(f) for f in forces.values()]
+    return np.column_stack([np.array(rows, float).reshape(-1, 3), norms])
+
+
+__all__ = ["Phase", "Recording", "YADE_REASON", "both", "columns", "contact_table",
+           "engine_contact_forces", "rel_err", "run_engine", "run_yade", "yade_contact_forces"]

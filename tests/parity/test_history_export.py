@@ -20,13 +20,20 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from parity_helpers import Phase, Recording, rel_err, run_engine, run_yade
+from parity_helpers import (
+    Phase,
+    Recording,
+    engine_contact_forces,
+    rel_err,
+    run_engine,
+    run_yade,
+    yade_contact_forces,
+)
 from soilbin.engine import Simulation
-from soilbin.engine.state import ACTIVE, H_ROLL, H_SHEAR, O_FORCE
+from soilbin.engine.state import ACTIVE, H_ROLL, H_SHEAR
 from soilbin.workflow.bed import GRAVITY, settled_bed
 from soilbin.workflow.config import load_experiments, resolve_base
 from soilbin.workflow.tillage import prepare_pass, tool_geometry
-from soilbin.workflow.yade_records import SPHERE
 
 pytestmark = pytest.mark.yade
 
@@ -48,7 +55,7 @@ def exported(request, tmp_path_factory):
                      always_use_moment_law=base.contact.rolling_on_frictional, threads=2,
                      tool_contacts_per_triangle=True)
     sim.run(ENGINE_STEPS)
-    before = live_contacts(sim.scene)
+    before = history_norms(sim.scene)
     phases = [Phase(1, name="first", dump=True), Phase(STEPS - 1, name="rest")]
     rec = Recording(every=1, tool=True)
     yade = run_yade(sim.scene, sim, phases, rec, tmp_path_factory.mktemp("history_yade"))
@@ -56,66 +63,39 @@ def exported(request, tmp_path_factory):
 
     def keep_first(name, s):
         if name == "first":
-            snapshots[name] = live_contacts(s.scene)
+            snapshots[name] = engine_contact_forces(s.scene)
 
     engine, _ = run_engine(sim, phases, rec, on_phase=keep_first)
     return before, snapshots["first"], engine, yade
 
 
-def live_contacts(scene):
-    """Active contacts of every list: ``{(kind, id of the facet or first sphere, sphere
-    id): (force on the sphere of the key's last id [N], |shear| [N], |bending| [N m])}``,
-    sphere pairs keyed with the smaller id first."""
-    ident = scene.spheres.ident
-    out = {}
+def history_norms(scene):
+    """``(kinds, |shear force| [N], |bending moment| [N m])`` of every active contact."""
+    kinds, shear, bending = [], [], []
     for kind, lst in enumerate((scene.pairs, scene.wall_contacts, scene.tool_contacts)):
         n = int(lst.n[0])
-        for k in np.flatnonzero(lst.flags[:n] & ACTIVE):
-            a = int(ident[lst.a[k]])
-            f_a = lst.out[k, O_FORCE:O_FORCE + 3].copy()  # the list's rows change later
-            shear = np.linalg.norm(lst.hist[k, H_SHEAR:H_SHEAR + 3])
-            bending = np.linalg.norm(lst.hist[k, H_ROLL:H_ROLL + 3])
-            if kind == SPHERE:
-                b = int(ident[lst.b[k]])
-                key, f = ((kind, a, b), -f_a) if a < b else ((kind, b, a), f_a)
-            else:  # a wall's or triangle's contact: the output is the force on the sphere
-                key, f = (kind, int(lst.b[k]), a), f_a
-            out[key] = (f, shear, bending)
-    return out
-
-
-def yade_forces(dump):
-    """Yade's dump as ``{key: force on the sphere of the key's last id}``, keys as in
-    :func:`live_contacts` (Yade's force on its body 2 is ``normalForce + shearForce``)."""
-    out = {}
-    for ka, ea, kb, eb, *f in dump["contacts"]:
-        f2 = np.array(f[0:3]) + np.array(f[3:6])
-        ka, ea, kb, eb = int(ka), int(ea), int(kb), int(eb)
-        if ka == SPHERE and kb == SPHERE and ea > eb:
-            out[(SPHERE, eb, ea)] = -f2
-        else:
-            out[(kb if ka == SPHERE else ka, ea, eb)] = f2
-    return out
+        h = lst.hist[:n][(lst.flags[:n] & ACTIVE) != 0]
+        kinds += [kind] * len(h)
+        shear.append(np.linalg.norm(h[:, H_SHEAR:H_SHEAR + 3], axis=1))
+        bending.append(np.linalg.norm(h[:, H_ROLL:H_ROLL + 3], axis=1))
+    return set(kinds), np.concatenate(shear), np.concatenate(bending)
 
 
 def test_the_export_carries_shear_forces_and_moments_on_every_list(exported):
-    before, _, _, yade = exported
-    kinds = {k[0] for k in before}
-    shear = np.array([v[1] for v in before.values()])
-    bending = np.array([v[2] for v in before.values()])
+    (kinds, shear, bending), _, _, yade = exported
     assert kinds == {0, 1, 2}, kinds
     assert np.mean(shear > 0) > 0.9 and np.mean(bending > 0) > 0.5
-    assert yade.meta["contacts_missed"] <= 0.001 * len(before), yade.meta["contacts_missed"]
+    assert yade.meta["contacts_missed"] <= 0.001 * len(shear), yade.meta["contacts_missed"]
 
 
 def test_contact_forces_after_the_first_step_match_yade(exported):
     _, first, _, yade = exported
-    y = yade_forces(yade.dumps["first"])
+    y = yade_contact_forces(yade.dumps["first"])
     common = sorted(set(first) & set(y))
     only = set(first) ^ set(y)
     print(f"\nPARITY history export: {len(common)} contacts in both, {len(only)} in one only")
     assert len(only) <= 0.001 * len(common), sorted(only)[:10]
-    e = np.array([first[k][0] for k in common])
+    e = np.array([first[k] for k in common])
     f = np.array([y[k] for k in common])
     err = rel_err(e, f)
     print(f"PARITY history export: contact forces, largest error {err:.2e} of the largest")
