@@ -6,13 +6,14 @@ the medium sweep placed at working depth and moving at 2 m/s, the frictional soi
 ``--model cohesion``: bonds set after the first step). The bed comes from the project's bed
 cache (``results/.beds``, shared with campaigns; settled first when absent, which at the
 paper's scale takes a long while). The scene is exported (sphere positions and radii, clump
-membership, union masses, velocities, materials, walls, tool, time step, and the live contacts
-with their shear forces, so that the bed starts settled in both codes, as in a campaign's pass)
-to a Yade script (:mod:`soilbin.workflow.yade_export`), then ``--warmup`` and ``--steps`` steps run in Yade
-(``yade -j2``) and in the engine (2 Numba threads); only the ``--steps`` are timed (Yade:
-inside the script, around ``O.run``; the engine: around ``Simulation.run``, after its JIT
-warm-up). Both run ``--repeat`` times from the same exported state, a Yade run and an engine
-run in turn (a slow spell of a shared machine then hits both), and the medians are compared.
+membership, union masses, velocities, materials, walls, tool, time step, and the live
+contacts with their shear forces, so that the bed starts settled in both codes, as in a
+campaign's pass) to a Yade script (:mod:`soilbin.workflow.yade_export`), then ``--warmup``
+and ``--steps`` steps run in Yade (``yade -j2``) and in the engine (2 Numba threads); only
+the ``--steps`` are timed (Yade: inside the script, around ``O.run``; the engine: around
+``Simulation.run``, after its JIT warm-up). Both run ``--repeat`` times from the same
+exported state, a Yade run and an engine run in turn (a slow spell of a shared machine then
+hits both), and the medians are compared.
 
 Prints one JSON line per engine (spheres, contacts at the end, steps, median seconds and
 every repetition's, sphere-steps per second) and one with the ratio engine / Yade::
