@@ -428,7 +428,7 @@ def restore_contacts():
     set: createInteraction runs their functors). Returns how many Yade could not make."""
     first_ids = (SPHERE_YID, WALL_YID, TOOL_IDS)
     missed = 0
-    for k, row in enumerate(CONTACTS if CONTACTS is not None else ()):
+    for k, row in enumerate(CONTACTS):
         kind, id1, id2 = int(row[0]), int(row[1]), int(row[2])
         try:
             i = createInteraction(first_ids[kind][id1], SPHERE_YID[id2])
@@ -445,6 +445,7 @@ def restore_contacts():
             i.phys.moment_bending = Vector3(*MOMENTS[k, :3])
             i.phys.moment_twist = Vector3(*MOMENTS[k, 3:])
     return missed
+
 
 COLUMNS = ['step']
 for bid in RECORD['bodies']:
