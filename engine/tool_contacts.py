@@ -168,8 +168,10 @@ def sphere_tool_forces(bodies, spheres, mats, mix, mesh, tool_contacts, settings
         dist = math.sqrt(dot(d, d))
         r = rad[s]
         fresh = (flags[k] & ACTIVE) == 0
-        owner_elsewhere = settings.per_triangle == 0 and not owns_contact(mesh, t, region, p)
-        if (fresh and dist > r) or owner_elsewhere or dist == 0.0:
+        if fresh and dist > r:  # most candidates: no contact, and no owner to look for
+            flags[k] = 0
+            continue
+        if dist == 0.0 or (settings.per_triangle == 0 and not owns_contact(mesh, t, region, p)):
             if fresh:
                 flags[k] = 0
             else:  # handed over to another triangle, which starts without history
