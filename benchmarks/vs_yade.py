@@ -16,7 +16,12 @@ exported state, a Yade run and an engine run in turn (a slow spell of a shared m
 hits both), and the medians are compared.
 
 Prints one JSON line per engine (spheres, contacts at the end, steps, median seconds and
-every repetition's, sphere-steps per second) and one with the ratio engine / Yade::
+every repetition's, sphere-steps per second, and the milliseconds per step of each phase:
+Yade's engines as ``O.timingEnabled`` times them, medians of the repetitions; the engine's
+phases from one more run through ``phases.timed_steps``, outside the ratio, whose calls from
+Python add tens of microseconds each, so that a small bed's phases look slower than its
+compiled run) and one with the ratio engine / Yade, overall and phase by phase
+(PHASE_PAIRS)::
 
     python benchmarks/vs_yade.py --clumps 1500 --steps 500
     python benchmarks/vs_yade.py            # the paper's bed
@@ -43,8 +48,17 @@ from soilbin.workflow.tillage import prepare_pass, tool_geometry
 from soilbin.workflow.yade_export import Phase, Recording, export_script
 from soilbin.workflow.yade_records import run_script, yade_executable
 
+from phases import timed_steps
+
 ROOT = Path(__file__).resolve().parents[1]
 SMOKE_CLUMPS = 1500
+# the same work in both codes: (Yade's engines, the engine's phases); Yade's collider bins
+# the tool's facets with the spheres, the engine's tool phase includes its tool-list rebuilds
+PHASE_PAIRS = {
+    "contacts": (("InteractionLoop",), ("pairs", "walls", "tool")),
+    "integration": (("newton",), ("integrate",)),
+    "collision_detection": (("InsertionSortCollider",), ("rebuild",)),
+}
 
 
 def scene_base(exp, clumps):
@@ -59,18 +73,46 @@ def scene_base(exp, clumps):
     return Base.model_validate(base)
 
 
-def engine_run(scene, settings, cohesive, warmup, steps):
-    """The engine's run of the exported scene (a copy of it): the first step, bonds if
-    ``cohesive``, the rest of the warm-up, then ``steps`` timed. Returns (simulation,
-    seconds)."""
+def warmed_up(scene, settings, cohesive, warmup):
+    """A simulation of a copy of the exported scene after the first step, bonds if
+    ``cohesive``, and the rest of the warm-up."""
     sim = Simulation(copy.deepcopy(scene), **settings)
     sim.run(1)  # (the JIT compiles here)
     if cohesive:
         sim.set_cohesion_now()
     sim.run(max(warmup - 1, 0))
+    return sim
+
+
+def engine_run(scene, settings, cohesive, warmup, steps):
+    """The engine's timed run: ``steps`` after :func:`warmed_up`. Returns (simulation,
+    seconds)."""
+    sim = warmed_up(scene, settings, cohesive, warmup)
     t0 = time.perf_counter()
     sim.run(steps)
     return sim, time.perf_counter() - t0
+
+
+def engine_phases(scene, settings, cohesive, warmup, steps):
+    """Milliseconds per step of each of the engine's phases over ``steps`` after
+    :func:`warmed_up` (``phases.timed_steps``: the kernels called one by one)."""
+    times, _ = timed_steps(warmed_up(scene, settings, cohesive, warmup), steps)
+    return {name: round(1e3 * t / steps, 3) for name, t in times.items()}
+
+
+def yade_phases(timed_records):
+    """Milliseconds per step of each of Yade's engines: medians over the repetitions'
+    records of the timed phase."""
+    return {name: round(1e3 * statistics.median(r["engine_seconds"][name] / r["steps"]
+                                                for r in timed_records), 3)
+            for name in timed_records[0]["engine_seconds"]}
+
+
+def phase_ratios(yade_ms, engine_ms):
+    """Yade's time over the engine's for each pair of PHASE_PAIRS."""
+    return {key: round(sum(yade_ms[n] for n in yade_names)
+                       / sum(engine_ms[n] for n in engine_names), 2)
+            for key, (yade_names, engine_names) in PHASE_PAIRS.items()}
 
 
 def timing(seconds, sphere_steps):
@@ -122,32 +164,37 @@ def main(argv=None):
     phases = [Phase(1, name="first")]
     if args.warmup > 1:
         phases.append(Phase(args.warmup - 1, name="warmup", cohesion_now=cohesive))
-    phases.append(Phase(args.steps, name="timed", cohesion_now=cohesive and args.warmup <= 1))
-    yade_seconds, engine_seconds = [], []
+    phases.append(Phase(args.steps, name="timed", cohesion_now=cohesive and args.warmup <= 1,
+                        timing=True))
+    yade_timed, engine_seconds = [], []
     with tempfile.TemporaryDirectory(prefix="vs_yade_") as tmp:
         text = export_script(scene, Simulation(copy.deepcopy(scene), **settings), tmp, phases,
                              Recording(every=0))
         for _ in range(args.repeat):
             rec = run_script(text, tmp, threads=args.threads, yade=yade, timeout=args.timeout)
-            timed = rec.phase("timed")
-            yade_seconds.append(timed["seconds"])
+            yade_timed.append(rec.phase("timed"))
             sim, seconds = engine_run(scene, settings, cohesive, args.warmup, args.steps)
             engine_seconds.append(seconds)
+    engine_ms = engine_phases(scene, settings, cohesive, args.warmup, args.steps)
+    yade_ms = yade_phases(yade_timed)
+    timed = yade_timed[-1]
     n_spheres = scene.n_spheres
     lines = [
         dict(engine="soilbin", version="numba " + numba.__version__,
              threads=args.threads, model=args.model, spheres=n_spheres,
              clumps=scene.n_bodies, contacts=int(sum(sim.n_contacts())), steps=args.steps,
-             **timing(engine_seconds, n_spheres * args.steps)),
+             **timing(engine_seconds, n_spheres * args.steps), phase_ms_per_step=engine_ms),
         dict(engine="yade", version=rec.meta["yade_version"], threads=args.threads,
              model=args.model, spheres=n_spheres, clumps=scene.n_bodies,
              contacts=int(timed["contacts"]), steps=int(timed["steps"]),
-             **timing(yade_seconds, n_spheres * int(timed["steps"]))),
+             **timing([r["seconds"] for r in yade_timed], n_spheres * int(timed["steps"])),
+             phase_ms_per_step=yade_ms),
     ]
     for line in lines:
         print(json.dumps(line))
     print(json.dumps(dict(ratio_engine_over_yade=round(
         lines[0]["sphere_steps_per_s"] / lines[1]["sphere_steps_per_s"], 2),
+        phase_ratios=phase_ratios(yade_ms, engine_ms),
         spheres=n_spheres, steps=args.steps, bed_clumps=info.n_clumps)))
     return 0
 

@@ -100,7 +100,10 @@ class Phase:
     damping: new local damping from this phase on (None: unchanged);
     settle_threshold: run in chunks of ``check_every`` steps until Yade's
     ``unbalancedForce()`` is below it (the engine's :meth:`Simulation.settle`);
-    dump: write the state after the phase (spheres, bodies, contacts).
+    dump: write the state after the phase (spheres, bodies, contacts);
+    timing: time Yade's engines in this phase (``O.timingEnabled``): the phase's record gets
+    ``engine_seconds``, {engine label, or class name when unlabelled: seconds}. The engine
+    side ignores it.
     """
 
     steps: int
@@ -110,6 +113,7 @@ class Phase:
     settle_threshold: float | None = None
     check_every: int = 500
     dump: bool = False
+    timing: bool = False
 
     def __post_init__(self):
         # Yade's O.run(0) sets no stop iteration: it would run forever
@@ -319,6 +323,7 @@ _HEADER = '''# Yade 2023.02a script written by soilbin.workflow.yade_export: the
 # Run headless: yade -n -x -j1 THIS_FILE
 import json, os, sys, time, traceback
 import numpy
+from yade import timing as yade_timing
 '''
 
 _BODY = r'''
@@ -539,6 +544,9 @@ try:
             cohesion_ip2.setCohesionNow = True
         if ph['damping'] is not None:
             newton.damping = ph['damping']
+        if ph['timing']:
+            yade_timing.reset()
+            O.timingEnabled = True
         t0 = time.time()
         it0 = O.iter
         if ph['settle_threshold'] is None:
@@ -549,13 +557,19 @@ try:
                 if unbalancedForce() < ph['settle_threshold']:
                     break
         seconds = time.time() - t0
+        extra = {}  # fields of the phase's record (not `record`: the recorder's function)
+        if ph['timing']:
+            O.timingEnabled = False
+            extra['engine_seconds'] = {e.label or type(e).__name__: 1e-9 * e.execTime
+                                        for e in O.engines}
         if ph['dump']:
             dump(name)
         real = [i for i in O.interactions if i.isReal]
         META['phases'].append(dict(
             name=name, steps=O.iter - it0, seconds=seconds, iteration=O.iter,
             unbalanced_force=float(unbalancedForce()), contacts=len(real),
-            bonds=sum(1 for i in real if getattr(i.phys, 'cohesionBroken', True) is False)))
+            bonds=sum(1 for i in real if getattr(i.phys, 'cohesionBroken', True) is False),
+            **extra))
     numpy.savetxt(os.path.join(OUT, 'series.txt'),
                   numpy.array(ROWS, dtype=float).reshape(-1, len(COLUMNS)), fmt='%.17g',
                   header=' '.join(COLUMNS))

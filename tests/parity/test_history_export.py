@@ -56,7 +56,7 @@ def exported(request, tmp_path_factory):
                      tool_contacts_per_triangle=True)
     sim.run(ENGINE_STEPS)
     before = history_norms(sim.scene)
-    phases = [Phase(1, name="first", dump=True), Phase(STEPS - 1, name="rest")]
+    phases = [Phase(1, name="first", dump=True), Phase(STEPS - 1, name="rest", timing=True)]
     rec = Recording(every=1, tool=True)
     yade = run_yade(sim.scene, sim, phases, rec, tmp_path_factory.mktemp("history_yade"))
     snapshots = {}
@@ -107,3 +107,16 @@ def test_tool_force_matches_yade_over_the_steps(exported):
     err = rel_err(engine["tool_force"], yade.series["tool_force"])
     print(f"\nPARITY history export: tool force over {STEPS} steps, error {err:.2e}")
     assert err < TOL
+
+
+def test_a_timed_phase_records_the_time_of_every_yade_engine(exported):
+    yade = exported[3]
+    rest = yade.phase("rest")
+    seconds = rest["engine_seconds"]
+    print(f"\nPARITY history export: Yade's engines over {rest['steps']} steps: {seconds}")
+    assert set(seconds) == {"ForceResetter", "InsertionSortCollider", "InteractionLoop",
+                            "newton", "recorder"}
+    assert seconds["InteractionLoop"] > 0.0 and seconds["newton"] > 0.0
+    # the engines run inside the phase's O.run, which its wall time brackets
+    assert sum(seconds.values()) <= rest["seconds"]
+    assert "engine_seconds" not in yade.phase("first")
