@@ -6,7 +6,8 @@ hint: it never faults and changes no result, whatever the address (the callers s
 the row to the array). It pays where a loop reads rows in an order that the hardware
 prefetchers cannot guess and whose body is too long for out-of-order execution to reach the
 next loads on its own: the integrator's gather of the pair slots where a sphere is ``b``
-(60 % of the integration on the paper bed; the prefetch takes 18-21 % off the integration).
+(60 % of the integration on the paper bed before the prefetch, which takes 18-21 % off the
+integration).
 """
 from llvmlite import ir
 from numba import types

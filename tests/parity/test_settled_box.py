@@ -104,12 +104,13 @@ def settled(tmp_path_factory):
     _, info = run_engine(sim, [phase], Recording(every=0))
     sc = sim.scene
     order = sc.sphere_order()
-    engine = statistics(sc.spheres.pos[order], sc.spheres.radius[order], contact_table(engine_contact_forces(sc)),
-                        body_of_sphere, sc.n_bodies)
+    engine = statistics(sc.spheres.pos[order], sc.spheres.radius[order],
+                        contact_table(engine_contact_forces(sc)), body_of_sphere, sc.n_bodies)
     engine.update(steps=info["settled"]["steps"], unbalanced=info["settled"]["unbalanced_force"])
     dump = yade.dumps["settled"]
     sp = dump["spheres"]
-    y = statistics(sp[:, 1:4], sp[:, 4], contact_table(yade_contact_forces(dump)), body_of_sphere, sc.n_bodies)
+    y = statistics(sp[:, 1:4], sp[:, 4], contact_table(yade_contact_forces(dump)),
+                   body_of_sphere, sc.n_bodies)
     meta = yade.phase("settled")
     y.update(steps=meta["steps"], unbalanced=meta["unbalanced_force"], seconds=meta["seconds"])
     print(f"\nPARITY settled box engine: {engine}\nPARITY settled box yade:   {y}")
