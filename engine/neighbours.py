@@ -1,8 +1,8 @@
 """Neighbour search: cell list, Verlet lists of sphere pairs and sphere-wall pairs, history.
 
-Every body has a skin (Verlet distance) of its own, sized at each rebuild for its speed
-(:func:`assign_skins`): the few fast bodies that the tool pushes get room to move, the slow
-bulk keeps short lists. A sphere's reach is ``r + skin/2`` of its body. A rebuild
+Every body has a skin (Verlet distance) of its own, sized at each rebuild for its speed and
+acceleration (:func:`assign_skins`): the few fast bodies that the tool pushes get room to
+move, the slow bulk keeps short lists. A sphere's reach is ``r + skin/2`` of its body. A rebuild
 (``rebuild``) runs when a sphere has moved more than half its body's skin since the last one:
 a pair missing from the list was then farther apart than the sum of the reaches, and each of
 the two has moved less than half its skin, so neither can touch the other yet. The rebuild
@@ -31,6 +31,7 @@ from .state import (
     C_REBUILDS,
     C_REQUIRED,
     C_SORTS,
+    DYNAMIC,
     H_VECTOR_END,
     N_HIST,
     CANDIDATE_OVERFLOW,
@@ -73,10 +74,12 @@ WIDE_SHARE = 0.05
 
 
 @njit(parallel=True, **JIT)
-def assign_skins(bodies, spheres, skin, max_skin, horizon):
-    """Give every body the skin [m] ``2 v horizon`` clamped to ``[skin, max_skin]``, ``v``
-    [m/s] being the speed of its fastest member sphere (``horizon`` [s]: the time a body may
-    keep its speed before its own motion forces a rebuild), and choose the search's cells.
+def assign_skins(bodies, spheres, skin, max_skin, horizon, gravity):
+    """Give every body the skin [m] ``2 (v H + a H^2 / 2)`` clamped to ``[skin, max_skin]``:
+    room to travel for ``H = horizon`` [s] at the speed ``v`` [m/s] of its fastest member
+    sphere and its acceleration ``a = |F/m + g|`` [m/s2] in the last step (``gravity`` (3,);
+    ``a = 0`` for a body that is not DYNAMIC), so that neither a fast body nor one the tool
+    has just started to push forces the next rebuild early. Then choose the search's cells.
 
     Returns ``(cell_size, wide, widest)`` [m]: spheres whose reach exceeds ``wide`` search a
     full stencil of their own (:func:`_pair_search`), the others a half stencil of cells of
@@ -84,11 +87,17 @@ def assign_skins(bodies, spheres, skin, max_skin, horizon):
     ``r_max + skin/2``, or the widest reach when more than WIDE_SHARE of the spheres reach
     farther than that."""
     vel, first, count, body_skin = spheres.vel, bodies.first, bodies.count, bodies.skin
+    force, mass, flags = bodies.force, bodies.mass, bodies.flags
     for b in prange(first.shape[0]):
         v2 = 0.0
         for s in range(first[b], first[b] + count[b]):
             v2 = max(v2, vel[s, 0] * vel[s, 0] + vel[s, 1] * vel[s, 1] + vel[s, 2] * vel[s, 2])
-        body_skin[b] = min(max_skin, max(skin, 2.0 * horizon * np.sqrt(v2)))
+        a2 = 0.0
+        if flags[b] & DYNAMIC:
+            for c in range(3):
+                a2 += (force[b, c] / mass[b] + gravity[c]) ** 2
+        travel = horizon * (np.sqrt(v2) + 0.5 * horizon * np.sqrt(a2))
+        body_skin[b] = min(max_skin, max(skin, 2.0 * travel))
     n = spheres.radius.shape[0]
     bulk = 0.0
     for s in range(n):
@@ -510,7 +519,8 @@ def rebuild(bodies, spheres, walls, pairs, wall_contacts, tool_contacts, hbuf, w
     ns = spheres.radius.shape[0]
     max_cells = work.cell_start.shape[0] - 1
     cell_size, wide, widest = assign_skins(bodies, spheres, settings.skin, settings.max_skin,
-                                           settings.skin_horizon)
+                                           settings.skin_horizon,
+                                           (settings.gx, settings.gy, settings.gz))
     lo, h, nx, ny, nz = _grid(spheres.pos, ns, cell_size, max_cells)
     sort = settings.sort_interval > 0 and counters[C_REBUILDS] % settings.sort_interval == 0
     if sort:

@@ -71,12 +71,14 @@ class Simulation:
         damp_gravity: damp gravity together with contact forces (Yade's default True).
         skin: smallest Verlet distance of a body [m] (default 0.1 x the smallest radius);
             lists are rebuilt when a sphere moved more than half its body's skin.
-        max_skin: largest Verlet distance of a body [m] (default 1.5 x the smallest radius,
+        max_skin: largest Verlet distance of a body [m] (default 2.5 x the smallest radius,
             at least ``skin``; ``skin`` gives every body the same). At each rebuild a body
-            gets ``2 v skin_steps dt`` for its fastest member's speed ``v``, clamped to
+            gets ``2 (v H + a H^2 / 2)``, ``H = skin_steps dt``, for its fastest member's
+            speed ``v`` and its acceleration ``a`` in the last step, clamped to
             ``[skin, max_skin]``: the bodies a tool pushes then no longer force a rebuild
             every few steps, and the bulk at rest keeps short lists.
-        skin_steps: steps of motion at its current speed a body's skin makes room for.
+        skin_steps: steps of motion at its current speed and acceleration a body's skin
+            makes room for.
         sort_interval: Morton-sort particles every this many rebuilds (0 = never).
         threads: Numba threads for this simulation's steps (default: Numba's setting).
         always_use_moment_law: rolling/twisting moments on unbonded cohesive-law contacts too.
@@ -106,7 +108,7 @@ class Simulation:
         self.damp_gravity = bool(damp_gravity)
         rmin = float(scene.spheres.radius.min())
         self.skin = float(0.1 * rmin if skin is None else skin)
-        self.max_skin = float(max(self.skin, 1.5 * rmin) if max_skin is None else max_skin)
+        self.max_skin = float(max(self.skin, 2.5 * rmin) if max_skin is None else max_skin)
         self.skin_steps = float(skin_steps)
         if not (self.max_skin >= self.skin > 0.0 and self.skin_steps >= 0.0):
             raise ValueError(f"need max_skin >= skin > 0 and skin_steps >= 0; got "

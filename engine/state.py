@@ -203,7 +203,7 @@ class Settings(NamedTuple):
     dt [s]; damping: Cundall local damping coefficient [-]; gravity (gx, gy, gz) [m/s2];
     damp_gravity: 1 to damp gravity with the contact forces (Yade's default);
     skin, max_skin [m]: smallest and largest Verlet distance of a body; skin_horizon [s]: a
-    body gets room for this long at its fastest member's speed (see
+    body gets room for this long at its fastest member's speed and its acceleration (see
     :func:`~.neighbours.assign_skins`); a rebuild happens when a sphere moved more than half
     its body's skin; sort_interval: Morton sort every that many rebuilds (0 = never);
     always_moment: apply the moment law to unbonded cohesive-law contacts too

@@ -182,6 +182,31 @@ def test_lists_are_rebuilt_when_a_sphere_has_moved_half_its_skin(max_skin, skin_
     assert np.abs(sim.scene.spheres.pos - sim.scene.spheres.pos_ref).max() <= 0.5 * skin + 1e-12
 
 
+def test_a_falling_sphere_gets_room_for_its_speed_and_acceleration():
+    """A lone sphere falling from rest (g = 9.81 m/s2, dt 0.1 ms, skin_steps 50): each rebuild
+    gives it the skin ``2 (v H + g H^2 / 2)``, ``H`` = 50 dt: twice the distance it falls in
+    50 steps, short of the leapfrog's fall by ``g dt H / 2``, so the 50th step, not an
+    earlier one, crosses half the skin, and the lists are rebuilt every 50 steps from the
+    start. A skin for the speed alone rebuilds after 32, 33, 39, 42, ... steps."""
+    b = SceneBuilder()
+    m = b.add_material(Material(E, 0.3, 0.5, RHO))
+    b.add_sphere((0.0, 0.0, 0.0), 0.01, m)
+    dt, steps, g = 1e-4, 50, 9.81
+    sim = Simulation(b.build(), dt=dt, damping=0.0, skin=1e-4, max_skin=1.0, skin_steps=steps,
+                     gravity=(0.0, 0.0, -g))
+    rebuilt_at = []
+    for n in range(400):
+        before = sim.rebuilds
+        sim.run(1)
+        if sim.rebuilds > before:
+            rebuilt_at.append(n)
+            speed = abs(sim.scene.spheres.vel[0, 2]) - g * dt  # at the rebuild, before the step
+            horizon = steps * dt
+            assert sim.scene.bodies.skin[0] == pytest.approx(
+                2.0 * (speed * horizon + 0.5 * g * horizon ** 2), rel=1e-9)
+    assert rebuilt_at == list(range(0, 400, steps))
+
+
 def listed_pairs(scene):
     """Set of (sphere id, sphere id) of every slot of the sphere-pair list."""
     p = scene.pairs
