@@ -9,7 +9,7 @@ overhead of the calls (some microseconds each) lands in ``other``.
 import time
 
 from soilbin.engine import stepper
-from soilbin.engine.forces import sphere_pair_forces, sphere_wall_forces
+from soilbin.engine.forces import add_row_loads, sphere_pair_forces, sphere_wall_forces
 from soilbin.engine.integrator import integrate
 from soilbin.engine.neighbours import rebuild
 from soilbin.engine.state import C_ITER, C_NEED_REBUILD, C_NEED_TOOL_REBUILD, E_TOOL_WORK, OK
@@ -78,13 +78,14 @@ def _timed_steps(sim, n_steps):
         t3 = clock()
         sphere_wall_forces(sc.bodies, sc.spheres, sc.walls, sc.materials, sc.mix,
                            sc.wall_contacts, settings, energy.walls)
+        add_row_loads(sc.wall_contacts, sc.spheres.pair_load)
         t4 = clock()
         if has_tool:
             sphere_tool_forces(sc.bodies, sc.spheres, sc.materials, sc.mix, sc.mesh,
                                sc.tool_contacts, settings, energy.tool)
+            add_row_loads(sc.tool_contacts, sc.spheres.pair_load)
         t5 = clock()
-        integrate(sc.bodies, sc.spheres, sc.pairs, sc.wall_contacts, sc.tool_contacts,
-                  settings, energy.bodies)
+        integrate(sc.bodies, sc.spheres, sc.pairs, settings, energy.bodies)
         t6 = clock()
         mesh = sc.mesh
         if has_tool:

@@ -310,6 +310,22 @@ def sphere_wall_forces(bodies, spheres, walls, mats, mix, wall_contacts, setting
     return broken, 0
 
 
+@njit(parallel=True, **JIT)
+def add_row_loads(lst, load):
+    """Add to ``load`` (ns, 6) each sphere's force [N] and torque [N m] from its slots of the
+    wall or tool list ``lst`` (rows by sphere, output zero in idle slots), in slot order: the
+    integrator then sums only the pair slots where a sphere is b."""
+    sa, row, out = lst.a, lst.row, lst.out
+    for first in prange(lst.n[0]):
+        s = sa[first]
+        if first > 0 and sa[first - 1] == s:
+            continue  # the row's first slot sums the row
+        for k in range(first, row[s + 1]):
+            for c in range(3):
+                load[s, c] += out[k, O_FORCE + c]
+                load[s, 3 + c] += out[k, O_TORQUE_A + c]
+
+
 PARTNER_SPHERE, PARTNER_FEATURE = 0, 1
 
 

@@ -1,9 +1,9 @@
 """Yade's NewtonIntegrator: leapfrog with Cundall local damping, rigid clumps.
 
 One parallel pass over bodies does, per body and in a fixed order:
-1. the sum of its member spheres' contact forces and torques (each sphere's own pair row
-   summed by the force pass, then CSR gathers, so the sum order does not depend on the
-   thread count):
+1. the sum of its member spheres' contact forces and torques (each sphere's own pair row,
+   wall and tool slots summed by the force passes, then a CSR gather of the pair slots
+   where it is b, so the sum order does not depend on the thread count):
    ``F = sum f_s``, ``T = sum t_s + (x_s - x_b) x f_s``;
 2. the translation ``v += dt a`` with ``a = F/m + g`` damped per component
    (``a_i *= 1 - lambda sign(a_i (v_i + a_i dt/2))``, gravity damped when ``damp_gravity``);
@@ -22,7 +22,7 @@ import math
 from numba import njit, prange
 
 from .prefetch import prefetch_row
-from .state import ACTIVE, ASPHERICAL, DYNAMIC, O_FORCE, O_PAIR_TORQUE_B, O_TORQUE_A
+from .state import ASPHERICAL, DYNAMIC, O_FORCE, O_PAIR_TORQUE_B
 from .vec import (
     JIT,
     add,
@@ -45,20 +45,21 @@ PREFETCH_AHEAD = 32
 
 
 @njit(**JIT)
-def _add_slot(out, k, sign, torque_col, f, t):
-    """``f + sign * out[k, force]`` and ``t + out[k, torque_col]``."""
+def _add_b_slot(out, k, f, t):
+    """``f - out[k, force on a]`` and ``t + out[k, torque on b]``: pair slot ``k``'s load on
+    its sphere b added to ``(f, t)``."""
+    b = O_PAIR_TORQUE_B
     return (
-        (f[0] + sign * out[k, O_FORCE], f[1] + sign * out[k, O_FORCE + 1],
-         f[2] + sign * out[k, O_FORCE + 2]),
-        (t[0] + out[k, torque_col], t[1] + out[k, torque_col + 1], t[2] + out[k, torque_col + 2]),
+        (f[0] - out[k, O_FORCE], f[1] - out[k, O_FORCE + 1], f[2] - out[k, O_FORCE + 2]),
+        (t[0] + out[k, b], t[1] + out[k, b + 1], t[2] + out[k, b + 2]),
     )
 
 
 @njit(**JIT)
-def sphere_force(s, spheres, pairs, wall_contacts, tool_contacts):
+def sphere_force(s, spheres, pairs):
     """Total contact force and torque ``(f, t)`` on sphere ``s`` from the last force pass:
-    the sum of the pair slots where ``s`` is a (summed by the force pass), the pair slots
-    where it is b (force reversed), its wall and tool slots, in this order.
+    the sums of the force passes (its pair slots where it is a, its wall and tool slots:
+    ``spheres.pair_load``), then the pair slots where it is b (force reversed).
 
     Pair slots where ``s`` is b are summed whatever their flags: an inactive slot's output is
     zero, and adding a zero leaves the bits of the sums unchanged (they start at +0 and so
@@ -72,13 +73,7 @@ def sphere_force(s, spheres, pairs, wall_contacts, tool_contacts):
     last = tr_slot.shape[0] - 1
     for q in range(pairs.tr_row[s], pairs.tr_row[s + 1]):
         prefetch_row(pairs.out, tr_slot[min(q + PREFETCH_AHEAD, last)])
-        f, t = _add_slot(pairs.out, tr_slot[q], -1.0, O_PAIR_TORQUE_B, f, t)
-    for k in range(wall_contacts.row[s], wall_contacts.row[s + 1]):
-        if wall_contacts.flags[k] & ACTIVE:
-            f, t = _add_slot(wall_contacts.out, k, 1.0, O_TORQUE_A, f, t)
-    for k in range(tool_contacts.row[s], tool_contacts.row[s + 1]):
-        if tool_contacts.flags[k] & ACTIVE:
-            f, t = _add_slot(tool_contacts.out, k, 1.0, O_TORQUE_A, f, t)
+        f, t = _add_b_slot(pairs.out, tr_slot[q], f, t)
     return f, t
 
 
@@ -162,7 +157,7 @@ def leapfrog_aspherical(q, angmom, torque, inertia, dt):
 
 
 @njit(parallel=True, **JIT)
-def integrate(bodies, spheres, pairs, wall_contacts, tool_contacts, settings, damped):
+def integrate(bodies, spheres, pairs, settings, damped):
     """Advance every body by one step and move its member spheres; fills ``bodies.disp`` and
     adds the energy each body lost to local damping [J] to ``damped`` (nb,)."""
     dt = settings.dt
@@ -181,7 +176,7 @@ def integrate(bodies, spheres, pairs, wall_contacts, tool_contacts, settings, da
         first = first_all[b]
         last = first + count_all[b]
         for s in range(first, last):
-            fs, ts = sphere_force(s, spheres, pairs, wall_contacts, tool_contacts)
+            fs, ts = sphere_force(s, spheres, pairs)
             f = add(f, fs)
             t = add(add(t, ts), cross(sub(load3(spos, s), xb), fs))
         store3(force, b, f)

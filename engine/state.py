@@ -111,8 +111,9 @@ class Spheres(NamedTuple):
     pos (ns, 3) [m] world position; vel (ns, 3) [m/s] velocity of the material point at the
     centre (body velocity plus w x arm); pos_ref (ns, 3) [m] position at the last rebuild;
     material (ns,) row of the material table; ident (ns,) original id; pair_load (ns, 6)
-    force [N] and torque [N m] on the sphere from the pair slots of its own row (where it is
-    a) in the last force pass (the integrator adds the slots where it is b).
+    force [N] and torque [N m] on the sphere in the last force pass from the pair slots of
+    its own row (where it is a), then its wall and tool slots (the integrator adds the pair
+    slots where it is b).
     """
 
     body: np.ndarray

@@ -13,7 +13,7 @@ import math
 
 from numba import njit
 
-from .forces import sphere_pair_forces, sphere_wall_forces
+from .forces import add_row_loads, sphere_pair_forces, sphere_wall_forces
 from .integrator import integrate
 from .neighbours import rebuild
 from .state import (
@@ -129,13 +129,15 @@ def run_steps(bodies, spheres, walls, mesh, mats, mix, pairs, wall_contacts, too
                                              energy.pairs)
         broken_walls, _ = sphere_wall_forces(bodies, spheres, walls, mats, mix, wall_contacts,
                                              settings, energy.walls)
+        add_row_loads(wall_contacts, spheres.pair_load)
         broken_tool = 0
         if has_tool:
             broken_tool = sphere_tool_forces(bodies, spheres, mats, mix, mesh, tool_contacts,
                                              settings, energy.tool)
+            add_row_loads(tool_contacts, spheres.pair_load)
         counters[C_BONDS_BROKEN] += broken + broken_walls + broken_tool
         counters[C_BONDS_CREATED] += created
-        integrate(bodies, spheres, pairs, wall_contacts, tool_contacts, settings, energy.bodies)
+        integrate(bodies, spheres, pairs, settings, energy.bodies)
         if has_tool:
             energy.totals[E_TOOL_WORK] += sum_tool_load(mesh, tool_contacts, settings.dt)
             for c in range(3):
