@@ -248,8 +248,8 @@ def test_a_pair_is_listed_within_the_sum_of_its_reaches(gap_ratio, listed):
 
 
 def test_bodies_of_different_skins_miss_no_contact():
-    """300 spheres at speeds from 1 cm/s to 3 m/s get skins from one to five times the
-    smallest. Between two rebuilds, every two spheres that touch must be in the list: the
+    """300 spheres at speeds from 1 cm/s to 3 m/s get skins from one to 25 times the
+    smallest (the default largest skin). Between two rebuilds, every two spheres that touch must be in the list: the
     Verlet guarantee with one skin per body."""
     from soilbin.engine.state import C_NEED_REBUILD
 
