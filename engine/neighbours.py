@@ -1,22 +1,22 @@
 """Neighbour search: cell list, Verlet lists of sphere pairs and sphere-wall pairs, history.
 
 Every body has a skin (Verlet distance) of its own, sized at each rebuild for its speed and
-acceleration (:func:`assign_skins`): the few fast bodies that the tool pushes get room to
-move, the slow bulk keeps short lists. A sphere's reach is ``r + skin/2`` of its body. A rebuild
-(``rebuild``) runs when a sphere has moved more than half its body's skin since the last one:
-a pair missing from the list was then farther apart than the sum of the reaches, and each of
-the two has moved less than half its skin, so neither can touch the other yet. The rebuild
+acceleration (:func:`assign_skins`): the few fast bodies that the tool pushes get room to move,
+the slow bulk keeps short lists. A sphere's reach is ``r + skin/2`` of its body. A rebuild
+(``rebuild``) runs when a sphere has moved more than half its body's skin since the last one: a
+pair missing from the list was then farther apart than the sum of the reaches, and each of the
+two has moved less than half its skin, so neither can touch the other yet. The rebuild
 optionally reorders particles in Morton order, bins spheres into cells of twice the bulk's
 reach (:func:`assign_skins`), lists every pair of spheres of different bodies closer than the
-sum of their reaches once (in the CSR row of the sphere whose search found it, so ``a`` may
-be larger than ``b``: the bulk searches a half stencil of cells, each of the few fast spheres
-that reach farther a full stencil of its own, so that they do not widen everyone's cells),
-lists sphere-wall pairs closer than ``r + skin``, and carries the history of every active
-contact over to its new slot (found through the rows of the old list, which a copy keeps;
-after a spatial sort, through a counting sort of the old list by the spheres' new
-names). The lists are built by a per-sphere search into a buffer, a prefix sum and a copy, so
-that slots are deterministic whatever the thread count; overflow is reported, never raised,
-and the caller grows the lists.
+sum of their reaches once (in the CSR row of the sphere whose search found it, so ``a`` may be
+larger than ``b``: the bulk searches a half stencil of cells, each of the few fast spheres that
+reach farther a full stencil of its own, so that they do not widen everyone's cells), lists
+sphere-wall pairs closer than ``r + skin``, and carries the history of every active contact
+over to its new slot (found through the rows of the old list, which a copy keeps; after a
+spatial sort, through a counting sort of the old list by the spheres' new names). The lists are
+built by a per-sphere search into a buffer, a prefix sum and a copy, so that slots are
+deterministic whatever the thread count; overflow is reported, never raised, and the caller
+grows the lists.
 """
 import math
 
