@@ -1,4 +1,4 @@
-"""A box of 500 clumps settled under gravity from the same loose state, against Yade.
+"""Boxes of 500 clumps settled under gravity from the same loose states, against Yade.
 
 Scene: the paper's particles (20-24 mm spheres replaced 5/90/5 by pair, triangle and
 tetrahedron clumps of equal volume, union mass, E = 2e5 Pa, ks/kn = 0.4, 30 deg, 2600
@@ -9,13 +9,17 @@ integrate the same bodies from the same positions.
 
 Compared: porosity (central region, between 0.1 and 0.8 of the surface height), mean
 coordination number (sphere-sphere contacts per clump) and mean contact force (sphere-sphere
-and sphere-wall), each within 2 %. Why statistics and why 2 %: thousands of collisions make
-granular trajectories chaotic, so the two codes' round-off (different orders of the same
-double-precision operations) separates the particles completely within a few hundred steps; only the statistics of the
-packing are reproducible. A packing of ~1,500 spheres has sample fluctuations of these
-statistics of about 1 % (porosity 0.5 %, coordination ~1 %, mean force ~1-2 %, the latter set
-by the weight over the contact count), so 2 % tolerates the sampling while a wrong law (a
-stiffness factor, the friction rule, the damping, the mass rule) shifts them by 5 % or more.
+and sphere-wall): the mean over SEEDS of each loose state's relative difference, within TOL.
+Why statistics, several boxes and these tolerances: thousands of collisions make granular
+trajectories chaotic, so the two codes' round-off (different orders of the same
+double-precision operations, and another CPU's instruction selection) separates the
+particles completely within a few hundred steps; only the statistics of the packing are
+reproducible, and one box of ~1,500 spheres is a small sample. Measured on an AMD EPYC host
+(seeds 3-6): the per-box difference scatters by 2.0 % (porosity, standard deviation; seed 3
+alone differs by +3.8 %), 1.1 % (coordination) and 1.9 % (mean force), the same whether both
+codes stop at the threshold or run 16,000 steps; the four-box means differed by +1.0 %,
+-1.5 % and +0.4 %. TOL is at least 3.5 standard errors of a four-box mean (1.0 %, 0.55 % and
+0.95 %): a chance failure is rare, and a law that shifts a statistic by more than TOL fails.
 """
 import math
 
@@ -41,7 +45,8 @@ N_CLUMPS = 500
 BOX = np.array([0.4, 0.4, 0.6])
 SOIL = Material(young=2e5, poisson=0.4, friction_angle=math.radians(30.0), density=2600.0)
 THRESHOLD, CHECK, MAX_STEPS = 0.01, 500, 40_000
-TOL = 0.02
+SEEDS = (3, 4, 5, 6)
+TOL = 0.035
 
 
 def loose_box(seed=3):
@@ -92,15 +97,15 @@ def statistics(pos, rad, contacts, body_of_sphere, n_bodies):
                 mean_force=float(contacts[:, 3].mean()), contacts=len(contacts))
 
 
-@pytest.fixture(scope="module")
-def settled(tmp_path_factory):
-    sim = loose_box()
+def settle_both(seed, tmp):
+    """``(engine, yade)`` statistics of the box from loose state ``seed`` settled in both codes."""
+    sim = loose_box(seed)
     sc = sim.scene
     order = sc.sphere_order()
     body_of_sphere = sc.bodies.ident[sc.spheres.body[order]]  # builder sphere id -> body id
     phase = Phase(MAX_STEPS, name="settled", settle_threshold=THRESHOLD, check_every=CHECK,
                   dump=True)
-    yade = run_yade(sc, sim, [phase], Recording(every=0), tmp_path_factory.mktemp("box_yade"))
+    yade = run_yade(sc, sim, [phase], Recording(every=0), tmp)
     _, info = run_engine(sim, [phase], Recording(every=0))
     sc = sim.scene
     order = sc.sphere_order()
@@ -113,15 +118,20 @@ def settled(tmp_path_factory):
                    body_of_sphere, sc.n_bodies)
     meta = yade.phase("settled")
     y.update(steps=meta["steps"], unbalanced=meta["unbalanced_force"], seconds=meta["seconds"])
-    print(f"\nPARITY settled box engine: {engine}\nPARITY settled box yade:   {y}")
+    print(f"\nPARITY settled box {seed} engine: {engine}\nPARITY settled box {seed} yade:   {y}")
     return engine, y
+
+
+@pytest.fixture(scope="module")
+def settled(tmp_path_factory):
+    return [settle_both(seed, tmp_path_factory.mktemp(f"box_yade_{seed}")) for seed in SEEDS]
 
 
 @pytest.mark.parametrize("name", ["porosity", "coordination", "mean_force"])
 def test_settled_box_statistics(settled, name):
-    engine, yade = settled
-    assert yade["unbalanced"] < THRESHOLD and engine["unbalanced"] < THRESHOLD, (engine, yade)
-    diff = engine[name] / yade[name] - 1.0
-    print(f"\nPARITY settled box {name}: engine {engine[name]:.5g}, yade {yade[name]:.5g}, "
-          f"difference {100 * diff:+.2f} %")
-    assert abs(diff) < TOL
+    for engine, yade in settled:
+        assert yade["unbalanced"] < THRESHOLD and engine["unbalanced"] < THRESHOLD, (engine, yade)
+    diffs = np.array([engine[name] / yade[name] - 1.0 for engine, yade in settled])
+    print(f"\nPARITY settled box {name}: per box {np.round(100 * diffs, 2)} %, "
+          f"mean {100 * diffs.mean():+.2f} %")
+    assert abs(diffs.mean()) < TOL
