@@ -49,7 +49,7 @@ SEEDS = (3, 4, 5, 6)
 TOL = 0.035
 
 
-def loose_box(seed=3):
+def loose_box(seed):
     b = SceneBuilder()
     m = b.add_material(SOIL)
     b.add_box((0, 0, 0), BOX, m)
