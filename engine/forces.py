@@ -56,8 +56,12 @@ from .state import (
     O_TORQUE_A,
     O_TORQUE_B,
 )
+from .prefetch import prefetch_elem, prefetch_item
 from .vec import JIT, add, cross, dot, load3, scale, sub
 from .viscous import add_dashpots, dashpot_coefficients
+
+# slots between the prefetch of a pair's data and its use (8, 16 and 32 measured alike)
+PREFETCH_AHEAD = 16
 
 
 @njit(**JIT)
@@ -189,6 +193,30 @@ def _store_out(out, k, f, ta, tb):
         out[k, O_TORQUE_B + c] = tb[c]
 
 
+@njit(inline="always", **JIT)
+def prefetch_partner(spheres, angvel, pairs, slot, last):
+    """Prefetch what the pair pass will read of slot ``min(slot, last)``: its history row and
+    its sphere b's position, velocity, radius, material and body's angular velocity (the body
+    index itself was prefetched ``PREFETCH_AHEAD`` slots earlier, with the slot's sphere b).
+
+    At the paper's scale (60,000 spheres, about 35 MB touched per step) the scene does not
+    stay in cache from one step to the next, and the partners ahead of the row being computed
+    are gathered in an order that the hardware prefetchers cannot guess: without this, the
+    pass waited on memory for them. With it, the pass took 0.66-0.74 of its time on a settled
+    60,000-sphere bed (1 thread) and 0.86-0.88 on the paper's tool pass (2 threads).
+    """
+    k = min(slot, last)
+    j = pairs.b[k]
+    prefetch_item(spheres.pos, j, 0)
+    prefetch_item(spheres.vel, j, 0)
+    prefetch_elem(spheres.radius, j)
+    prefetch_elem(spheres.material, j)
+    prefetch_elem(spheres.body, pairs.b[min(slot + PREFETCH_AHEAD, last)])
+    prefetch_item(angvel, spheres.body[j], 0)
+    for c in range(0, pairs.hist.shape[1], 8):
+        prefetch_item(pairs.hist, k, c)
+
+
 @njit(parallel=True, **JIT)
 def sphere_pair_forces(bodies, spheres, mats, mix, pairs, settings, lost):
     """Forces of every sphere-sphere slot of ``pairs`` (velocities at t - dt/2, positions at t);
@@ -208,6 +236,7 @@ def sphere_pair_forces(bodies, spheres, mats, mix, pairs, settings, lost):
     sb = pairs.b
     broken = 0
     created = 0
+    last = max(pairs.n[0] - 1, 0)
     for i in prange(rad.shape[0]):
         f_i = (0.0, 0.0, 0.0)
         t_i = (0.0, 0.0, 0.0)
@@ -217,6 +246,7 @@ def sphere_pair_forces(bodies, spheres, mats, mix, pairs, settings, lost):
             # unsigned indices: Numba then skips the negative-index wrap-around of every
             # access (3-6 % of this loop)
             k = np.uint64(slot)
+            prefetch_partner(spheres, angvel, pairs, slot + PREFETCH_AHEAD, last)
             j = np.uint64(sb[k])
             d = sub(load3(pos, j), xi)
             dist2 = dot(d, d)

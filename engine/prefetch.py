@@ -1,13 +1,14 @@
-"""Software prefetch for compiled kernels: ask the CPU to start loading a row early.
+"""Software prefetch for compiled kernels: ask the CPU to start loading an element early.
 
-Numba has no prefetch of its own; :func:`prefetch_row` emits LLVM's ``llvm.prefetch`` (read,
-high locality, data cache) for the first element of row ``i`` of a 2-D array. A prefetch is a
-hint: it never faults and changes no result, whatever the address (the callers still clamp
-the row to the array). It pays where a loop reads rows in an order that the hardware
-prefetchers cannot guess and whose body is too long for out-of-order execution to reach the
-next loads on its own: the integrator's gather of the pair slots where a sphere is ``b``
-(60 % of the integration on the paper bed before the prefetch, which takes 18-21 % off the
-integration).
+Numba has no prefetch of its own; :func:`prefetch_row`, :func:`prefetch_item` and
+:func:`prefetch_elem` emit LLVM's ``llvm.prefetch`` (read, high locality, data cache) for one
+element of a 1-D or 2-D array. A prefetch is a hint: it never faults and changes no result,
+whatever the address (the callers still clamp the index to the array). It pays where a loop
+reads rows in an order that the hardware prefetchers cannot guess and whose body is too long
+for out-of-order execution to reach the next loads on its own: the integrator's gather of the
+pair slots where a sphere is ``b`` (it takes 18-21 % off the integration on the paper bed)
+and the pair pass's reads of each pair's partner (a third off the pass, see
+:func:`~.forces.prefetch_partner`).
 """
 from llvmlite import ir
 from numba import types
@@ -17,28 +18,59 @@ from numba.extending import intrinsic
 _READ, _KEEP_IN_ALL_CACHES, _DATA_CACHE = 0, 3, 1
 
 
+def _emit_prefetch(context, builder, array_type, array, index):
+    """Emit ``llvm.prefetch`` of the element of ``array`` at ``index`` (a list of intp)."""
+    arr = context.make_array(array_type)(context, builder, array)
+    ptr = cgutils.get_item_pointer2(
+        context, builder, arr.data, cgutils.unpack_tuple(builder, arr.shape),
+        cgutils.unpack_tuple(builder, arr.strides), array_type.layout, index,
+        wraparound=False, boundscheck=False)
+    byte_ptr = ir.IntType(8).as_pointer()
+    i32 = ir.IntType(32)
+    fn = cgutils.get_or_insert_function(
+        builder.module, ir.FunctionType(ir.VoidType(), [byte_ptr, i32, i32, i32]),
+        "llvm.prefetch.p0")
+    builder.call(fn, [builder.bitcast(ptr, byte_ptr), ir.Constant(i32, _READ),
+                      ir.Constant(i32, _KEEP_IN_ALL_CACHES), ir.Constant(i32, _DATA_CACHE)])
+
+
+def _prefetch_intrinsic(ndim, fixed_tail):
+    """An intrinsic ``f(array, *indices)`` prefetching ``array[indices + fixed_tail]`` of an
+    ``ndim``-D array (``fixed_tail``: trailing indices that are always 0)."""
+    n_given = ndim - len(fixed_tail)
+
+    def typer(typingctx, array, *indices):
+        if not (isinstance(array, types.Array) and array.ndim == ndim
+                and len(indices) == n_given
+                and all(isinstance(i, types.Integer) for i in indices)):
+            return None
+        sig = types.void(array, *indices)
+
+        def codegen(context, builder, signature, args):
+            index = [context.cast(builder, v, t, types.intp)
+                     for v, t in zip(args[1:], signature.args[1:])]
+            index += [context.get_constant(types.intp, i) for i in fixed_tail]
+            _emit_prefetch(context, builder, signature.args[0], args[0], index)
+            return context.get_dummy_value()
+
+        return sig, codegen
+
+    return typer
+
+
 @intrinsic
 def prefetch_row(typingctx, array, i):
-    """Prefetch row ``i`` of the 2-D ``array`` (no bounds check, no effect on results)."""
-    if not (isinstance(array, types.Array) and array.ndim == 2 and isinstance(i, types.Integer)):
-        return None
-    sig = types.void(array, i)
+    """Prefetch row ``i`` of the 2-D ``array`` (its first element's cache line)."""
+    return _prefetch_intrinsic(2, (0,))(typingctx, array, i)
 
-    def codegen(context, builder, signature, args):
-        array_type, index_type = signature.args
-        arr = context.make_array(array_type)(context, builder, args[0])
-        row = context.cast(builder, args[1], index_type, types.intp)
-        ptr = cgutils.get_item_pointer2(
-            context, builder, arr.data, cgutils.unpack_tuple(builder, arr.shape),
-            cgutils.unpack_tuple(builder, arr.strides), array_type.layout,
-            [row, context.get_constant(types.intp, 0)], wraparound=False, boundscheck=False)
-        byte_ptr = ir.IntType(8).as_pointer()
-        i32 = ir.IntType(32)
-        fn = cgutils.get_or_insert_function(
-            builder.module, ir.FunctionType(ir.VoidType(), [byte_ptr, i32, i32, i32]),
-            "llvm.prefetch.p0")
-        builder.call(fn, [builder.bitcast(ptr, byte_ptr), ir.Constant(i32, _READ),
-                          ir.Constant(i32, _KEEP_IN_ALL_CACHES), ir.Constant(i32, _DATA_CACHE)])
-        return context.get_dummy_value()
 
-    return sig, codegen
+@intrinsic
+def prefetch_item(typingctx, array, i, j):
+    """Prefetch the cache line of ``array[i, j]`` of the 2-D ``array``."""
+    return _prefetch_intrinsic(2, ())(typingctx, array, i, j)
+
+
+@intrinsic
+def prefetch_elem(typingctx, array, i):
+    """Prefetch the cache line of ``array[i]`` of the 1-D ``array``."""
+    return _prefetch_intrinsic(1, ())(typingctx, array, i)
