@@ -56,7 +56,7 @@ from .state import (
     O_TORQUE_A,
     O_TORQUE_B,
 )
-from .prefetch import prefetch_elem, prefetch_item
+from .prefetch import prefetch_elem, prefetch_row
 from .vec import JIT, add, cross, dot, load3, scale, sub
 from .viscous import add_dashpots, dashpot_coefficients
 
@@ -202,19 +202,19 @@ def prefetch_partner(spheres, angvel, pairs, slot, last):
     At the paper's scale (60,000 spheres, about 35 MB touched per step) the scene does not
     stay in cache from one step to the next, and the partners ahead of the row being computed
     are gathered in an order that the hardware prefetchers cannot guess: without this, the
-    pass waited on memory for them. With it, the pass took 0.66-0.74 of its time on a settled
-    60,000-sphere bed (1 thread) and 0.86-0.88 on the paper's tool pass (2 threads).
+    pass waited on memory for them. Prefetching the first line of each row, the pass took
+    0.66-0.74 of its time on a settled 60,000-sphere bed (1 thread) and 0.86-0.88 on the
+    paper's tool pass (2 threads); every line of the rows, 0.82-0.91 of that again.
     """
     k = min(slot, last)
     j = pairs.b[k]
-    prefetch_item(spheres.pos, j, 0)
-    prefetch_item(spheres.vel, j, 0)
+    prefetch_row(spheres.pos, j)
+    prefetch_row(spheres.vel, j)
     prefetch_elem(spheres.radius, j)
     prefetch_elem(spheres.material, j)
     prefetch_elem(spheres.body, pairs.b[min(slot + PREFETCH_AHEAD, last)])
-    prefetch_item(angvel, spheres.body[j], 0)
-    for c in range(0, pairs.hist.shape[1], 8):
-        prefetch_item(pairs.hist, k, c)
+    prefetch_row(angvel, spheres.body[j])
+    prefetch_row(pairs.hist, k)
 
 
 @njit(parallel=True, **JIT)

@@ -230,37 +230,39 @@ def _pair_search(spheres, body_skin, lo, h, nx, ny, nz, wide, widest, work, coun
     cell with a higher index, and the 13 forward cells) for partners of reach up to ``wide``;
     a wider one searches every cell within its reach plus ``widest`` (:func:`_wide_search`)
     for all its partners but the wide ones of lower index. A pair is so stored once, in the
-    row of the sphere that found it. Needs the cell-ordered copies of :func:`_pack_cells`."""
-    n = spheres.radius.shape[0]
-    pos, rad, body = spheres.pos, spheres.radius, spheres.body
-    start, items, cell = work.cell_start, work.cell_items, work.sphere_cell
-    for i in prange(n):
-        xi, yi, zi, bi = pos[i, 0], pos[i, 1], pos[i, 2], body[i]
-        ri = _reach(rad, body, body_skin, i)
-        if ri > wide:
-            counts[i + 1] = _wide_search(i, xi, yi, zi, ri, bi, lo, h, nx, ny, nz, wide, widest,
-                                         work)
-            continue
-        c = cell[i]
+    row of the sphere that found it. Needs the cell-ordered copies of :func:`_pack_cells`.
+
+    The search runs cell by cell, in the cell order of those copies, so that the spheres of
+    consecutive searches share their stencil and find it in cache (in sphere order, the
+    stencils' rows were gathered from memory: 2.6 times the time on the paper's bed).
+    """
+    start, items, packed, packed_body = work.cell_start, work.cell_items, work.fbuf, work.ibuf
+    for c in prange(nx * ny * nz):
         iz = c // (nx * ny)
         iy = (c - iz * nx * ny) // nx
         ix = c - nx * (iy + ny * iz)
-        q0, q1 = start[c], start[c + 1]
-        while q0 < q1 and items[q0] <= i:  # partners of higher index only (cells are sorted)
-            q0 += 1
-        k = _offer_range(q0, q1, i, xi, yi, zi, ri, bi, wide, False, work, 0)
-        if ix + 1 < nx:
-            k = _offer_range(start[c + 1], start[c + 2], i, xi, yi, zi, ri, bi, wide, False,
-                             work, k)
         x0, x1 = max(ix - 1, 0), min(ix + 1, nx - 1)
-        for row in _FORWARD_ROWS:
-            y, z = iy + row[0], iz + row[1]
-            if y < 0 or y >= ny or z >= nz:
+        for q in range(start[c], start[c + 1]):
+            i = items[q]
+            xi, yi, zi, ri = packed[q, 0], packed[q, 1], packed[q, 2], packed[q, 3]
+            bi = packed_body[q]
+            if ri > wide:
+                counts[i + 1] = _wide_search(i, xi, yi, zi, ri, bi, lo, h, nx, ny, nz, wide,
+                                             widest, work)
                 continue
-            cc = nx * (y + ny * z)
-            k = _offer_range(start[cc + x0], start[cc + x1 + 1], i, xi, yi, zi, ri, bi, wide,
-                             False, work, k)
-        counts[i + 1] = k
+            # partners of higher index in the same cell (its spheres are in increasing order)
+            k = _offer_range(q + 1, start[c + 1], i, xi, yi, zi, ri, bi, wide, False, work, 0)
+            if ix + 1 < nx:
+                k = _offer_range(start[c + 1], start[c + 2], i, xi, yi, zi, ri, bi, wide,
+                                 False, work, k)
+            for row in _FORWARD_ROWS:
+                y, z = iy + row[0], iz + row[1]
+                if y < 0 or y >= ny or z >= nz:
+                    continue
+                cc = nx * (y + ny * z)
+                k = _offer_range(start[cc + x0], start[cc + x1 + 1], i, xi, yi, zi, ri, bi,
+                                 wide, False, work, k)
+            counts[i + 1] = k
 
 
 @njit(parallel=True, **JIT)

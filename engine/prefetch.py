@@ -1,19 +1,20 @@
 """Software prefetch for compiled kernels: ask the CPU to start loading an element early.
 
-Numba has no prefetch of its own; :func:`prefetch_row`, :func:`prefetch_item` and
-:func:`prefetch_elem` emit LLVM's ``llvm.prefetch`` (read, high locality, data cache) for one
-element of a 1-D or 2-D array. A prefetch is a hint: it never faults and changes no result,
+Numba has no prefetch of its own; :func:`prefetch_item` and :func:`prefetch_elem` emit LLVM's
+``llvm.prefetch`` (read, high locality, data cache) for one element of a 2-D or 1-D array,
+:func:`prefetch_row` for every cache line of a row. A prefetch is a hint: it never faults and changes no result,
 whatever the address (the callers still clamp the index to the array). It pays where a loop
 reads rows in an order that the hardware prefetchers cannot guess and whose body is too long
 for out-of-order execution to reach the next loads on its own: the integrator's gather of the
-pair slots where a sphere is ``b`` (it takes 18-21 % off the integration on the paper bed)
-and the pair pass's reads of each pair's partner (a third off the pass, see
-:func:`~.forces.prefetch_partner`).
+pair slots where a sphere is ``b`` (see :func:`~.integrator.sphere_force`) and the pair
+pass's reads of each pair's partner (:func:`~.forces.prefetch_partner`).
 """
 from llvmlite import ir
-from numba import types
+from numba import njit, types
 from numba.core import cgutils
 from numba.extending import intrinsic
+
+from .vec import JIT
 
 _READ, _KEEP_IN_ALL_CACHES, _DATA_CACHE = 0, 3, 1
 
@@ -59,12 +60,6 @@ def _prefetch_intrinsic(ndim, fixed_tail):
 
 
 @intrinsic
-def prefetch_row(typingctx, array, i):
-    """Prefetch row ``i`` of the 2-D ``array`` (its first element's cache line)."""
-    return _prefetch_intrinsic(2, (0,))(typingctx, array, i)
-
-
-@intrinsic
 def prefetch_item(typingctx, array, i, j):
     """Prefetch the cache line of ``array[i, j]`` of the 2-D ``array``."""
     return _prefetch_intrinsic(2, ())(typingctx, array, i, j)
@@ -74,3 +69,14 @@ def prefetch_item(typingctx, array, i, j):
 def prefetch_elem(typingctx, array, i):
     """Prefetch the cache line of ``array[i]`` of the 1-D ``array``."""
     return _prefetch_intrinsic(1, ())(typingctx, array, i)
+
+
+@njit(inline="always", **JIT)
+def prefetch_row(array, i):
+    """Prefetch every cache line of row ``i`` of the 2-D C-ordered float64 ``array`` (its
+    elements 0, 8, 16, ... and the last: a row of 48 bytes straddles two lines in half the
+    rows, and prefetching only the first line left the second to a demand miss)."""
+    m = array.shape[1]
+    for c in range(0, m - 1, 8):
+        prefetch_item(array, i, c)
+    prefetch_item(array, i, m - 1)
