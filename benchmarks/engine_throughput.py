@@ -8,7 +8,8 @@ the number of clumps so that every bed is about as deep as the paper's (20,000 c
 damping 0 (the tool-pass setting), after a JIT warm-up, and time only the steps.
 
 Prints one JSON line per (clumps, law, threads) and repetition (``ms_per_step`` wall time,
-``cpu_ms_per_step`` CPU time of all threads: steadier on a shared machine), then, per
+``cpu_ms_per_step`` CPU time of all threads: steadier on a shared machine; ``steal_pct`` the
+share of the machine's CPU time the hypervisor took meanwhile, :mod:`host_load`), then, per
 (clumps, threads), a summary line with the medians over the repetitions (runs are
 interleaved, so that a slow spell of a shared machine hits both laws) and the cohesive law's
 extra time per step over the frictional law's; with several bed sizes, a scaling line gives
@@ -47,6 +48,7 @@ from soilbin.engine.snapshot import FORMAT as SNAPSHOT_FORMAT
 from soilbin.engine.snapshot import load_scene, save_scene
 from soilbin.engine.state import C_TOOL_REBUILDS
 
+from host_load import StealMeter
 from phases import timed_steps
 
 ROOT = Path(__file__).resolve().parent.parent
@@ -154,9 +156,10 @@ def measure(make, threads, steps, law="frictional", warmup=100, phases=False):
     scene = sim.scene
     sim.run(warmup)
     rebuilds0, tool0 = sim.rebuilds, int(scene.counters[C_TOOL_REBUILDS])
-    t0, c0 = time.perf_counter(), time.process_time()
-    sim.run(steps)
-    seconds, cpu = time.perf_counter() - t0, time.process_time() - c0
+    with StealMeter() as steal:
+        t0, c0 = time.perf_counter(), time.process_time()
+        sim.run(steps)
+        seconds, cpu = time.perf_counter() - t0, time.process_time() - c0
     n_spheres = scene.n_spheres
     contacts = sum(sim.n_contacts())
     row = dict(law=law, clumps=scene.n_bodies, spheres=n_spheres, contacts=contacts,
@@ -164,7 +167,7 @@ def measure(make, threads, steps, law="frictional", warmup=100, phases=False):
                steps=steps, rebuilds=sim.rebuilds - rebuilds0,
                tool_rebuilds=int(scene.counters[C_TOOL_REBUILDS]) - tool0,
                ms_per_step=round(1e3 * seconds / steps, 3),
-               cpu_ms_per_step=round(1e3 * cpu / steps, 3),
+               cpu_ms_per_step=round(1e3 * cpu / steps, 3), steal_pct=steal.percent,
                sphere_steps_per_s=round(n_spheres * steps / seconds))
     if scene.mesh.triangles.shape[0] > 0:  # the recorder's call, once per sample
         sim.energy()  # (compiled or loaded from the cache before timing)

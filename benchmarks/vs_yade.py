@@ -16,7 +16,7 @@ exported state, a Yade run and an engine run in turn (a slow spell of a shared m
 hits both), and the medians are compared.
 
 Prints one JSON line per engine (spheres, contacts at the end, steps, median seconds and
-every repetition's, sphere-steps per second, and the milliseconds per step of each phase:
+every repetition's with the CPU steal during it, sphere-steps per second, and the milliseconds per step of each phase:
 Yade's engines as ``O.timingEnabled`` times them, medians of the repetitions; the engine's
 phases from one more run through ``phases.timed_steps``, outside the ratio, whose calls from
 Python add tens of microseconds each, so that a small bed's phases look slower than its
@@ -48,6 +48,7 @@ from soilbin.workflow.tillage import prepare_pass, tool_geometry
 from soilbin.workflow.yade_export import Phase, Recording, export_script
 from soilbin.workflow.yade_records import run_script, yade_executable
 
+from host_load import StealMeter
 from phases import timed_steps
 
 ROOT = Path(__file__).resolve().parents[1]
@@ -115,11 +116,12 @@ def phase_ratios(yade_ms, engine_ms):
             for key, (yade_names, engine_names) in PHASE_PAIRS.items()}
 
 
-def timing(seconds, sphere_steps):
-    """JSON fields of repeated runs: median and all seconds, sphere-steps per second."""
+def timing(seconds, steal, sphere_steps):
+    """JSON fields of repeated runs: median and all seconds, the CPU steal during each run [%]
+    (:mod:`host_load`), sphere-steps per second."""
     median = statistics.median(seconds)
     return dict(repeat=len(seconds), seconds=round(median, 3),
-                runs_seconds=[round(x, 3) for x in seconds],
+                runs_seconds=[round(x, 3) for x in seconds], runs_steal_pct=steal,
                 sphere_steps_per_s=round(sphere_steps / median))
 
 
@@ -166,15 +168,20 @@ def main(argv=None):
         phases.append(Phase(args.warmup - 1, name="warmup", cohesion_now=cohesive))
     phases.append(Phase(args.steps, name="timed", cohesion_now=cohesive and args.warmup <= 1,
                         timing=True))
-    yade_timed, engine_seconds = [], []
+    yade_timed, engine_seconds, yade_steal, engine_steal = [], [], [], []
     with tempfile.TemporaryDirectory(prefix="vs_yade_") as tmp:
         text = export_script(scene, Simulation(copy.deepcopy(scene), **settings), tmp, phases,
                              Recording(every=0))
         for _ in range(args.repeat):
-            rec = run_script(text, tmp, threads=args.threads, yade=yade, timeout=args.timeout)
+            with StealMeter() as steal:
+                rec = run_script(text, tmp, threads=args.threads, yade=yade,
+                                 timeout=args.timeout)
             yade_timed.append(rec.phase("timed"))
-            sim, seconds = engine_run(scene, settings, cohesive, args.warmup, args.steps)
+            yade_steal.append(steal.percent)
+            with StealMeter() as steal:
+                sim, seconds = engine_run(scene, settings, cohesive, args.warmup, args.steps)
             engine_seconds.append(seconds)
+            engine_steal.append(steal.percent)
     engine_ms = engine_phases(scene, settings, cohesive, args.warmup, args.steps)
     yade_ms = yade_phases(yade_timed)
     timed = yade_timed[-1]
@@ -183,11 +190,13 @@ def main(argv=None):
         dict(engine="soilbin", version="numba " + numba.__version__,
              threads=args.threads, model=args.model, spheres=n_spheres,
              clumps=scene.n_bodies, contacts=int(sum(sim.n_contacts())), steps=args.steps,
-             **timing(engine_seconds, n_spheres * args.steps), phase_ms_per_step=engine_ms),
+             **timing(engine_seconds, engine_steal, n_spheres * args.steps),
+             phase_ms_per_step=engine_ms),
         dict(engine="yade", version=rec.meta["yade_version"], threads=args.threads,
              model=args.model, spheres=n_spheres, clumps=scene.n_bodies,
              contacts=int(timed["contacts"]), steps=int(timed["steps"]),
-             **timing([r["seconds"] for r in yade_timed], n_spheres * int(timed["steps"])),
+             **timing([r["seconds"] for r in yade_timed], yade_steal,
+                      n_spheres * int(timed["steps"])),
              phase_ms_per_step=yade_ms),
     ]
     for line in lines:
