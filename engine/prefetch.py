@@ -1,9 +1,10 @@
 """Software prefetch for compiled kernels: ask the CPU to start loading an element early.
 
-Numba has no prefetch of its own; :func:`prefetch_item` and :func:`prefetch_elem` emit LLVM's
-``llvm.prefetch`` (read, high locality, data cache) for one element of a 2-D or 1-D array,
-:func:`prefetch_row` for every cache line of a row. A prefetch is a hint: it never faults and changes no result,
-whatever the address (the callers still clamp the index to the array). It pays where a loop
+Numba has no prefetch of its own; :func:`prefetch_item` and :func:`prefetch_elem` emit
+LLVM's ``llvm.prefetch`` (read, high locality, data cache) for one element of a 2-D or 1-D
+array, :func:`prefetch_row` for every cache line of a row. A prefetch is a hint: it never
+faults and changes no result, whatever the address (the callers still clamp the index to the
+array). It pays where a loop
 reads rows in an order that the hardware prefetchers cannot guess and whose body is too long
 for out-of-order execution to reach the next loads on its own: the integrator's gather of the
 pair slots where a sphere is ``b`` (see :func:`~.integrator.sphere_force`) and the pair
@@ -35,14 +36,13 @@ def _emit_prefetch(context, builder, array_type, array, index):
                       ir.Constant(i32, _KEEP_IN_ALL_CACHES), ir.Constant(i32, _DATA_CACHE)])
 
 
-def _prefetch_intrinsic(ndim, fixed_tail):
-    """An intrinsic ``f(array, *indices)`` prefetching ``array[indices + fixed_tail]`` of an
-    ``ndim``-D array (``fixed_tail``: trailing indices that are always 0)."""
-    n_given = ndim - len(fixed_tail)
+def _prefetch_typer(ndim):
+    """The typer of an intrinsic ``f(array, *indices)`` that prefetches ``array[indices]`` of
+    an ``ndim``-D array."""
 
     def typer(typingctx, array, *indices):
         if not (isinstance(array, types.Array) and array.ndim == ndim
-                and len(indices) == n_given
+                and len(indices) == ndim
                 and all(isinstance(i, types.Integer) for i in indices)):
             return None
         sig = types.void(array, *indices)
@@ -50,7 +50,6 @@ def _prefetch_intrinsic(ndim, fixed_tail):
         def codegen(context, builder, signature, args):
             index = [context.cast(builder, v, t, types.intp)
                      for v, t in zip(args[1:], signature.args[1:])]
-            index += [context.get_constant(types.intp, i) for i in fixed_tail]
             _emit_prefetch(context, builder, signature.args[0], args[0], index)
             return context.get_dummy_value()
 
@@ -62,20 +61,20 @@ def _prefetch_intrinsic(ndim, fixed_tail):
 @intrinsic
 def prefetch_item(typingctx, array, i, j):
     """Prefetch the cache line of ``array[i, j]`` of the 2-D ``array``."""
-    return _prefetch_intrinsic(2, ())(typingctx, array, i, j)
+    return _prefetch_typer(2)(typingctx, array, i, j)
 
 
 @intrinsic
 def prefetch_elem(typingctx, array, i):
     """Prefetch the cache line of ``array[i]`` of the 1-D ``array``."""
-    return _prefetch_intrinsic(1, ())(typingctx, array, i)
+    return _prefetch_typer(1)(typingctx, array, i)
 
 
 @njit(inline="always", **JIT)
 def prefetch_row(array, i):
-    """Prefetch every cache line of row ``i`` of the 2-D C-ordered float64 ``array`` (its
-    elements 0, 8, 16, ... and the last: a row of 48 bytes straddles two lines in half the
-    rows, and prefetching only the first line left the second to a demand miss)."""
+    """Prefetch every cache line of row ``i`` of the 2-D C-ordered ``array`` of 8-byte
+    elements (its elements 0, 8, 16, ... and the last: rows of 48 bytes straddle two lines
+    every other row, and prefetching only the first line left the second to a demand miss)."""
     m = array.shape[1]
     for c in range(0, m - 1, 8):
         prefetch_item(array, i, c)
