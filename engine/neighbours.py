@@ -222,7 +222,7 @@ def _wide_search(i, xi, yi, zi, ri, bi, lo, h, nx, ny, nz, wide, widest, work):
 
 
 @njit(parallel=True, **JIT)
-def _pair_search(spheres, body_skin, lo, h, nx, ny, nz, wide, widest, work, counts):
+def _pair_search(lo, h, nx, ny, nz, wide, widest, work, counts):
     """Candidate partners of every sphere ``i`` into ``work.candidates[i]``, their number into
     ``counts[i + 1]`` (it may exceed the buffer: the caller then grows it and searches again).
 
@@ -544,7 +544,7 @@ def rebuild(bodies, spheres, walls, pairs, wall_contacts, tool_contacts, hbuf, w
     # candidates (one search, buffered per sphere)
     body_skin = bodies.skin
     _pack_cells(spheres, body_skin, ns, work)
-    _pair_search(spheres, body_skin, lo, h, nx, ny, nz, wide, widest, work, work.counts)
+    _pair_search(lo, h, nx, ny, nz, wide, widest, work, work.counts)
     _keep_stretched(spheres, body_skin, pairs, work, work.counts)
     widest = 0
     for i in range(ns):
