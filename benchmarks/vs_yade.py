@@ -20,8 +20,8 @@ every repetition's with the CPU steal during it, sphere-steps per second, and th
 milliseconds per step of each phase: Yade's engines as ``O.timingEnabled`` times them,
 medians of the repetitions; the engine's phases from one more run through
 ``phases.timed_steps``, outside the ratio, whose calls from Python add tens of microseconds
-each, so that a small bed's phases look slower than its compiled run) and one with the ratio engine / Yade, overall and phase by phase
-(PHASE_PAIRS)::
+each, so that a small bed's phases look slower than its compiled run) and one with the ratio
+engine / Yade, overall and phase by phase (PHASE_PAIRS)::
 
     python benchmarks/vs_yade.py --clumps 1500 --steps 500
     python benchmarks/vs_yade.py            # the paper's bed
