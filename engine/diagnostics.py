@@ -12,12 +12,20 @@ from .vec import JIT, dot, load3, load4, rotation_matrix_apply
 
 
 @njit(**JIT)
+def _out_force(lst, k, sign):
+    """``sign`` times the force on sphere a [N] of slot ``k`` of ``lst`` in the last step."""
+    o = lst.out_row[k]
+    return (sign * lst.out[o, O_FORCE], sign * lst.out[o, O_FORCE + 1],
+            sign * lst.out[o, O_FORCE + 2])
+
+
+@njit(**JIT)
 def _mean_contact_force(lst):
     total = 0.0
     n = 0
     for k in range(lst.n[0]):
         if lst.flags[k] & ACTIVE:
-            fx, fy, fz = lst.out[k, O_FORCE], lst.out[k, O_FORCE + 1], lst.out[k, O_FORCE + 2]
+            fx, fy, fz = _out_force(lst, k, 1.0)
             total += math.sqrt(fx * fx + fy * fy + fz * fz)
             n += 1
     return total, n
@@ -98,12 +106,6 @@ def body_energies(bodies, mesh, gx, gy, gz, dt):
     for c in range(3):
         power += mesh.force[c] * mesh.velocity[c]
     return kinetic, gravity, power
-
-
-@njit(**JIT)
-def _out_force(lst, k, sign):
-    return (sign * lst.out[k, O_FORCE], sign * lst.out[k, O_FORCE + 1],
-            sign * lst.out[k, O_FORCE + 2])
 
 
 @njit(parallel=True, **JIT)

@@ -86,13 +86,13 @@ def open_contact(hist, flags, k):
 
 
 @njit(**JIT)
-def end_contact(hist, flags, out, lost, k):
-    """Erase contact ``k``: its output row becomes zero (the integrator sums slots without
-    looking at their flags) and its pending dissipation moves to the slot's ``lost`` row (a
-    rebuild carries the history of live contacts only)."""
+def end_contact(hist, flags, out, out_k, lost, k):
+    """Erase contact ``k``: its output row ``out_k`` becomes zero (the integrator sums slots
+    without looking at their flags) and its pending dissipation moves to the slot's ``lost``
+    row (a rebuild carries the history of live contacts only)."""
     flags[k] = 0
     for c in range(out.shape[1]):
-        out[k, c] = 0.0
+        out[out_k, c] = 0.0
     lost[k, E_FRICTION] += hist[k, H_DISSIPATED]
 
 
@@ -195,16 +195,20 @@ def _store_out(out, k, f, ta, tb):
 
 @njit(inline="always", **JIT)
 def prefetch_partner(spheres, angvel, pairs, slot, last):
-    """Prefetch what the pair pass will read of slot ``min(slot, last)``: its history row and
-    its sphere b's position, velocity, radius, material and body's angular velocity (the body
-    index itself was prefetched ``PREFETCH_AHEAD`` slots earlier, with the slot's sphere b).
+    """Prefetch what the pair pass will read or write of slot ``min(slot, last)``: its
+    history row, its row of ``out``, and its sphere b's position, velocity, radius, material
+    and body's angular velocity (the body index itself was prefetched ``PREFETCH_AHEAD``
+    slots earlier, with the slot's sphere b).
 
     At the paper's scale (60,000 spheres, about 35 MB touched per step) the scene does not
     stay in cache from one step to the next, and the partners ahead of the row being computed
     are gathered in an order that the hardware prefetchers cannot guess: without this, the
     pass waited on memory for them. Prefetching the first line of each row, the pass took
     0.66-0.74 of its time on a settled 60,000-sphere bed (1 thread) and 0.86-0.88 on the
-    paper's tool pass (2 threads); every line of the rows, 0.82-0.91 of that again.
+    paper's tool pass (2 threads); every line of the rows, 0.82-0.91 of that again. The rows
+    of ``out`` are in the order of sphere b (see ContactList), so the pass writes them in no
+    order either: without their prefetch the step took 1.09-1.11 of the time it had when they
+    were in slot order, with it 0.90-0.94 (the integrator then reads them in turn).
     """
     k = min(slot, last)
     j = pairs.b[k]
@@ -215,6 +219,7 @@ def prefetch_partner(spheres, angvel, pairs, slot, last):
     prefetch_elem(spheres.body, pairs.b[min(slot + PREFETCH_AHEAD, last)])
     prefetch_row(angvel, spheres.body[j])
     prefetch_row(pairs.hist, k)
+    prefetch_row(pairs.out, pairs.out_row[k])
 
 
 @njit(parallel=True, **JIT)
@@ -225,14 +230,15 @@ def sphere_pair_forces(bodies, spheres, mats, mix, pairs, settings, lost):
 
     The rows of the list (the slots where a sphere is a) run in parallel. Each sums the loads
     of its slots on its sphere a into ``spheres.pair_load``, in slot order, and leaves every
-    active slot's force on a and torque on b in ``out`` for the integrator's gather on b.
+    active slot's force on a and torque on b in its row of ``out`` (``out_row``), where
+    the integrator reads the loads on each sphere b in turn.
 
     Returns ``(bonds_broken, bonds_created)`` in this step.
     """
     dt = settings.dt
     pos, rad, vel, mat, owner = spheres.pos, spheres.radius, spheres.vel, spheres.material, spheres.body
     angvel, load = bodies.angvel, spheres.pair_load
-    flags, hist, out, row = pairs.flags, pairs.hist, pairs.out, pairs.row
+    flags, hist, out, out_row, row = pairs.flags, pairs.hist, pairs.out, pairs.out_row, pairs.row
     sb = pairs.b
     broken = 0
     created = 0
@@ -281,16 +287,17 @@ def sphere_pair_forces(bodies, spheres, mats, mix, pairs, settings, lost):
                                         shear_inc, orth, twist, sub(wj, wi), v_contact, m_eff,
                                         settings, lost)
             broken += b
+            o = out_row[k]
             if not keep:
-                end_contact(hist, flags, out, lost, k)
+                end_contact(hist, flags, out, o, lost, k)
                 continue
             nf = cross(n, f)
             f_i = add(f_i, f)
             t_i = add(t_i, sub(scale(ri - 0.5 * un, nf), m))
             t_j = add(scale(rj - 0.5 * un, nf), m)
             for c in range(3):
-                out[k, O_FORCE + c] = f[c]
-                out[k, O_PAIR_TORQUE_B + c] = t_j[c]
+                out[o, O_FORCE + c] = f[c]
+                out[o, O_PAIR_TORQUE_B + c] = t_j[c]
         for c in range(3):
             load[i, c] = f_i[c]
             load[i, 3 + c] = t_i[c]
@@ -333,7 +340,7 @@ def sphere_wall_forces(bodies, spheres, walls, mats, mix, wall_contacts, setting
                                          v_rel, mass[owner[s]], settings, lost)
         broken += b
         if not keep:
-            end_contact(hist, flags, out, lost, k)
+            end_contact(hist, flags, out, k, lost, k)
             continue
         _store_out(out, k, scale(-1.0, f_wall), add(scale(arm, cross(nw, f_wall)), m),
                    (0.0, 0.0, 0.0))

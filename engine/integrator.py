@@ -2,8 +2,9 @@
 
 One parallel pass over bodies does, per body and in a fixed order:
 1. the sum of its member spheres' contact forces and torques (each sphere's own pair row,
-   wall and tool slots summed by the force passes, then a CSR gather of the pair slots
-   where it is b, so the sum order does not depend on the thread count):
+   wall and tool slots summed by the force passes, then the outputs of the pair slots where
+   it is b, which the pair list stores in the order of b; the sum order does not depend on
+   the thread count):
    ``F = sum f_s``, ``T = sum t_s + (x_s - x_b) x f_s``;
 2. the translation ``v += dt a`` with ``a = F/m + g`` damped per component
    (``a_i *= 1 - lambda sign(a_i (v_i + a_i dt/2))``, gravity damped when ``damp_gravity``);
@@ -21,7 +22,6 @@ import math
 
 from numba import njit, prange
 
-from .prefetch import prefetch_row
 from .state import ASPHERICAL, DYNAMIC, O_FORCE, O_PAIR_TORQUE_B
 from .vec import (
     JIT,
@@ -39,43 +39,23 @@ from .vec import (
     sub,
 )
 
-# slots between a read of the transposed pair list and the read its prefetch serves: about
-# five bodies of three spheres ahead (16-40 measured alike on the paper bed; 6 gained less)
-PREFETCH_AHEAD = 32
-
-
-@njit(**JIT)
-def _add_b_slot(out, k, f, t):
-    """``f - out[k, force on a]`` and ``t + out[k, torque on b]``: pair slot ``k``'s load on
-    its sphere b added to ``(f, t)``."""
-    b = O_PAIR_TORQUE_B
-    return (
-        (f[0] - out[k, O_FORCE], f[1] - out[k, O_FORCE + 1], f[2] - out[k, O_FORCE + 2]),
-        (t[0] + out[k, b], t[1] + out[k, b + 1], t[2] + out[k, b + 2]),
-    )
-
-
 @njit(**JIT)
 def sphere_force(s, spheres, pairs):
     """Total contact force and torque ``(f, t)`` on sphere ``s`` from the last force pass:
     the sums of the force passes (its pair slots where it is a, its wall and tool slots:
     ``spheres.pair_load``), then the pair slots where it is b (force reversed).
 
-    Pair slots where ``s`` is b are summed whatever their flags: an inactive slot's output is
-    zero, and adding a zero leaves the bits of the sums unchanged (they start at +0 and so
-    are never -0). They lie in the rows of ``s``'s neighbours, in no order the hardware can
-    guess: each read prefetches the slot ``PREFETCH_AHEAD`` places further in the transposed
-    list (a few bodies ahead). Prefetching the first line of each row took 18-21 % off the
-    integration on the paper bed; prefetching both lines of the rows that straddle two (half
-    of the 48-byte rows), 0.72-0.73 of that time again."""
-    load = spheres.pair_load
+    The loads of the slots where ``s`` is b are the rows ``tr_row[s]`` to ``tr_row[s + 1]``
+    of ``pairs.out`` (see ContactList), read in turn whatever their flags: an inactive
+    slot's row is zero, and adding a zero leaves the bits of the sums unchanged (they start
+    at +0 and so are never -0)."""
+    load, out = spheres.pair_load, pairs.out
     f = (load[s, 0], load[s, 1], load[s, 2])
     t = (load[s, 3], load[s, 4], load[s, 5])
-    tr_slot = pairs.tr_slot
-    last = tr_slot.shape[0] - 1
+    b = O_PAIR_TORQUE_B
     for q in range(pairs.tr_row[s], pairs.tr_row[s + 1]):
-        prefetch_row(pairs.out, tr_slot[min(q + PREFETCH_AHEAD, last)])
-        f, t = _add_b_slot(pairs.out, tr_slot[q], f, t)
+        f = (f[0] - out[q, O_FORCE], f[1] - out[q, O_FORCE + 1], f[2] - out[q, O_FORCE + 2])
+        t = (t[0] + out[q, b], t[1] + out[q, b + 1], t[2] + out[q, b + 2])
     return f, t
 
 

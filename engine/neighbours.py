@@ -346,7 +346,9 @@ def _copy_history_row(dst, k, src, q, sign):
 
 @njit(**JIT)
 def _clear_slot(a, flags, out, k, i):
-    """Slot ``k`` of a new list, in the row of sphere ``i``: no contact, zero output."""
+    """Slot ``k`` of a new list, in the row of sphere ``i``: no contact, and row ``k`` of
+    ``out`` zero (each slot of the list clears one row, so all of its output starts at zero
+    whatever ``out_row`` will say)."""
     a[k] = i
     flags[k] = 0
     for c in range(out.shape[1]):  # zero unless the contact is live (see ContactList)
@@ -355,9 +357,9 @@ def _clear_slot(a, flags, out, k, i):
 
 @njit(parallel=True, **JIT)
 def _copy_saved_history(lst, hbuf, m):
-    """Copy the history rows of the ``m`` saved slots (``hbuf.tr_slot[j]`` is the slot of
+    """Copy the history rows of the ``m`` saved slots (``hbuf.out_row[j]`` is the slot of
     ``lst`` saved as entry ``j``), flipping the vector columns of entries keyed by ``b``."""
-    src, hist, saved = hbuf.tr_slot, lst.hist, hbuf.hist
+    src, hist, saved = hbuf.out_row, lst.hist, hbuf.hist
     for j in prange(m):
         k = src[j]
         _copy_history_row(saved, j, hist, k, -1.0 if hbuf.a[j] != lst.a[k] else 1.0)
@@ -370,7 +372,7 @@ def save_history(lst, hbuf, n_keys, symmetric, counts):
     With ``symmetric`` (sphere pairs) a slot stored as (a, b) with a > b (after a spatial
     sort) is keyed by b and its vector history flips sign, as it does when the two bodies of
     an interaction swap roles. The slots are placed serially (a counting sort) and their
-    history rows copied in parallel (``hbuf.tr_slot`` holds each entry's source slot).
+    history rows copied in parallel (``hbuf.out_row`` holds each entry's source slot).
     """
     n = lst.n[0]
     for i in range(n_keys + 1):
@@ -396,7 +398,7 @@ def save_history(lst, hbuf, n_keys, symmetric, counts):
             hbuf.a[j] = key
             hbuf.b[j] = other
             hbuf.flags[j] = lst.flags[k]
-            hbuf.tr_slot[j] = k
+            hbuf.out_row[j] = k
             m += 1
     _copy_saved_history(lst, hbuf, m)
     hbuf.n[0] = m
@@ -486,7 +488,8 @@ def history_lost(lst, hbuf):
 
 @njit(**JIT)
 def _transpose(pairs, ns, counts):
-    """CSR of pair slots by their second sphere ``b`` (slots in increasing order)."""
+    """CSR ``tr_row`` of the pair slots by their second sphere ``b`` (slots in increasing
+    order), and each slot's row of ``out`` in that order (``out_row``)."""
     n = pairs.n[0]
     for i in range(ns + 1):
         counts[i] = 0
@@ -498,7 +501,7 @@ def _transpose(pairs, ns, counts):
         pairs.tr_row[i] = counts[i]
     for k in range(n):
         b = pairs.b[k]
-        pairs.tr_slot[counts[b]] = k
+        pairs.out_row[k] = counts[b]
         counts[b] += 1
 
 

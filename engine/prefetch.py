@@ -4,11 +4,10 @@ Numba has no prefetch of its own; :func:`prefetch_item` and :func:`prefetch_elem
 LLVM's ``llvm.prefetch`` (read, high locality, data cache) for one element of a 2-D or 1-D
 array, :func:`prefetch_row` for every cache line of a row. A prefetch is a hint: it never
 faults and changes no result, whatever the address (the callers still clamp the index to the
-array). It pays where a loop
-reads rows in an order that the hardware prefetchers cannot guess and whose body is too long
-for out-of-order execution to reach the next loads on its own: the integrator's gather of the
-pair slots where a sphere is ``b`` (see :func:`~.integrator.sphere_force`) and the pair
-pass's reads of each pair's partner (:func:`~.forces.prefetch_partner`).
+array). It pays where a loop reads or writes rows in an order that the hardware prefetchers
+cannot guess and whose body is too long for out-of-order execution to reach the next loads
+on its own: the pair pass's reads of each pair's partner and its writes of the slot's output
+(:func:`~.forces.prefetch_partner`).
 """
 from llvmlite import ir
 from numba import njit, types

@@ -280,7 +280,8 @@ def remove_bodies(scene: Scene, remove) -> Scene:
         order = np.flatnonzero(ok)[np.argsort(a[ok], kind="stable")]  # rows by a, as rebuilds leave them
         m = order.size
         new.a[:m], new.b[:m] = a[order], bb[order]
-        new.flags[:m], new.hist[:m], new.out[:m] = lst.flags[:n][order], lst.hist[:n][order], lst.out[:n][order]
+        new.flags[:m], new.hist[:m] = lst.flags[:n][order], lst.hist[:n][order]
+        new.out[:m] = lst.out[lst.out_row[:n][order]]  # (the new list's out_row[k] is k)
         new.row[:] = np.searchsorted(new.a[:m], np.arange(ns + 1))
         new.n[0] = m
         return new

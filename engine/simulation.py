@@ -127,7 +127,7 @@ class Simulation:
             # the kernels keep the output of idle slots zero; a scene saved by an older engine
             # may hold stale rows there
             n = int(lst.n[0])
-            lst.out[:n][(lst.flags[:n] & ACTIVE) == 0] = 0.0
+            lst.out[lst.out_row[:n][(lst.flags[:n] & ACTIVE) == 0]] = 0.0
 
     # --- settings -------------------------------------------------------------------------
     def settings(self):

@@ -25,7 +25,7 @@ _GROUPS = {
     "tool_bins": ToolBins,
 }
 _PLAIN = ("materials", "mix", "counters", "clock")
-FORMAT = 6  # bump when the scene layout changes; caches key on it
+FORMAT = 7  # bump when the scene layout changes; caches key on it
 
 
 class SnapshotFormatError(ValueError):

@@ -143,10 +143,14 @@ class ContactList(NamedTuple):
 
     Slots ``0 .. n[0]-1`` are used. ``a`` is a sphere; ``b`` a sphere, a wall or a triangle.
     flags (cap,) ACTIVE | BONDED; hist (cap, N_HIST); out forces of the last step, zero in
-    every slot that is not ACTIVE: (cap, N_OUT) columns O_* for walls and the tool, (cap,
-    N_PAIR_OUT) columns O_FORCE, O_PAIR_TORQUE_B for sphere pairs; row (ns + 1,) CSR of slots
-    by ``a``; tr_row (ns + 1,), tr_slot (cap,) CSR of slots by ``b`` (sphere pairs only; in
-    the rebuild's history buffer, tr_slot holds the slot every saved entry came from).
+    every row whose slot is not ACTIVE: (cap, N_OUT) columns O_* for walls and the tool, (cap,
+    N_PAIR_OUT) columns O_FORCE, O_PAIR_TORQUE_B for sphere pairs; out_row (cap,) the row of
+    ``out`` that holds slot ``k``'s output; row (ns + 1,) CSR of slots by ``a``.
+
+    In the wall and tool lists ``out_row[k]`` is ``k``. In the sphere-pair list the rows of
+    ``out`` are in the order of the slots by ``b`` and tr_row (ns + 1,) is their CSR: the
+    integrator then reads the loads on each sphere b in turn instead of gathering them. In
+    the rebuild's history buffer, out_row holds the slot every saved entry came from.
     """
 
     a: np.ndarray
@@ -154,9 +158,9 @@ class ContactList(NamedTuple):
     flags: np.ndarray
     hist: np.ndarray
     out: np.ndarray
+    out_row: np.ndarray
     row: np.ndarray
     tr_row: np.ndarray
-    tr_slot: np.ndarray
     n: np.ndarray
 
 
@@ -269,9 +273,9 @@ def empty_contacts(capacity, n_spheres, out_width=N_OUT):
         flags=np.zeros(capacity, np.int64),
         hist=np.zeros((capacity, N_HIST)),
         out=np.zeros((capacity, out_width)),
+        out_row=np.arange(capacity, dtype=np.int64),
         row=np.zeros(n_spheres + 1, np.int64),
         tr_row=np.zeros(n_spheres + 1, np.int64),
-        tr_slot=np.zeros(capacity, np.int64),
         n=np.zeros(1, np.int64),
     )
 
@@ -280,7 +284,7 @@ def grown_contacts(old, capacity):
     """A copy of ``old`` with room for ``capacity`` slots (used slots preserved)."""
     new = empty_contacts(capacity, old.row.shape[0] - 1, old.out.shape[1])
     n = int(old.n[0])
-    for name in ("a", "b", "flags", "hist", "out", "tr_slot"):
+    for name in ("a", "b", "flags", "hist", "out", "out_row"):
         getattr(new, name)[:n] = getattr(old, name)[:n]
     new.row[:] = old.row
     new.tr_row[:] = old.tr_row

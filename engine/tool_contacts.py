@@ -177,7 +177,7 @@ def sphere_tool_forces(bodies, spheres, mats, mix, mesh, tool_contacts, settings
             else:  # handed over to another triangle, which starts without history
                 lost[k, E_ERASED] += history_energy(mats, mix, m_tool, 2.0 * r, mat[s], r, hist,
                                                     flags, k, settings.always_moment)
-                end_contact(hist, flags, out, lost, k)
+                end_contact(hist, flags, out, k, lost, k)
             continue
         if fresh:
             open_contact(hist, flags, k)
@@ -194,7 +194,7 @@ def sphere_tool_forces(bodies, spheres, mats, mix, mesh, tool_contacts, settings
                                          bodies.mass[owner[s]], settings, lost)
         broken += b
         if not keep:
-            end_contact(hist, flags, out, lost, k)
+            end_contact(hist, flags, out, k, lost, k)
             continue
         for c in range(3):
             out[k, O_FORCE + c] = -f_tool[c]

@@ -267,6 +267,7 @@ def test_a_bond_stretched_beyond_the_verlet_skin_survives_neighbour_rebuilds():
     d = np.linalg.norm(sc.spheres.pos[1] - sc.spheres.pos[0])
     assert d > 2 * r + 3 * sim.skin
     k = np.nonzero(sc.pairs.flags[:sc.pairs.n[0]] & ACTIVE)[0][0]
-    fx = sc.pairs.out[k, 0] * (1 if sc.pairs.a[k] == 0 else -1)  # on the sphere at the origin
+    sign = 1 if sc.pairs.a[k] == 0 else -1  # for the force on the sphere at the origin
+    fx = sign * sc.pairs.out[sc.pairs.out_row[k], 0]
     # the last force was computed before the last move of 0.05 dt
     assert fx == pytest.approx(kn * (d - 0.05 * sim.dt - 2 * r), rel=1e-6)

@@ -128,7 +128,7 @@ def test_contact_list_growth_keeps_history():
     def larger(old, capacity):  # a copy with more slots, independent of the engine's growth
         new = empty_contacts(capacity, old.row.shape[0] - 1, old.out.shape[1])
         n = int(old.n[0])
-        for name in ("a", "b", "flags", "hist", "out", "tr_slot"):
+        for name in ("a", "b", "flags", "hist", "out", "out_row"):
             getattr(new, name)[:n] = getattr(old, name)[:n]
         for name in ("row", "tr_row", "n"):
             getattr(new, name)[:] = getattr(old, name)

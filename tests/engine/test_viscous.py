@@ -135,7 +135,7 @@ def test_dashpot_forces_are_cn_vn_and_cs_vt_at_first_touch(beta):
     sim.run(1)
     k = np.nonzero(scene.pairs.flags[:scene.pairs.n[0]] & ACTIVE)[0]
     assert len(k) == 1
-    f = scene.pairs.out[k[0], O_FORCE:O_FORCE + 3]
+    f = scene.pairs.out[scene.pairs.out_row[k[0]], O_FORCE:O_FORCE + 3]
     if scene.spheres.body[scene.pairs.a[k[0]]] != 0:  # the force on the sphere at the origin
         f = -f
     un = ra + rb - (ra + rb - 1e-5)  # the overlap the force was computed at
