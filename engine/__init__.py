@@ -9,8 +9,7 @@ clear_stale_cache()
 from .materials import Material  # noqa: E402
 from .scene import Scene, SceneBuilder  # noqa: E402
 from .simulation import Simulation, SimulationDiverged  # noqa: E402
-
-ENGINE_VERSION = "0.1.0"
+from .version import ENGINE_VERSION  # noqa: E402
 
 __all__ = ["ENGINE_VERSION", "Material", "Scene", "SceneBuilder", "Simulation",
            "SimulationDiverged"]

@@ -1,0 +1,51 @@
+"""ENGINE_VERSION keys the caches of beds and runs: it must follow the engine's code and only
+its code."""
+import shutil
+from pathlib import Path
+
+import soilbin.engine
+from soilbin.engine.version import ENGINE_VERSION, RELEASE, code_digest
+
+ENGINE = Path(soilbin.engine.__file__).resolve().parent
+
+
+def _copy(tmp_path):
+    folder = tmp_path / "engine"
+    folder.mkdir()
+    for path in ENGINE.glob("*.py"):
+        shutil.copy(path, folder)
+    return folder
+
+
+def _edit(path, old, new):
+    text = path.read_text()
+    assert old in text
+    path.write_text(text.replace(old, new, 1))
+
+
+def test_version_names_the_release_and_the_code():
+    assert ENGINE_VERSION == f"{RELEASE}+{code_digest()[:12]}"
+
+
+def test_docstrings_comments_and_layout_do_not_change_the_digest(tmp_path):
+    folder = _copy(tmp_path)
+    before = code_digest(folder)
+    assert before == code_digest(ENGINE)
+    _edit(folder / "frictional.py", '"""The frictional contact law', '"""The Coulomb law')
+    _edit(folder / "frictional.py", "    fn = kn * un\n",
+          "    # the normal spring\n    fn = (kn\n          * un)\n")
+    assert code_digest(folder) == before
+
+
+def test_a_change_of_code_changes_the_digest(tmp_path):
+    folder = _copy(tmp_path)
+    before = code_digest(folder)
+    _edit(folder / "frictional.py", "    fn = kn * un\n", "    fn = kn * un * 1.0\n")
+    assert code_digest(folder) != before
+
+
+def test_a_new_module_changes_the_digest(tmp_path):
+    folder = _copy(tmp_path)
+    before = code_digest(folder)
+    (folder / "extra.py").write_text("X = 1\n")
+    assert code_digest(folder) != before
