@@ -1,36 +1,26 @@
-"""Invalidate Numba's on-disk cache when any engine source file changes.
+"""Invalidate Numba's on-disk cache when the engine's code changes.
 
 Numba keys a cached function on its own source file only: a kernel that calls into an edited
-module would keep running stale machine code. At import the engine hashes all of its sources
-(and the compiler's floating-point flags, ``vec.FASTMATH``, which SOILBIN_STRICT_MATH changes)
-and clears its cache entries when the hash differs from the one recorded beside them.
+module would keep running stale machine code. At import the engine compares the digest of
+its code (:func:`.version.code_digest`, which also covers the compiler's floating-point
+flags) with the one recorded beside the cache and clears the cache entries when they differ.
 """
-import hashlib
 import os
 from pathlib import Path
 
-from .vec import FASTMATH  # (importing compiles nothing: kernels compile at their first call)
+from .version import code_digest
 
 _HERE = Path(__file__).resolve().parent
 
 
-def _sources_digest():
-    h = hashlib.sha256()
-    h.update(repr(sorted(FASTMATH)).encode())
-    for path in sorted(_HERE.glob("*.py")):
-        h.update(path.name.encode())
-        h.update(path.read_bytes())
-    return h.hexdigest()
-
-
 def clear_stale_cache():
-    """Remove this package's ``*.nbi``/``*.nbc`` files if the sources changed since they were
+    """Remove this package's ``*.nbi``/``*.nbc`` files if the code changed since they were
     written (only the default in-tree cache location is managed)."""
     if os.environ.get("NUMBA_CACHE_DIR"):
         return
     cache = _HERE / "__pycache__"
     stamp = cache / "soilbin-sources.sha256"
-    digest = _sources_digest()
+    digest = code_digest()
     try:
         if stamp.read_text() == digest:
             return

@@ -1,5 +1,5 @@
-"""ENGINE_VERSION keys the caches of beds and runs: it must follow the engine's code and only
-its code."""
+"""ENGINE_VERSION keys the caches of beds and runs, and its digest the compiled cache: it must
+follow the engine's code and only its code."""
 import shutil
 from pathlib import Path
 
@@ -49,3 +49,24 @@ def test_a_new_module_changes_the_digest(tmp_path):
     before = code_digest(folder)
     (folder / "extra.py").write_text("X = 1\n")
     assert code_digest(folder) != before
+
+
+def test_the_compiled_cache_is_cleared_when_the_code_digest_changes(tmp_path, monkeypatch):
+    from soilbin.engine import _jit_cache
+
+    monkeypatch.delenv("NUMBA_CACHE_DIR", raising=False)
+    monkeypatch.setattr(_jit_cache, "_HERE", tmp_path)
+    cache = tmp_path / "__pycache__"
+    cache.mkdir()
+    stamp = cache / "soilbin-sources.sha256"
+    stamp.write_text("the digest of an older engine")
+    stale = [cache / "forces.sphere_pair_forces-1.py311.nbi", cache / "forces.x.nbc"]
+    for f in stale:
+        f.write_bytes(b"machine code")
+    _jit_cache.clear_stale_cache()
+    assert not any(f.exists() for f in stale)
+    assert stamp.read_text() == code_digest()
+    fresh = cache / "forces.y.nbi"
+    fresh.write_bytes(b"machine code")
+    _jit_cache.clear_stale_cache()  # same code: the cache stays
+    assert fresh.exists()
