@@ -3,8 +3,9 @@
 :func:`timed_steps` advances a :class:`~soilbin.engine.Simulation` by calling the compiled
 kernels of :func:`soilbin.engine.stepper.run_steps` one at a time from Python, in the
 stepper's order and with its rebuild triggers, and adds the wall time of every call to its
-phase. The state it produces is the stepper's (the benchmark checks this); the Python
-overhead of the calls (some microseconds each) lands in ``other``.
+phase. The state it produces is the stepper's (the benchmark checks this). The cost of each
+call from Python (unboxing the scene's arrays, waking the threads) lands in the phase it
+calls, so the small phases (walls, tool) read larger than their kernels take.
 """
 import time
 
