@@ -124,7 +124,7 @@ def engine_contact_forces(scene):
         n = int(lst.n[0])
         for k in np.flatnonzero(lst.flags[:n] & ACTIVE):
             a = int(ident[lst.a[k]])
-            f_a = lst.out[k, O_FORCE:O_FORCE + 3].copy()  # the list's rows change later
+            f_a = lst.out[lst.out_row[k], O_FORCE:O_FORCE + 3].copy()  # a copy: rows change later
             if kind == SPHERE:
                 b = int(ident[lst.b[k]])
                 out[(kind, a, b) if a < b else (kind, b, a)] = -f_a if a < b else f_a
