@@ -2,13 +2,13 @@
 
 Numba keys a cached function on its own source file only: a kernel that calls into an edited
 module would keep running stale machine code. At import the engine compares the digest of
-its code (:func:`.version.code_digest`, which also covers the compiler's floating-point
+its code (:data:`.version.CODE_DIGEST`, which also covers the compiler's floating-point
 flags) with the one recorded beside the cache and clears the cache entries when they differ.
 """
 import os
 from pathlib import Path
 
-from .version import code_digest
+from .version import CODE_DIGEST
 
 _HERE = Path(__file__).resolve().parent
 
@@ -20,7 +20,7 @@ def clear_stale_cache():
         return
     cache = _HERE / "__pycache__"
     stamp = cache / "soilbin-sources.sha256"
-    digest = code_digest()
+    digest = CODE_DIGEST
     try:
         if stamp.read_text() == digest:
             return

@@ -40,4 +40,5 @@ def code_digest(folder=_HERE):
     return h.hexdigest()
 
 
-ENGINE_VERSION = f"{RELEASE}+{code_digest()[:12]}"
+CODE_DIGEST = code_digest()  # once per process: parsing the modules takes about 0.2 s
+ENGINE_VERSION = f"{RELEASE}+{CODE_DIGEST[:12]}"

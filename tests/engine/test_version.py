@@ -4,7 +4,7 @@ import shutil
 from pathlib import Path
 
 import soilbin.engine
-from soilbin.engine.version import ENGINE_VERSION, RELEASE, code_digest
+from soilbin.engine.version import CODE_DIGEST, ENGINE_VERSION, RELEASE, code_digest
 
 ENGINE = Path(soilbin.engine.__file__).resolve().parent
 
@@ -24,7 +24,8 @@ def _edit(path, old, new):
 
 
 def test_version_names_the_release_and_the_code():
-    assert ENGINE_VERSION == f"{RELEASE}+{code_digest()[:12]}"
+    assert CODE_DIGEST == code_digest()
+    assert ENGINE_VERSION == f"{RELEASE}+{CODE_DIGEST[:12]}"
 
 
 def test_docstrings_comments_and_layout_do_not_change_the_digest(tmp_path):
