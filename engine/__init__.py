@@ -2,8 +2,10 @@
 
 Arrays in, arrays out; SI units everywhere. The engine knows no YAML, files or campaigns.
 """
+from . import threading_layer
 from ._jit_cache import clear_stale_cache
 
+threading_layer.choose()  # before any parallel loop: see the module
 clear_stale_cache()
 
 from .materials import Material  # noqa: E402

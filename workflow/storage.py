@@ -15,7 +15,7 @@ import numba
 import numpy as np
 import xarray as xr
 
-from soilbin.engine import ENGINE_VERSION
+from soilbin.engine import ENGINE_VERSION, threading_layer
 from soilbin.engine.vec import FASTMATH
 
 UNITS = dict(time="s", travel="m", draught="N", lateral_force="N", vertical_force="N",
@@ -68,8 +68,9 @@ def git_revision(root=None):
 
 
 def provenance():
-    """Library versions, the code revision and the engine's floating-point mode (attributes of
-    every file: results agree to the bit only between runs of the same mode and CPU kind)."""
+    """Library versions, the code revision, the engine's floating-point mode (attributes of
+    every file: results agree to the bit only between runs of the same mode and CPU kind) and
+    the threading layer with the TBB library that ran the parallel loops."""
     try:
         version = metadata.version("soilbin")
     except metadata.PackageNotFoundError:
@@ -77,7 +78,8 @@ def provenance():
     return dict(soilbin_version=version, engine_version=ENGINE_VERSION, git_revision=git_revision(),
                 numba_version=numba.__version__, numpy_version=np.__version__,
                 xarray_version=xr.__version__, python_version=platform.python_version(),
-                engine_math=f"fastmath {' '.join(sorted(FASTMATH))}" if FASTMATH else "strict IEEE")
+                engine_math=f"fastmath {' '.join(sorted(FASTMATH))}" if FASTMATH else "strict IEEE",
+                **threading_layer.report())
 
 
 def pass_dataset(result, params: dict, run_id: str, extra_attrs=None):
