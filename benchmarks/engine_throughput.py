@@ -34,6 +34,7 @@ import argparse
 import functools
 import hashlib
 import json
+import os
 import statistics
 import time
 from pathlib import Path
@@ -41,7 +42,7 @@ from pathlib import Path
 import numba
 import numpy as np
 
-from soilbin.engine import ENGINE_VERSION, Material, SceneBuilder, Simulation
+from soilbin.engine import ENGINE_VERSION, Material, SceneBuilder, Simulation, core_budget
 from soilbin.engine.materials import material_table, mix_table
 from soilbin.engine.packing import add_clumps_for_spheres, default_templates, sphere_cloud
 from soilbin.engine.snapshot import FORMAT as SNAPSHOT_FORMAT
@@ -50,6 +51,9 @@ from soilbin.engine.state import C_TOOL_REBUILDS
 
 from host_load import StealMeter
 from phases import timed_steps
+
+# the timings are of the thread counts named, not of a share of a busy machine
+os.environ.setdefault(core_budget.ENV, "off")
 
 ROOT = Path(__file__).resolve().parent.parent
 CACHE = ROOT / "benchmarks" / ".cache"

@@ -31,6 +31,7 @@ When Yade is not installed it says so and exits 0.
 import argparse
 import copy
 import json
+import os
 import statistics
 import sys
 import tempfile
@@ -40,7 +41,7 @@ from pathlib import Path
 import numba
 import numpy as np
 
-from soilbin.engine import Simulation
+from soilbin.engine import Simulation, core_budget
 from soilbin.workflow.bed import GRAVITY, settled_bed
 from soilbin.workflow.config import Base, load_experiments, resolve_base
 from soilbin.workflow.run import bed_cache
@@ -50,6 +51,9 @@ from soilbin.workflow.yade_records import run_script, yade_executable
 
 from host_load import StealMeter
 from phases import timed_steps
+
+# the timings are of the thread counts named, not of a share of a busy machine
+os.environ.setdefault(core_budget.ENV, "off")
 
 ROOT = Path(__file__).resolve().parents[1]
 SMOKE_CLUMPS = 1500

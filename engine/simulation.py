@@ -4,7 +4,7 @@ import contextlib
 import numba
 import numpy as np
 
-from . import diagnostics
+from . import core_budget, diagnostics
 from .forces import PARTNER_FEATURE, PARTNER_SPHERE, bond_existing_contacts, count_bonds
 from .stepper import run_steps
 from .state import (
@@ -143,16 +143,20 @@ class Simulation:
     @contextlib.contextmanager
     def parallel_loops(self):
         """Context for calling the kernels: sets Numba's thread count (``threads``, if given;
-        process-wide and left so) and this thread's chunk size of parallel loops
-        (:func:`parallel_chunk`, restored on exit)."""
+        process-wide and left so), runs the loops on this process's share of the machine's
+        cores (:mod:`.core_budget`; the count is restored on exit) and sets this thread's
+        chunk size of parallel loops (:func:`parallel_chunk`, restored on exit)."""
         if self.threads is not None:
             numba.set_num_threads(int(self.threads))
-        previous = numba.set_parallel_chunksize(
-            parallel_chunk(self.scene.n_bodies, numba.get_num_threads()))
-        try:
-            yield
-        finally:
-            numba.set_parallel_chunksize(previous)
+        wanted = numba.get_num_threads()
+        with core_budget.share(wanted) as threads:
+            numba.set_num_threads(threads)
+            previous = numba.set_parallel_chunksize(parallel_chunk(self.scene.n_bodies, threads))
+            try:
+                yield
+            finally:
+                numba.set_parallel_chunksize(previous)
+                numba.set_num_threads(wanted)
 
     def run(self, n_steps):
         """Advance ``n_steps`` steps; grows contact lists as needed."""

@@ -307,7 +307,7 @@ def test_tool_pass_energy_balance(small_bed, damping, beta):
 
 
 @pytest.mark.skipif(numba.config.NUMBA_NUM_THREADS < 2, reason="needs 2 Numba threads")
-def test_energies_do_not_depend_on_the_thread_count(small_bed):
+def test_energies_do_not_depend_on_the_thread_count(small_bed, exact_threads):
     previous = numba.get_num_threads()
     try:
         runs = [tool_pass(small_bed, threads, 0.2, 500)[0].energy() for threads in (1, 2)]

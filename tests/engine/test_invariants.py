@@ -88,7 +88,7 @@ def settling_box(threads):
 
 
 @pytest.mark.skipif(numba.config.NUMBA_NUM_THREADS < 2, reason="needs 2 Numba threads")
-def test_threads_and_chunks_of_the_parallel_loops_do_not_change_a_bit(monkeypatch):
+def test_threads_and_chunks_of_the_parallel_loops_do_not_change_a_bit(monkeypatch, exact_threads):
     """The force pass writes per-contact outputs and the integrator gathers them in a fixed
     (CSR) order, so neither the thread count nor the chunks the threads take (37 and 75
     iterations here, and 1 when MAX_CHUNK is 1) may change a single bit."""
