@@ -132,11 +132,11 @@ def bed_simulation(path, threads, law):
 def paper_simulation(beds, threads, law):
     """The paper preset's tool pass at its start: medium sweep at 2 m/s through the settled
     bed (cached in ``beds``), the frictional ("friction") or cohesive ("cohesion") model, as
-    :func:`soilbin.workflow.tillage.run_pass` sets it up."""
-    from soilbin.workflow.bed import GRAVITY as BED_GRAVITY
-    from soilbin.workflow.bed import settled_bed as paper_bed
-    from soilbin.workflow.config import load_experiments, resolve_base
-    from soilbin.workflow.tillage import prepare_pass, tool_geometry
+    :func:`soilbin.workflow.scenario.tool_pass.run_pass` sets it up."""
+    from soilbin.workflow.scenario.bed import GRAVITY as BED_GRAVITY
+    from soilbin.workflow.scenario.bed import settled_bed as paper_bed
+    from soilbin.workflow.campaign.config import load_experiments, resolve_base
+    from soilbin.workflow.scenario.tool_pass import prepare_pass, tool_geometry
 
     exp = load_experiments(ROOT / "experiments.yaml")
     base = resolve_base(exp, "paper")

@@ -8,7 +8,7 @@ cache (``results/.beds``, shared with campaigns; settled first when absent, whic
 paper's scale takes a long while). The scene is exported (sphere positions and radii, clump
 membership, union masses, velocities, materials, walls, tool, time step, and the live
 contacts with their shear forces, so that the bed starts settled in both codes, as in a
-campaign's pass) to a Yade script (:mod:`soilbin.workflow.yade_export`), then ``--warmup``
+campaign's pass) to a Yade script (:mod:`soilbin.workflow.interop.yade_export`), then ``--warmup``
 and ``--steps`` steps run in Yade (``yade -j2``) and in the engine (2 Numba threads); only
 the ``--steps`` are timed (Yade: inside the script, around ``O.run``; the engine: around
 ``Simulation.run``, after its JIT warm-up). Both run ``--repeat`` times from the same
@@ -42,12 +42,12 @@ import numba
 import numpy as np
 
 from soilbin.engine import Simulation, core_budget
-from soilbin.workflow.bed import GRAVITY, settled_bed
-from soilbin.workflow.config import Base, load_experiments, resolve_base
-from soilbin.workflow.run import bed_cache
-from soilbin.workflow.tillage import prepare_pass, tool_geometry
-from soilbin.workflow.yade_export import Phase, Recording, export_script
-from soilbin.workflow.yade_records import run_script, yade_executable
+from soilbin.workflow.scenario.bed import GRAVITY, settled_bed
+from soilbin.workflow.campaign.config import Base, load_experiments, resolve_base
+from soilbin.workflow.campaign.run import bed_cache
+from soilbin.workflow.scenario.tool_pass import prepare_pass, tool_geometry
+from soilbin.workflow.interop.yade_export import Phase, Recording, export_script
+from soilbin.workflow.interop.yade_records import run_script, yade_executable
 
 from host_load import StealMeter
 from phases import timed_steps

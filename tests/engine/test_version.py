@@ -71,3 +71,21 @@ def test_the_compiled_cache_is_cleared_when_the_code_digest_changes(tmp_path, mo
     fresh.write_bytes(b"machine code")
     _jit_cache.clear_stale_cache()  # same code: the cache stays
     assert fresh.exists()
+
+
+def test_the_cache_under_numba_cache_dir_is_checked_too(tmp_path, monkeypatch):
+    from soilbin.engine import _jit_cache
+
+    here = tmp_path / "engine"
+    here.mkdir()
+    monkeypatch.setattr(_jit_cache, "_HERE", here)
+    monkeypatch.setenv("NUMBA_CACHE_DIR", str(tmp_path / "numba-cache"))
+    user = _jit_cache.cache_folders(here)[1]
+    user.mkdir(parents=True)
+    (user / _jit_cache.STAMP).write_text("the digest of the other math mode")
+    stale = user / "forces.sphere_pair_forces-1.py311.nbi"
+    stale.write_bytes(b"machine code")
+    _jit_cache.clear_stale_cache()
+    assert not stale.exists()
+    assert (user / _jit_cache.STAMP).read_text() == code_digest()
+    assert (here / "__pycache__" / _jit_cache.STAMP).read_text() == code_digest()

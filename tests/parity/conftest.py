@@ -10,7 +10,7 @@ import os
 import pytest
 
 from parity_helpers import YADE_REASON
-from soilbin.workflow.yade_records import yade_executable
+from soilbin.workflow.interop.yade_records import yade_executable
 
 
 @pytest.fixture(autouse=True)

@@ -1,7 +1,7 @@
 """Parity with Yade 2023.02a: helpers shared by the test modules.
 
 Every case builds a scene with the engine's :class:`SceneBuilder`, exports it with
-:mod:`soilbin.workflow.yade_export` *before* the engine runs it, runs the same phases in Yade
+:mod:`soilbin.workflow.interop.yade_export` *before* the engine runs it, runs the same phases in Yade
 (``yade -n -x -j1``, one thread: the machine's two cores are shared) and in the engine, and
 compares what both recorded. The suite is marked ``yade`` (excluded from the default run by
 ``addopts``) and skips with a clear reason when the ``yade`` command is absent.
@@ -13,8 +13,8 @@ meaningless where a force crosses zero).
 import numpy as np
 
 from soilbin.engine.state import ACTIVE, O_FORCE
-from soilbin.workflow.yade_export import Phase, Recording, export_script
-from soilbin.workflow.yade_records import SPHERE, run_script
+from soilbin.workflow.interop.yade_export import Phase, Recording, export_script
+from soilbin.workflow.interop.yade_records import SPHERE, run_script
 
 YADE_REASON = ("Yade is not installed (no `yade` command): the parity suite needs the Debian "
                "package `yade` (apt-get install -y yade)")

@@ -31,9 +31,9 @@ from parity_helpers import (
 )
 from soilbin.engine import Simulation
 from soilbin.engine.state import ACTIVE, H_ROLL, H_SHEAR
-from soilbin.workflow.bed import GRAVITY, settled_bed
-from soilbin.workflow.config import load_experiments, resolve_base
-from soilbin.workflow.tillage import prepare_pass, tool_geometry
+from soilbin.workflow.scenario.bed import GRAVITY, settled_bed
+from soilbin.workflow.campaign.config import load_experiments, resolve_base
+from soilbin.workflow.scenario.tool_pass import prepare_pass, tool_geometry
 
 pytestmark = pytest.mark.yade
 

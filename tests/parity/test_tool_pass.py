@@ -1,7 +1,7 @@
 """A short tool pass through the smoke bed, against Yade: mean draught and tool ordering.
 
 Scene: the smoke preset's settled bed (the project's own settled bed, cached), the sweep
-placed at working depth by :func:`soilbin.workflow.tillage.prepare_pass` (clumps overlapping
+placed at working depth by :func:`soilbin.workflow.scenario.tool_pass.prepare_pass` (clumps overlapping
 it removed, soil model applied, local damping 0), dragged at 2 m/s for ``RUN_IN + WINDOW``
 of travel; both soil models (frictional with rolling friction on every contact; cohesive
 with bonds set by setCohesionNow after the first step). Yade receives the settled bed's
@@ -34,9 +34,9 @@ import pytest
 
 from parity_helpers import Phase, Recording, run_engine, run_yade
 from soilbin.engine import Simulation
-from soilbin.workflow.bed import GRAVITY, settled_bed
-from soilbin.workflow.config import load_experiments, resolve_base
-from soilbin.workflow.tillage import prepare_pass, tool_geometry
+from soilbin.workflow.scenario.bed import GRAVITY, settled_bed
+from soilbin.workflow.campaign.config import load_experiments, resolve_base
+from soilbin.workflow.scenario.tool_pass import prepare_pass, tool_geometry
 
 pytestmark = pytest.mark.yade
 

@@ -8,9 +8,9 @@ into measured means by ``soilbin synth`` (:func:`.synth.synthesize`, the effect 
 import numpy as np
 import pandas as pd
 
-from soilbin.workflow.diagnose import diagnose
-from soilbin.workflow.effects import EFFECTS
-from soilbin.workflow.synth import synthesize
+from soilbin.workflow.discrepancy.diagnose import diagnose
+from soilbin.workflow.discrepancy.effects import EFFECTS
+from soilbin.workflow.discrepancy.synth import synthesize
 
 DEPTH = 0.15  # m
 CV, REPLICATES, TRIALS = 0.10, 5, 10

@@ -5,7 +5,7 @@ import pytest
 import xarray as xr
 
 from soilbin.workflow.cli import main
-from soilbin.workflow.measured import load_measured
+from soilbin.workflow.analysis.measured import load_measured
 
 
 def _args(config, results, *extra):

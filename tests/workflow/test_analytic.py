@@ -5,8 +5,8 @@ import time
 import numpy as np
 import pytest
 
-from soilbin.workflow import analytic as an
-from soilbin.workflow.analytic import (
+from soilbin.workflow.analysis import analytic as an
+from soilbin.workflow.analysis.analytic import (
     DEFAULT_RAKE,
     DRY_SAND,
     WET_SAND,
@@ -25,7 +25,7 @@ from soilbin.workflow.analytic import (
     reece_2d,
     rupture_distance,
 )
-from soilbin.workflow.sweep import SweepGeometry
+from soilbin.workflow.scenario.sweep import SweepGeometry
 
 deg = math.radians
 SQ3 = math.sqrt(3.0)

@@ -4,7 +4,7 @@ import json
 import numpy as np
 import pytest
 
-from soilbin.workflow.calibrate import REFINEMENTS, Parameter, _bracket, _quadratic_vertex
+from soilbin.workflow.discrepancy.calibrate import REFINEMENTS, Parameter, _bracket, _quadratic_vertex
 from soilbin.workflow.cli import main
 
 
@@ -41,8 +41,8 @@ def test_calibrate_recovers_a_hidden_tool_friction(tiny_campaign, tmp_path, caps
     hidden = ["--set", "base.tool_material.friction_angle_deg=18"]
     assert main(["run", *common, *hidden, "--no-report", "--tools", "medium", "--speeds", "2"]) == 0
     # the variant has only the medium sweep at 2 m/s done: synthesize from those conditions
-    from soilbin.workflow.analysis_commands import Context
-    from soilbin.workflow.synth import synthesize, write_synthetic
+    from soilbin.workflow.analysis.context import Context
+    from soilbin.workflow.discrepancy.synth import synthesize, write_synthetic
 
     class Args:
         pass

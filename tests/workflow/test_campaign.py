@@ -9,10 +9,10 @@ import time
 import numpy as np
 import xarray as xr
 
-from soilbin.workflow.campaign import DONE, FAILED, PENDING, campaign_specs, run_state
+from soilbin.workflow.campaign.executor import DONE, FAILED, PENDING, campaign_specs, run_state
 from soilbin.workflow.cli import main
-from soilbin.workflow.config import load_experiments
-from soilbin.workflow.run import run_path
+from soilbin.workflow.campaign.config import load_experiments
+from soilbin.workflow.campaign.run import run_path
 
 from tiny import tiny_config
 
@@ -122,8 +122,8 @@ def test_large_beds_run_one_at_a_time_on_all_cores_unless_told():
     20,000-clump bed one run at a time (see SHARED_CACHE_CLUMPS); a count given is kept."""
     from pathlib import Path
 
-    from soilbin.workflow.campaign import SHARED_CACHE_CLUMPS, local_jobs
-    from soilbin.workflow.progress import job_count
+    from soilbin.workflow.campaign.executor import SHARED_CACHE_CLUMPS, local_jobs
+    from soilbin.workflow.campaign.progress import job_count
 
     exp = load_experiments(Path(__file__).parents[2] / "experiments.yaml")
     smoke, paper = campaign_specs(exp, "smoke"), campaign_specs(exp, "paper")

@@ -15,10 +15,10 @@ import numpy as np
 import pandas as pd
 import pytest
 
-from soilbin.workflow.analytic import DRY_SAND, WET_SAND, predict_draught
-from soilbin.workflow.catalogue import CAUSES
-from soilbin.workflow.diagnose import COLUMNS, diagnose, explain
-from soilbin.workflow.effects import EFFECTS
+from soilbin.workflow.analysis.analytic import DRY_SAND, WET_SAND, predict_draught
+from soilbin.workflow.discrepancy.causes import CAUSES
+from soilbin.workflow.discrepancy.diagnose import COLUMNS, diagnose, explain
+from soilbin.workflow.discrepancy.effects import EFFECTS
 
 from hidden import DEPTH, REPLICATES, TRIALS, confusion, named, run_trials
 from hidden import measure as hidden_measure

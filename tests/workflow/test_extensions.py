@@ -3,10 +3,10 @@ claims, and leaves run identities alone when it is off."""
 import numpy as np
 import pytest
 
-from soilbin.workflow.bed import bed_key, build_loose_bed, settled_bed
-from soilbin.workflow.catalogue import CAUSES, EXTENSIONS
-from soilbin.workflow.config import get_path, load_experiments, resolve_run
-from soilbin.workflow.run import run_id
+from soilbin.workflow.scenario.bed import bed_key, build_loose_bed, settled_bed
+from soilbin.workflow.discrepancy.causes import CAUSES, EXTENSIONS
+from soilbin.workflow.campaign.config import get_path, load_experiments, resolve_run
+from soilbin.workflow.campaign.run import run_id
 
 from tiny import tiny_config
 
@@ -57,7 +57,7 @@ def test_low_deposition_friction_settles_a_denser_bed(exp, tmp_path):
 
 
 def test_cohesion_scale_multiplies_both_cohesions(exp):
-    from soilbin.workflow.tillage import soil_model_material
+    from soilbin.workflow.scenario.tool_pass import soil_model_material
 
     spec = _spec(exp, **{"model.cohesion_scale": 3.0})
     m = soil_model_material(spec.base, spec.model)
@@ -67,7 +67,7 @@ def test_cohesion_scale_multiplies_both_cohesions(exp):
 
 
 def test_contact_damping_reaches_the_pass_material_and_keeps_the_bed(exp):
-    from soilbin.workflow.tillage import soil_model_material
+    from soilbin.workflow.scenario.tool_pass import soil_model_material
 
     spec = _spec(exp)
     assert spec.base.contact.viscous_damping is None

@@ -13,10 +13,10 @@ from matplotlib.container import ErrorbarContainer
 from matplotlib.figure import Figure
 from PIL import Image
 
-from soilbin.workflow import figures
-from soilbin.workflow.analysis_commands import Context
+from soilbin.workflow.report import figures
+from soilbin.workflow.analysis.context import Context
 from soilbin.workflow.cli import main
-from soilbin.workflow.relerror import compare, to_dataset
+from soilbin.workflow.analysis.relerror import compare, to_dataset
 
 TITLES = ["small / friction", "small / cohesion", "medium / friction", "medium / cohesion"]
 

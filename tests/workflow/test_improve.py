@@ -25,9 +25,9 @@ import json
 
 import pytest
 
-from soilbin.workflow.analysis_commands import Context
+from soilbin.workflow.analysis.context import Context
 from soilbin.workflow.cli import main
-from soilbin.workflow.synth import synthesize, write_synthetic
+from soilbin.workflow.discrepancy.synth import synthesize, write_synthetic
 
 from tiny import tiny_config
 

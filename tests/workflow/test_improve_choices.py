@@ -1,7 +1,7 @@
 """What improve tries and where it calibrates (the fast part; test_improve.py runs it)."""
-from soilbin.workflow.catalogue import EXTENSIONS
-from soilbin.workflow.config import load_experiments
-from soilbin.workflow.improve import calibration_conditions, extensions_to_try, trial_rank
+from soilbin.workflow.discrepancy.causes import EXTENSIONS
+from soilbin.workflow.campaign.config import load_experiments
+from soilbin.workflow.discrepancy.improve import calibration_conditions, extensions_to_try, trial_rank
 
 from tiny import tiny_config
 
@@ -41,8 +41,8 @@ def test_chosen_calibration_subset_keeps_the_cohesive_conditions_of_bond_strengt
 
 
 def test_current_value_of_an_extension(tmp_path):
-    from soilbin.workflow.campaign import campaign_specs
-    from soilbin.workflow.improve import _current_value
+    from soilbin.workflow.campaign.executor import campaign_specs
+    from soilbin.workflow.discrepancy.improve import _current_value
 
     specs = campaign_specs(load_experiments(tiny_config(tmp_path)), "tiny")
     assert _current_value(specs, EXTENSIONS["contact_stiffness"]) == specs[0].base.contact.young

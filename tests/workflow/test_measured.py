@@ -4,7 +4,7 @@ import os
 import pandas as pd
 import pytest
 
-from soilbin.workflow.measured import (
+from soilbin.workflow.analysis.measured import (
     MeasuredDataError,
     load_measured,
     load_series,

@@ -6,8 +6,8 @@ import pandas as pd
 import pytest
 import xarray as xr
 
-from soilbin.workflow.measured import load_measured, write_measured
-from soilbin.workflow.relerror import (
+from soilbin.workflow.analysis.measured import load_measured, write_measured
+from soilbin.workflow.analysis.relerror import (
     compare,
     signed_error,
     table,

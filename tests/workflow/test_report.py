@@ -2,7 +2,7 @@
 import re
 
 from soilbin.workflow.cli import main
-from soilbin.workflow.storage import provenance
+from soilbin.workflow.campaign.storage import provenance
 
 
 def test_report_has_the_table_the_figures_and_the_provenance(tiny_campaign, tmp_path, capsys):

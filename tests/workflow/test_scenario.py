@@ -15,9 +15,9 @@ from soilbin.engine.packing import (
     template_counts,
     unit_clump,
 )
-from soilbin.workflow.config import load_experiments, resolve_run
-from soilbin.workflow.stl import read_stl, write_stl
-from soilbin.workflow.sweep import SWEEPS, SweepGeometry, sweep_mesh, wing_points
+from soilbin.workflow.campaign.config import load_experiments, resolve_run
+from soilbin.workflow.scenario.stl import read_stl, write_stl
+from soilbin.workflow.scenario.sweep import SWEEPS, SweepGeometry, sweep_mesh, wing_points
 
 from tiny import tiny_config
 
@@ -119,7 +119,7 @@ def test_stl_write_then_read_returns_the_same_triangles(tmp_path, binary):
 
 @pytest.fixture(scope="module")
 def tiny_run(tmp_path_factory):
-    from soilbin.workflow.bed import settled_bed
+    from soilbin.workflow.scenario.bed import settled_bed
 
     tmp = tmp_path_factory.mktemp("tiny")
     exp = load_experiments(tiny_config(tmp))
@@ -129,7 +129,7 @@ def tiny_run(tmp_path_factory):
 
 
 def test_tool_placement_removes_overlaps_and_sets_the_depth(tiny_run):
-    from soilbin.workflow.tillage import prepare_pass, tool_geometry
+    from soilbin.workflow.scenario.tool_pass import prepare_pass, tool_geometry
 
     _, _, spec, scene, info = tiny_run
     v, t = tool_geometry(spec.tool)
@@ -143,7 +143,7 @@ def test_tool_placement_removes_overlaps_and_sets_the_depth(tiny_run):
 
 
 def test_short_run_writes_a_file_whose_axes_match_its_claims(tiny_run):
-    from soilbin.workflow.run import execute_run
+    from soilbin.workflow.campaign.run import execute_run
 
     tmp, _, spec, _, _ = tiny_run
     path, _ = execute_run(spec, tmp / "results")
@@ -167,8 +167,8 @@ def test_run_file_records_the_energy_balance_of_the_pass(tiny_run):
     to within 5 %: -3.3 % measured at the preset's time step, -2.4 % at half of it (a part of
     order dt, and the -1 % of Yade's ratcheting-corrected shear kinematics, see
     tests/engine/test_energy.py)."""
-    from soilbin.workflow.run import execute_run
-    from soilbin.workflow.pass_energy import DISSIPATED, ENERGY_SERIES, energy_attribute
+    from soilbin.workflow.campaign.run import execute_run
+    from soilbin.workflow.scenario.pass_energy import DISSIPATED, ENERGY_SERIES, energy_attribute
 
     tmp, _, spec, _, _ = tiny_run
     path, _ = execute_run(spec, tmp / "results")

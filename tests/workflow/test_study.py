@@ -3,7 +3,7 @@ import numpy as np
 import xarray as xr
 
 from soilbin.workflow.cli import main
-from soilbin.workflow.config import members_ratios
+from soilbin.workflow.campaign.config import members_ratios
 
 from tiny import tiny_config
 

@@ -13,8 +13,8 @@ import pytest
 
 from soilbin.engine import Material, SceneBuilder, Simulation
 from soilbin.engine.state import ACTIVE, H_NORMAL, H_ROLL, H_SHEAR, H_TWIST
-from soilbin.workflow.yade_export import Phase, drop_contact_history, export_script
-from soilbin.workflow.yade_records import SPHERE, WALL
+from soilbin.workflow.interop.yade_export import Phase, drop_contact_history, export_script
+from soilbin.workflow.interop.yade_records import SPHERE, WALL
 
 SOIL = dict(young=1e6, poisson=0.3, friction_angle=math.radians(30), density=2600.0)
 

@@ -4,7 +4,7 @@ A run is *done* when its netCDF is complete and stamped with its id (:func:`.sto
 is_complete`); *failed* when a failure record with its id exists (``<run>.failed.json``:
 reason, traceback, wall time, beside the run's log ``<run>.log``); *pending* otherwise. Running
 a campaign executes the pending and failed runs, never touches the done ones, and ends by
-writing the campaign dataset (:mod:`.campaign_data`).
+writing the campaign dataset (:mod:`.dataset`).
 
 Execution is joblib: ``loky`` worker processes on one machine, or a Dask cluster through
 joblib's Dask backend (``scheduler`` = the scheduler's address). Every worker sets its Numba
@@ -22,9 +22,12 @@ import traceback
 from dataclasses import dataclass
 from pathlib import Path
 
+import numba
 from joblib import Parallel, delayed, parallel_config
 
-from .bed import bed_key
+from soilbin.engine import SimulationDiverged
+
+from ..scenario.bed import bed_key, settled_bed
 from .config import Experiments, RunSpec, resolve_run
 from .run import bed_cache, execute_run, run_id, run_path
 from .storage import is_complete, write_text_atomic
@@ -95,15 +98,11 @@ def label(spec) -> str:
 
 
 def _set_threads(threads):
-    import numba
-
     numba.set_num_threads(max(1, min(int(threads), numba.config.NUMBA_NUM_THREADS)))
 
 
 def settle_worker(spec_data: dict, results: str, threads: int) -> str:
     """Phase 1: build (or find) the settled bed of a run; returns '' or the error text."""
-    from .bed import settled_bed
-
     _set_threads(threads)
     spec = RunSpec.model_validate(spec_data)
     try:
@@ -153,8 +152,6 @@ def run_worker(spec_data: dict, results: str, config_dir: str, threads: int) -> 
 
 def _reason(exc) -> str:
     """One line saying why a run failed; numerical blow-ups are called divergence."""
-    from soilbin.engine.simulation import SimulationDiverged
-
     text = f"{exc}".strip().splitlines()[0] if f"{exc}".strip() else type(exc).__name__
     if isinstance(exc, SimulationDiverged) or "lost active contacts" in text:
         return f"diverged: {text} (the time step is too large for the motion)"
@@ -239,7 +236,7 @@ class _backend:
             self.config = parallel_config(backend="loky", n_jobs=self.jobs,
                                           inner_max_num_threads=self.threads)
         else:
-            from dask.distributed import Client
+            from dask.distributed import Client  # optional: the cluster extra
 
             self.client = Client(self.scheduler)
             self.config = parallel_config(backend="dask", n_jobs=self.jobs or -1,

@@ -37,7 +37,7 @@ follows McKyes (1985): it accelerates the centre wedge (mass flux rho v d w), no
 
 Sweeps. A V-sweep of working width W is mapped onto a straight blade of width ``w = W`` at
 the sweep's rake angle measured perpendicular to its cutting edges (the ``rake_angle`` of
-:class:`soilbin.workflow.sweep.SweepGeometry`, 20 deg by default). Rationale: in a section
+:class:`soilbin.workflow.scenario.sweep.SweepGeometry`, 20 deg by default). Rationale: in a section
 normal to a wing's edge the soil fails as a 2-D wedge with that rake; each wing's edge is
 ``W / (2 sin theta)`` long (``theta``: wing angle to the travel direction) and its normal force
 has the component ``sin theta`` along the travel direction, so the two wings together draw
@@ -54,7 +54,7 @@ from typing import NamedTuple
 import numpy as np
 from scipy.optimize import minimize_scalar
 
-G = 9.81  # m/s2, as the DEM scenario (workflow/bed.py)
+G = 9.81  # m/s2, as the DEM scenario (workflow/scenario/bed.py)
 DEFAULT_RAKE = math.radians(20.0)  # rad, the rake of the project's parametric sweeps
 _EDGE = 1e-6  # rad kept away from beta = 0 and from the angle where the wedge stops closing
 _GRID = 48  # coarse beta grid that brackets the minimum before Brent's bounded search

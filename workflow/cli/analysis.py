@@ -1,102 +1,31 @@
-"""Command handlers of the analysis: ``soilbin synth`` and ``soilbin table``."""
+"""Handlers of the analysis verbs: synth, table, study, report, diagnose, calibrate, improve."""
+import json
 import sys
 from pathlib import Path
 
-import numpy as np
-import xarray as xr
-import yaml
-
-from .campaign import campaign_specs, variant_name
-from .campaign_data import campaign_file
-from .conditions import (
-    analytic_from_conditions,
-    matrix_conditions,
-    simulated_from_campaign,
-    tool_widths,
-)
-from .config import ConfigError, load_experiments
-
-
-class CommandError(Exception):
-    """A user error: printed as ``error: ...`` with exit status 2."""
-
-
-def parse_overrides(items) -> dict:
-    """``["base.contact.young=1e6", ...]`` -> ``{"base.contact.young": 1e6}`` (YAML values)."""
-    out = {}
-    for item in items or []:
-        key, sep, value = item.partition("=")
-        if not sep or not key:
-            raise CommandError(f"--set {item!r}: expected KEY.PATH=VALUE")
-        out[key.strip()] = yaml.safe_load(value)
-    return out
-
-
-class Context:
-    """An experiments file, a preset, optional overrides, and where their results are."""
-
-    def __init__(self, args):
-        try:
-            self.exp = load_experiments(args.config)
-            self.preset = args.preset or self.exp.default_preset
-            self.overrides = parse_overrides(getattr(args, "set", None))
-            self.specs = campaign_specs(self.exp, self.preset, args.config, self.overrides)
-        except ConfigError as e:
-            raise CommandError(str(e)) from None
-        self.config = Path(args.config)
-        self.results = Path(args.results)
-        self.variant = variant_name(self.overrides)
-        self.widths = tool_widths(self.exp, self.config.parent)
-        self.conditions = matrix_conditions(self.specs, self.widths)
-
-    @property
-    def folder(self) -> Path:
-        """``results/<campaign>/<preset>``."""
-        return campaign_file(self.results, self.specs).parent
-
-    def campaign(self) -> xr.Dataset:
-        path = campaign_file(self.results, self.specs, self.variant)
-        if not path.is_file():
-            variant = " " + " ".join(f"--set {k}={v}" for k, v in self.overrides.items())
-            raise CommandError(f"{path}: no campaign dataset; run `soilbin run --preset "
-                               f"{self.preset}{variant.rstrip()}` first")
-        with xr.open_dataset(path, engine="netcdf4") as ds:
-            return ds.load()
-
-    def simulated(self):
-        return simulated_from_campaign(self.campaign(), self.conditions)
-
-    def analytic(self):
-        return analytic_from_conditions(self.conditions, self.exp)
-
-    def measured_path(self, given):
-        if given:
-            return Path(given)
-        if self.exp.measured is None:
-            raise CommandError(f"{self.config}: measured: not set; pass --measured FILE")
-        return self.config.parent / self.exp.measured.file.format(preset=self.preset)
-
-    def measured(self, given=None):
-        from .measured import MeasuredDataError, load_measured
-
-        if self.exp.measured is None and given is None:
-            raise CommandError(f"{self.config}: measured: not set; pass --measured FILE")
-        mapping = (dict(self.exp.measured.conditions) if self.exp.measured is not None else
-                   {m.moisture_pct: name for name, m in self.exp.models.items()
-                    if m.moisture_pct is not None})
-        try:
-            return load_measured(self.measured_path(given), self.widths, mapping)
-        except MeasuredDataError as e:
-            raise CommandError(str(e)) from None
+from ..analysis.conditions import diagnosis_input
+from ..analysis.context import CommandError, Context
+from ..analysis.relerror import compare, to_markdown, write_csv, write_netcdf
+from ..analysis.study import study_dataset, study_specs
+from ..campaign.config import ConfigError, load_experiments
+from ..campaign.dataset import campaign_file
+from ..campaign.executor import execute_campaign
+from ..campaign.progress import Progress, job_count
+from ..campaign.storage import write_atomic, write_text_atomic
+from ..discrepancy.calibrate import Parameter, calibrate as run_calibration, parse_condition
+from ..discrepancy.causes import EXTENSIONS
+from ..discrepancy.diagnose import diagnose as run_diagnosis
+from ..discrepancy.diagnose import explain
+from ..discrepancy.improve import improve as run_improvement
+from ..discrepancy.synth import synthesize, write_synthetic
+from ..report.document import build_report, study_summary
 
 
 def synth(args):
-    """Write a synthetic measured-data CSV (see :mod:`.synth`)."""
-    from .synth import synthesize, write_synthetic
-
+    """Write a synthetic measured-data CSV (see :mod:`..discrepancy.synth`)."""
     ctx = Context(args)
     if args.source == "analytic":
-        truth, source = ctx.analytic(), "analytic McKyes-Ali model (workflow/analytic.py)"
+        truth, source = ctx.analytic(), "analytic McKyes-Ali model (workflow/analysis/analytic.py)"
     else:
         truth = ctx.simulated()
         if len(truth) < len(ctx.conditions):
@@ -117,9 +46,6 @@ def synth(args):
 
 def table(args):
     """Print the relative-error table and write it as Markdown, CSV and netCDF."""
-    from .relerror import compare, to_markdown, write_csv, write_netcdf
-    from .storage import write_text_atomic
-
     ctx = Context(args)
     simulated = ctx.simulated()
     measured = ctx.measured(args.measured)
@@ -134,16 +60,10 @@ def table(args):
     write_netcdf(errors, stem.with_suffix(".nc"))
     print(text)
     print(f"\nwrote {stem}.md, .csv and .nc", file=sys.stderr)
-    return errors
 
 
 def study(args):
     """Run a sensitivity study, write its dataset and print its points with their cost."""
-    from .campaign import execute_campaign
-    from .progress import Progress, job_count
-    from .storage import write_atomic
-    from .study import study_dataset, study_specs
-
     try:
         exp = load_experiments(args.config)
     except ConfigError as e:
@@ -172,35 +92,8 @@ def study(args):
             f"{f.label}: {f.reason}" for f in progress.failures))
 
 
-def study_summary(ds) -> str:
-    """A Markdown table of a study: each point and condition with its response and cost."""
-    lines = [f"Study {ds.attrs['study']!r} ({ds.attrs['method']}"
-             + (f", {ds.attrs['parameter']}" if ds.attrs["parameter"] else "") + ")", "",
-             "| point | tool | speed [m/s] | model | draught [N] | se [N] | dissipated [J/m] "
-             "| dt [s] | steps | settle [s] | pass [s] |", "|" + "---|" * 11]
-    for index in np.ndindex(*ds.draught_mean.shape):
-        p = ds.isel(point=index[0], tool=index[1], speed=index[2], model=index[3])
-        lines.append(
-            f"| {p.value_label.item()} | {p.tool.item()} | {p.speed.item():g} | {p.model.item()} "
-            f"| {p.draught_mean.item():.1f} +- {p.draught_std.item():.1f} "
-            f"| {p.draught_se.item():.1f} | {p.dissipated_per_metre.item():.1f} "
-            f"| {p.dt.item():.3g} | {p.steps.item():.0f} | {p.bed_wall_time.item():.1f} "
-            f"| {p.wall_time.item():.1f} |")
-    if "mu_star" in ds:
-        lines += ["", "Morris screening of the mean draught (mu*, sigma, mu* 95 % conf) [N]:", "",
-                  "| factor | tool | speed | model | mu* | sigma | conf |", "|" + "---|" * 7]
-        for index in np.ndindex(*ds.mu_star.shape):
-            p = ds.isel(factor=index[0], tool=index[1], speed=index[2], model=index[3])
-            lines.append(f"| {p.factor.item()} | {p.tool.item()} | {p.speed.item():g} | "
-                         f"{p.model.item()} | {p.mu_star.item():.1f} | {p.sigma.item():.1f} | "
-                         f"{p.mu_star_conf.item():.1f} |")
-    return "\n".join(lines)
-
-
 def report(args):
     """Write the campaign report (Markdown and HTML) and print where it is."""
-    from .report import build_report
-
     ctx = Context(args)
     measured = None
     if args.measured or (ctx.exp.measured is not None and ctx.measured_path(None).is_file()):
@@ -210,19 +103,12 @@ def report(args):
 
 
 def _diagnosis_input(ctx, given):
-    from .conditions import diagnosis_input
 
     return diagnosis_input(ctx.simulated(), ctx.measured(given))
 
 
 def diagnose(args):
     """Diagnose the campaign against measured data; print the verdict, write the JSON."""
-    import json
-
-    from .diagnose import diagnose as run_diagnosis
-    from .diagnose import explain
-    from .storage import write_text_atomic
-
     ctx = Context(args)
     try:
         result = run_diagnosis(_diagnosis_input(ctx, args.measured))
@@ -236,18 +122,10 @@ def diagnose(args):
     print("\nbest candidates (BIC, weight):", ", ".join(
         f"{e['name']} ({e['bic']:.1f}, {e['weight']:.2f})" for e in scores))
     print(f"wrote {out}", file=sys.stderr)
-    return result
 
 
 def calibrate(args):
     """Fit one or two parameters by key path to chosen conditions; print the surface."""
-    import json
-
-    from .calibrate import Parameter, calibrate as run_calibration, parse_condition
-    from .catalogue import EXTENSIONS
-    from .progress import Progress, job_count
-    from .storage import write_text_atomic
-
     ctx = Context(args)
     measured = ctx.measured(args.measured)
     known = {e.parameter: e for e in EXTENSIONS.values()}
@@ -279,18 +157,13 @@ def calibrate(args):
 
 def improve(args):
     """Diagnose, then try the catalogue's extensions; print before/after, write the JSON."""
-    import json
-
-    from .calibrate import parse_condition
-    from .diagnose import diagnose as run_diagnosis
-    from .improve import improve as run_improvement
-    from .progress import Progress, job_count
-    from .storage import write_text_atomic
-
     ctx = Context(args)
     measured = ctx.measured(args.measured)
     on = [parse_condition(c, ctx.exp) for c in args.on] if args.on else None
-    diagnosis = run_diagnosis(_diagnosis_input(ctx, args.measured))
+    try:
+        diagnosis = run_diagnosis(_diagnosis_input(ctx, args.measured))
+    except ValueError as e:  # as in diagnose: data the diagnosis cannot take
+        raise CommandError(str(e)) from None
     progress = Progress()
     result = run_improvement(ctx.exp, ctx.preset, measured, diagnosis, ctx.results, ctx.widths,
                              ctx.config.parent, job_count(args.jobs, None), args.threads,

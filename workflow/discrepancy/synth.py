@@ -4,7 +4,7 @@ The project has no published measured draughts for the study, so example and tes
 made here and say so in their own header. From a *truth* (a campaign, a variant of it with an
 extension switched on, or the analytic model) the measured mean of every condition is::
 
-    true_N = truth_N * exp(a * x_effect)          (workflow/effects.py; a = 0: no effect)
+    true_N = truth_N * exp(a * x_effect)          (workflow/discrepancy/effects.py; a = 0: no effect)
     replicate_i = true_N * (1 + cv * z_i),  z_i ~ N(0, 1),  i = 1..n
     draught_mean_N = mean(replicate), draught_std_N = std(replicate, ddof=1)
 
@@ -16,7 +16,7 @@ import numpy as np
 import pandas as pd
 
 from .effects import EFFECTS, apply_effect
-from .measured import write_measured
+from ..analysis.measured import write_measured
 
 MEASURED_COLUMNS = ("tool", "width_m", "speed_m_s", "moisture_pct", "depth_m", "draught_mean_N",
                     "draught_std_N", "n")

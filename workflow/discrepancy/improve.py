@@ -1,6 +1,6 @@
 """Extend the model where the diagnosis says it is wrong, and measure the gain on held-out data.
 
-For the diagnosed effect(s), every extension of the catalogue (:mod:`.catalogue`) is tried:
+For the diagnosed effect(s), every extension of the catalogue (:mod:`.causes`) is tried:
 its one parameter is calibrated (:mod:`.calibrate`) on a calibration subset of conditions, the
 whole campaign matrix is re-run with the calibrated value (a campaign variant), and the
 relative error of eq. (1) is compared before and after on the conditions *not* used for the
@@ -20,13 +20,13 @@ wide and narrow tools differently and so shows up as a width trend.
 import numpy as np
 
 from .calibrate import Parameter, calibrate
-from .campaign import campaign_specs, execute_campaign
-from .catalogue import CAUSES, EXTENSIONS
-from .config import get_path
-from .conditions import diagnosis_input, matrix_conditions, simulated_from_campaign
-from .campaign_data import campaign_dataset
+from ..campaign.executor import campaign_specs, execute_campaign
+from .causes import CAUSES, EXTENSIONS
+from ..campaign.config import get_path
+from ..analysis.conditions import diagnosis_input, matrix_conditions, simulated_from_campaign
+from ..campaign.dataset import campaign_dataset
 from .diagnose import diagnose
-from .relerror import unsigned_error
+from ..analysis.relerror import unsigned_error
 
 CALIBRATION_TOOL, CALIBRATION_SPEED = "medium", 2.0
 

@@ -13,7 +13,7 @@ import time
 import numpy as np
 import xarray as xr
 
-from .campaign import DONE, failure_reason, run_state
+from .executor import DONE, failure_reason, run_state
 from .run import run_id, run_path
 from .storage import provenance, write_atomic
 

@@ -49,7 +49,7 @@ import pandas as pd
 from scipy import stats
 from scipy.special import digamma, polygamma
 
-from .catalogue import CAUSES
+from .causes import CAUSES
 from .effects import EFFECTS, regressor
 
 ALPHA = 0.01
@@ -354,7 +354,7 @@ def _method(n, m, alpha, n_boot, seed):
         f"Residuals r = ln(S/M) for {n} conditions, variance c_M/n_M + (se_S/S)^2 with the "
         "replicates' relative variances c_M moderated by empirical Bayes (Smyth 2004). "
         f"{m} candidate models (none, scale, each shape with an intercept, each pair of "
-        "shapes; regressors of soilbin.workflow.effects, unit range) fitted by weighted least "
+        "shapes; regressors of soilbin.workflow.discrepancy.effects, unit range) fitted by weighted least "
         "squares with a common variance factor estimated by maximum likelihood; scored by "
         "BIC, with BIC weights. Verdict by forward selection: each step adds the term with "
         "the largest BIC gain if its F-to-enter (drop of RSS_w over the variance factor of the "

@@ -6,10 +6,11 @@ from pathlib import Path
 
 from soilbin.engine import ENGINE_VERSION
 
-from .bed import settled_bed
+from ..scenario import CODE_DIGEST as SCENARIO_DIGEST
+from ..scenario.bed import settled_bed
+from ..scenario.tool_pass import run_pass, tool_geometry
 from .config import drop_none
 from .storage import pass_dataset, write_atomic
-from .tillage import run_pass, tool_geometry
 
 RESULTS = Path("results")
 
@@ -21,8 +22,10 @@ def physics_parameters(spec) -> dict:
 
 
 def run_id(spec) -> str:
-    """Hash of the normalised physics parameters plus the engine version."""
-    text = json.dumps(dict(p=physics_parameters(spec), engine=ENGINE_VERSION), sort_keys=True)
+    """Hash of the normalised physics parameters (an STL tool's with the digest of the file's
+    bytes), the engine version and the digest of the scenario code."""
+    text = json.dumps(dict(p=physics_parameters(spec), engine=ENGINE_VERSION,
+                           scenario=SCENARIO_DIGEST[:12]), sort_keys=True)
     return hashlib.sha256(text.encode()).hexdigest()[:16]
 
 

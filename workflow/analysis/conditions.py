@@ -11,7 +11,7 @@ import numpy as np
 import pandas as pd
 
 from .analytic import DRY_SAND, WET_SAND, predict_draught
-from .tillage import tool_geometry, tool_width
+from ..scenario.tool_pass import tool_geometry, tool_width
 
 CONDITION_COLUMNS = ("tool", "model", "width_m", "speed_m_s", "moisture_pct", "depth_m")
 

@@ -4,7 +4,7 @@ The script rebuilds the scene exactly (floats written with ``repr``, i.e. the sh
 that reads back to the same double), runs it through a list of :class:`Phase` with Yade's
 engine list, and records what :class:`Recording` asks for into ``out_dir`` as plain text
 files (``numpy.savetxt``, 17 significant digits) and one ``meta.json``; read them back with
-:func:`soilbin.workflow.yade_records.read_records`.
+:func:`soilbin.workflow.interop.yade_records.read_records`.
 
 Mapping (the engine's semantics are Yade's, see ``reference/yade-physics.md``):
     * materials: ``"frict"`` -> ``FrictMat``, ``"cohfrict"`` -> ``CohFrictMat`` (every field,
@@ -318,8 +318,8 @@ def export_script(scene, sim, out_dir, phases, recording=Recording(), clump_mass
     return _HEADER + head + "\n" + _BODY
 
 
-_HEADER = '''# Yade 2023.02a script written by soilbin.workflow.yade_export: the engine's scene, its
-# settings and phases; records into OUT (read with soilbin.workflow.yade_records).
+_HEADER = '''# Yade 2023.02a script written by soilbin.workflow.interop.yade_export: the engine's scene, its
+# settings and phases; records into OUT (read with soilbin.workflow.interop.yade_records).
 # Run headless: yade -n -x -j1 THIS_FILE
 import json, os, sys, time, traceback
 import numpy

@@ -31,9 +31,9 @@ import numpy as np
 import pandas as pd
 import xarray as xr
 
-from .campaign import DONE, execute_campaign, run_state
-from .config import resolve_run
-from .run import run_path
+from ..campaign.executor import DONE, execute_campaign, run_state
+from ..campaign.config import resolve_run
+from ..campaign.run import run_path
 
 GRID_1D, GRID_2D = 5, 3
 REFINEMENTS = 2  # regula falsi steps of a one-parameter search

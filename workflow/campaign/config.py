@@ -6,6 +6,7 @@ one tool, one soil model and one speed. Errors name the file, the key path, the 
 what is allowed.
 """
 import copy
+import hashlib
 import math
 from pathlib import Path
 from typing import Annotated, Any, Literal, Optional, Union
@@ -16,6 +17,11 @@ from pydantic import BaseModel, ConfigDict, Field, ValidationError, field_valida
 BUILTIN_TEMPLATES = ("sphere", "pair", "triangle", "tetrahedron")
 PositiveFloat = Annotated[float, Field(gt=0)]
 NonNegFloat = Annotated[float, Field(ge=0)]
+
+
+class CommandError(Exception):
+    """A user error of a verb (a bad option, a missing result): the command line prints it as
+    ``error: ...`` and exits with status 2, as for a :class:`ConfigError`."""
 
 
 class ConfigError(ValueError):
@@ -142,8 +148,13 @@ class SweepTool(Strict):
 
 
 class StlTool(Strict):
+    """A tool mesh from an STL file (``file`` relative to the experiments file); ``sha256``
+    is not for the file's author: :func:`resolve_run` sets it to the digest of the file's
+    bytes, so that a run's identity follows the mesh, not only its name."""
+
     type: Literal["stl"]
     file: str
+    sha256: Optional[str] = None
     units: Literal["m", "mm", "cm", "in"] = "m"
     scale: PositiveFloat = 1.0
     rotate_deg: tuple[float, float, float] = (0.0, 0.0, 0.0)
@@ -422,7 +433,7 @@ def resolve_run(exp: Experiments, preset, tool, speed, model, overrides=None,
     Errors name ``where`` (the experiments file) and the key that caused them.
     """
     spec = dict(campaign=exp.name, preset=preset, tool_name=tool,
-                tool=exp.tools[tool].model_dump(), model_name=model,
+                tool=_with_mesh_digest(exp.tools[tool], where), model_name=model,
                 model=exp.models[model].model_dump(), speed=float(speed),
                 base=resolve_base(exp, preset, where).model_dump())
     changes = [(f"base.{k}", v, f"models.{model}.base_overrides.{k}")
@@ -439,6 +450,18 @@ def resolve_run(exp: Experiments, preset, tool, speed, model, overrides=None,
         origins = ", ".join(origin for _, _, origin in changes) or f"presets.{preset}"
         raise ConfigError(_format_error(f"{where} (run {tool}/{speed:g}/{model}, preset "
                                         f"{preset!r}, with {origins})", e)) from None
+
+
+def _with_mesh_digest(tool, where):
+    """The tool as a dict; an STL tool with the SHA-256 of its file's bytes (None while the
+    file is missing: the run then fails when it reads the mesh)."""
+    d = tool.model_dump()
+    if tool.type == "stl":
+        try:
+            d["sha256"] = hashlib.sha256((Path(where).parent / tool.file).read_bytes()).hexdigest()
+        except OSError:
+            d["sha256"] = None
+    return d
 
 
 def set_path(tree: dict, key: str, value):
@@ -472,3 +495,14 @@ def get_path(tree: dict, key: str):
     for p in key.split("."):
         node = node[p]
     return node
+
+
+def parse_overrides(items) -> dict:
+    """``["base.contact.young=1e6", ...]`` -> ``{"base.contact.young": 1e6}`` (YAML values)."""
+    out = {}
+    for item in items or []:
+        key, sep, value = item.partition("=")
+        if not sep or not key:
+            raise CommandError(f"--set {item!r}: expected KEY.PATH=VALUE")
+        out[key.strip()] = yaml.safe_load(value)
+    return out

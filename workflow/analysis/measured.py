@@ -48,7 +48,7 @@ from pathlib import Path
 import pandas as pd
 import yaml
 
-from .storage import write_text_atomic
+from ..campaign.storage import write_text_atomic
 
 REQUIRED = ("tool", "width_m", "speed_m_s", "moisture_pct", "depth_m", "draught_mean_N",
             "draught_std_N", "n")

@@ -14,10 +14,10 @@ from dataclasses import dataclass
 import numpy as np
 import xarray as xr
 
-from .campaign import DONE, run_state
-from .campaign_data import SCALARS, batch_mean_se
-from .config import Study, resolve_run
-from .run import run_path
+from ..campaign.executor import DONE, run_state
+from ..campaign.dataset import SCALARS, batch_mean_se
+from ..campaign.config import Study, resolve_run
+from ..campaign.run import run_path
 
 # (units, long name) of the responses: the campaign dataset's definitions
 RESPONSES = {k: SCALARS[k] for k in ("draught_mean", "draught_std", "draught_se",

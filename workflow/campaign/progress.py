@@ -2,7 +2,7 @@
 
 from tqdm import tqdm
 
-from .campaign import FAILED
+from .executor import FAILED
 
 
 class Progress:

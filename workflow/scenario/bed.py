@@ -24,7 +24,7 @@ from soilbin.engine.packing import SPHERE, ClumpTemplate, add_clumps_for_spheres
 from soilbin.engine.snapshot import FORMAT as SNAPSHOT_FORMAT
 from soilbin.engine.snapshot import load_scene, save_scene
 
-from .config import drop_none
+from . import CODE_DIGEST
 
 GRAVITY = (0.0, 0.0, -9.81)
 SOIL, WALL = 0, 1  # material rows of every soil-bin scene (the tool's is 2)
@@ -60,11 +60,12 @@ def wall_material(m, density):
 def bed_key(base) -> str:
     """Hash of everything the settled bed depends on."""
     c = base.contact
-    relevant = dict(bin=base.bin.model_dump(), particles=drop_none(base.particles.model_dump()),
+    relevant = dict(bin=base.bin.model_dump(), particles=base.particles.model_dump(exclude_none=True),
                     contact=dict(young=c.young, poisson=c.poisson, phi=c.friction_angle_deg),
                     walls=base.walls.model_dump(),
-                    settling=drop_none(base.settling.model_dump()),
+                    settling=base.settling.model_dump(exclude_none=True),
                     timestep_factor=base.timestep_factor, seed=base.seed, engine=ENGINE_VERSION,
+                    scenario=CODE_DIGEST[:12],
                     snapshot_format=SNAPSHOT_FORMAT)
     text = json.dumps(relevant, sort_keys=True, default=str)
     return hashlib.sha256(text.encode()).hexdigest()[:16]

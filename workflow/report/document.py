@@ -12,12 +12,16 @@ from pathlib import Path
 
 import markdown
 import numpy as np
+import pandas as pd
 import xarray as xr
 
+from ..analysis.analytic import asabe_d497_draught
+from ..analysis.measured import load_series
+from ..analysis.relerror import compare, signed_error, to_markdown
+from ..campaign.executor import DONE, run_state
+from ..campaign.run import run_path
+from ..campaign.storage import write_text_atomic
 from . import figures
-from .campaign import DONE, run_state
-from .run import run_path
-from .storage import write_text_atomic
 
 CALIBRATION = ("medium", 2.0, "cohesion")  # the study calibrated on the medium sweep at 2 m/s
 
@@ -75,11 +79,6 @@ def _run_file(ctx, tool, speed, model):
 def _with_d497(conditions, widths_by_tool, depth):
     """``conditions`` plus the ASABE D497 sweep line at working depth ``depth`` [m] as a
     source (a reference, no scatter)."""
-    import pandas as pd
-
-    from .analytic import asabe_d497_draught
-    from .relerror import signed_error
-
     first = conditions[conditions.source == conditions.source.iloc[0]]
     line = first.assign(source="ASABE D497", simulated_std_N=np.nan)
     line["simulated_N"] = [asabe_d497_draught(widths_by_tool[t], v, depth)
@@ -90,8 +89,6 @@ def _with_d497(conditions, widths_by_tool, depth):
 
 def _measured_series(measured):
     """``{(tool, model, speed): DataFrame(travel_m, draught_N)}`` of the measured series."""
-    from .measured import load_series
-
     d = measured.data
     rows = d[d.series.notna()] if "series" in d else d.iloc[:0]
     return {(r.tool, r.model, float(r.speed_m_s)): load_series(r.series)
@@ -99,8 +96,6 @@ def _measured_series(measured):
 
 
 def _table_section(report, ctx, errors):
-    from .relerror import to_markdown
-
     report.text("## Relative error (the study's Table 2 layout)", to_markdown(errors))
     report.figure("means_vs_measured", "Measured and simulated mean draught (+-1 std) per tool "
                   "and model (the study's figs 17-18), with the ASABE D497 sweep line (its "
@@ -131,8 +126,6 @@ def _calibration_section(report, ctx):
 
 
 def _study_sections(report, ctx):
-    from .analysis_commands import study_summary
-
     for path in sorted((ctx.folder / "studies").glob("*.nc")):
         with xr.open_dataset(path, engine="netcdf4") as ds:
             ds = ds.load()
@@ -154,8 +147,6 @@ def _study_sections(report, ctx):
 
 def _tornado_table(ds):
     """The tornado input of a study: Morris mu*/sigma, or the OAT low/high response change."""
-    import pandas as pd
-
     first = dict(tool=0, speed=0, model=0)
     if "mu_star" in ds:
         sel = ds.isel(**first)
@@ -170,8 +161,6 @@ def _tornado_table(ds):
 
 
 def _diagnosis_section(report, ctx):
-    import pandas as pd
-
     path = ctx.folder / "diagnosis.json"
     if not path.is_file():
         return
@@ -221,10 +210,8 @@ def _provenance_section(report, ctx, campaign):
 
 
 def build_report(ctx, measured=None):
-    """Write the report of the campaign of ``ctx`` (an :class:`.analysis_commands.Context`);
+    """Write the report of the campaign of ``ctx`` (an :class:`~..analysis.context.Context`);
     ``measured`` is a :class:`MeasuredData` or None. Returns the paths (md, html)."""
-    from .relerror import compare
-
     campaign = ctx.campaign()
     report = Report(ctx.folder)
     a = campaign.attrs
@@ -246,3 +233,28 @@ def build_report(ctx, measured=None):
     _diagnosis_section(report, ctx)
     _provenance_section(report, ctx, campaign)
     return report.write(f"soilbin {a['campaign']} {a['preset']}")
+
+
+def study_summary(ds) -> str:
+    """A Markdown table of a study: each point and condition with its response and cost."""
+    lines = [f"Study {ds.attrs['study']!r} ({ds.attrs['method']}"
+             + (f", {ds.attrs['parameter']}" if ds.attrs["parameter"] else "") + ")", "",
+             "| point | tool | speed [m/s] | model | draught [N] | se [N] | dissipated [J/m] "
+             "| dt [s] | steps | settle [s] | pass [s] |", "|" + "---|" * 11]
+    for index in np.ndindex(*ds.draught_mean.shape):
+        p = ds.isel(point=index[0], tool=index[1], speed=index[2], model=index[3])
+        lines.append(
+            f"| {p.value_label.item()} | {p.tool.item()} | {p.speed.item():g} | {p.model.item()} "
+            f"| {p.draught_mean.item():.1f} +- {p.draught_std.item():.1f} "
+            f"| {p.draught_se.item():.1f} | {p.dissipated_per_metre.item():.1f} "
+            f"| {p.dt.item():.3g} | {p.steps.item():.0f} | {p.bed_wall_time.item():.1f} "
+            f"| {p.wall_time.item():.1f} |")
+    if "mu_star" in ds:
+        lines += ["", "Morris screening of the mean draught (mu*, sigma, mu* 95 % conf) [N]:", "",
+                  "| factor | tool | speed | model | mu* | sigma | conf |", "|" + "---|" * 7]
+        for index in np.ndindex(*ds.mu_star.shape):
+            p = ds.isel(factor=index[0], tool=index[1], speed=index[2], model=index[3])
+            lines.append(f"| {p.factor.item()} | {p.tool.item()} | {p.speed.item():g} | "
+                         f"{p.model.item()} | {p.mu_star.item():.1f} | {p.sigma.item():.1f} | "
+                         f"{p.mu_star_conf.item():.1f} |")
+    return "\n".join(lines)

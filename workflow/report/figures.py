@@ -33,8 +33,9 @@ from matplotlib.collections import EllipseCollection
 from matplotlib.colors import Normalize
 from matplotlib.figure import Figure
 
-from .measured import KEY_DECIMALS
-from .storage import replace_atomic
+from ..analysis.measured import KEY_DECIMALS
+from ..analysis.relerror import RelativeErrors, to_dataset
+from ..campaign.storage import replace_atomic
 
 DPI = 150
 STYLE = {  # applied while a figure is built and saved (matplotlib.rc_context; nothing global)
@@ -261,8 +262,6 @@ def relative_error_heatmap(errors, path=None) -> Figure:
     eq. (1) in the row label, columns speeds [m/s]; a diverging colormap centred at 0 with one
     scale for all panels (red: the simulation overestimates), the values written in the cells.
     """
-    from .relerror import RelativeErrors, to_dataset
-
     ds = to_dataset(errors) if isinstance(errors, RelativeErrors) else errors
     _require(ds.data_vars, ("signed_relative_error",), "relative-error dataset")
     signed = ds.signed_relative_error.transpose("source", "tool", "model", "speed")

@@ -4,9 +4,11 @@ A run file holds the force series on the time and travel axes, the profiles, and
 attributes every scalar, the full parameters as JSON, the run id and the provenance. A file
 counts as a finished run only when it carries ``run_complete = 1`` and the expected run id.
 """
+import functools
 import json
 import os
 import platform
+import re
 import subprocess
 from importlib import metadata
 from pathlib import Path
@@ -58,28 +60,76 @@ LONG_NAMES = dict(
 RUN_FORMAT = 4  # of the run files: what they record; a file of another format is not done
 
 
-def git_revision(root=None):
-    root = Path(root or Path(__file__).resolve().parent.parent)
+PROJECT = Path(__file__).resolve().parents[2]  # the folder that holds engine/ and workflow/
+
+
+def git_revision(root=PROJECT):
+    """The project's short revision, ``+dirty`` when tracked files differ from it; "unknown"
+    unless ``root`` is the top of a git work tree (an install inside some other repository,
+    a virtual environment in the user's project, must not be stamped with that one's)."""
+    def git(*args):
+        return subprocess.run(["git", "-C", str(root), *args], capture_output=True, text=True,
+                              timeout=5).stdout.strip()
+
     try:
-        return subprocess.run(["git", "-C", str(root), "rev-parse", "--short", "HEAD"],
-                              capture_output=True, text=True, timeout=5).stdout.strip() or "unknown"
+        top = git("rev-parse", "--show-toplevel")
+        if not top or Path(top).resolve() != Path(root).resolve():
+            return "unknown"
+        revision = git("rev-parse", "--short", "HEAD") or "unknown"
+        dirty = git("status", "--porcelain", "--untracked-files=no")
+        return f"{revision}+dirty" if dirty else revision
     except (OSError, subprocess.SubprocessError):
         return "unknown"
 
 
-def provenance():
-    """Library versions, the code revision, the engine's floating-point mode (attributes of
-    every file: results agree to the bit only between runs of the same mode and CPU kind) and
-    the threading layer with the TBB library that ran the parallel loops."""
+def cpu_model():
+    try:
+        with open("/proc/cpuinfo") as f:
+            return next(line.split(":", 1)[1].strip() for line in f
+                        if line.startswith("model name"))
+    except (OSError, StopIteration):
+        return platform.processor() or platform.machine()
+
+
+def dependency_versions():
+    """``{distribution: version}`` of every requirement of soilbin that is installed."""
+    try:
+        requirements = metadata.requires("soilbin") or []
+    except metadata.PackageNotFoundError:
+        return {}
+    versions = {}
+    for req in requirements:
+        if "extra ==" in req:
+            continue
+        name = re.split(r"[ ;<>=!~\[]", req, maxsplit=1)[0]
+        try:
+            versions[name] = metadata.version(name)
+        except metadata.PackageNotFoundError:
+            pass
+    return versions
+
+
+@functools.lru_cache(maxsize=1)
+def _static_provenance():
     try:
         version = metadata.version("soilbin")
     except metadata.PackageNotFoundError:
         version = "unknown"
-    return dict(soilbin_version=version, engine_version=ENGINE_VERSION, git_revision=git_revision(),
-                numba_version=numba.__version__, numpy_version=np.__version__,
-                xarray_version=xr.__version__, python_version=platform.python_version(),
-                engine_math=f"fastmath {' '.join(sorted(FASTMATH))}" if FASTMATH else "strict IEEE",
-                **threading_layer.report())
+    return dict(soilbin_version=version, engine_version=ENGINE_VERSION,
+                git_revision=git_revision(), numba_version=numba.__version__,
+                numpy_version=np.__version__, xarray_version=xr.__version__,
+                python_version=platform.python_version(),
+                dependencies=json.dumps(dependency_versions(), sort_keys=True),
+                cpu_model=cpu_model(),
+                engine_math=f"fastmath {' '.join(sorted(FASTMATH))}" if FASTMATH else "strict IEEE")
+
+
+def provenance():
+    """Library versions, the project's revision (with a dirty flag), the CPU, the engine's
+    floating-point mode (attributes of every file: results agree to the bit only between runs
+    of the same mode and CPU kind) and the threading layer with the TBB library that ran the
+    parallel loops."""
+    return dict(_static_provenance(), **threading_layer.report())
 
 
 def pass_dataset(result, params: dict, run_id: str, extra_attrs=None):

@@ -1,163 +1,12 @@
-"""The `soilbin` command line."""
+"""The `soilbin` parser: verbs, their options and help; :func:`main` runs one."""
 import argparse
+import importlib
 import sys
-import time
-from pathlib import Path
 
-from .catalogue import EXTENSIONS
-
-
-def _demo(args):
-    from .demo import run_demo
-
-    _, _, converged = run_demo(n_clumps=args.clumps, seed=args.seed, threshold=args.threshold,
-                               max_steps=args.max_steps, threads=args.threads)
-    return 0 if converged else 1
-
-
-def _simulate(args):
-    from tqdm import tqdm
-
-    from .config import ConfigError, load_experiments, resolve_run
-    from .run import execute_run
-
-    try:
-        exp = load_experiments(args.config)
-        spec = resolve_run(exp, args.preset or exp.default_preset, args.tool, args.speed,
-                           args.model, where=args.config)
-    except (ConfigError, KeyError) as e:
-        print(f"error: {e}", file=sys.stderr)
-        return 2
-    settle_bar = tqdm(desc="settling bed", unit="step", leave=False)
-    pass_bar = tqdm(total=100, desc="tool pass", unit="%")
-
-    def on_settle(steps, unbalanced):
-        settle_bar.update(steps - settle_bar.n)
-        settle_bar.set_postfix(unbalanced=f"{unbalanced:.4f}")
-
-    def on_pass(fraction):
-        pass_bar.update(round(100 * fraction) - pass_bar.n)
-
-    path, ds = execute_run(spec, args.results, Path(args.config).parent, on_settle, on_pass)
-    settle_bar.close()
-    pass_bar.close()
-    a = ds.attrs
-    print(f"{args.tool} sweep, {args.speed:g} m/s, {args.model} model ({args.preset}): draught "
-          f"{a['draught_mean']:.2f} +- {a['draught_std']:.2f} N (steady window, "
-          f"n = {a['draught_n']} samples of {a['steps_per_sample'] * a['dt']:.4f} s); "
-          f"{a['n_clumps']} clumps, {a['removed_clumps']} removed at placement, bonds broken "
-          f"{a['bonds_broken']} of {a['bonds_created']}; {a['wall_time']:.1f} s\nwrote {path}")
-    return 0
-
-
-def _load(path):
-    """The experiments file, or None after printing its error."""
-    from .config import ConfigError, load_experiments
-
-    try:
-        return load_experiments(path)
-    except ConfigError as e:
-        print(f"error: {e}", file=sys.stderr)
-        return None
-
-
-def _campaign_specs(args, exp):
-    """``(matrix, selected)``: every run of the campaign, and those the options select; or
-    None after printing an error."""
-    from .analysis_commands import CommandError, parse_overrides
-    from .campaign import campaign_specs
-    from .config import ConfigError
-
-    preset = args.preset or exp.default_preset
-    try:
-        args.overrides = parse_overrides(getattr(args, "set", None))
-        matrix = specs = campaign_specs(exp, preset, args.config, args.overrides)
-    except (ConfigError, CommandError) as e:
-        print(f"error: {e}", file=sys.stderr)
-        return None
-    for option, attr in (("tools", "tool_name"), ("speeds", "speed"), ("models", "model_name")):
-        chosen = getattr(args, option)
-        if chosen is None:
-            continue
-        allowed = list(dict.fromkeys(getattr(s, attr) for s in specs))
-        unknown = [c for c in chosen if c not in allowed]
-        if unknown:
-            print(f"error: --{option}: {unknown} not in the campaign matrix of {args.config}; "
-                  f"allowed: {allowed}", file=sys.stderr)
-            return None
-        specs = [s for s in specs if getattr(s, attr) in chosen]
-    return matrix, specs
-
-
-def _run(args):
-    from .campaign import execute_campaign, variant_name
-    from .progress import Progress, job_count
-    from .campaign_data import campaign_file, campaign_is_current, write_campaign_dataset
-
-    exp = _load(args.config)
-    chosen = exp and _campaign_specs(args, exp)
-    if not chosen:
-        return 2
-    matrix, specs = chosen
-    try:
-        jobs = job_count(args.jobs, args.scheduler)
-    except ValueError as e:
-        print(f"error: {e}", file=sys.stderr)
-        return 2
-    progress = Progress()
-    t0 = time.perf_counter()
-    outcomes = execute_campaign(specs, args.results, Path(args.config).parent, jobs,
-                                args.threads, args.scheduler, progress.outcome, progress.phase)
-    progress.close()
-    failures = progress.failures
-    variant = variant_name(args.overrides)
-    path = campaign_file(args.results, matrix, variant)
-    if outcomes or not campaign_is_current(path, matrix, args.results):
-        path = write_campaign_dataset(matrix, args.results, Path(args.config).read_text(),
-                                      variant, args.overrides)
-    done = len(outcomes) - len(failures)
-    print(f"campaign {specs[0].campaign!r}, preset {specs[0].preset!r}: {len(specs)} runs; "
-          f"{len(specs) - len(outcomes)} already done, {done} run now, {len(failures)} failed "
-          f"({time.perf_counter() - t0:.1f} s)\ncampaign dataset: {path}")
-    for f in failures:
-        print(f"failed: {f.label}: {f.reason}", file=sys.stderr)
-    if not args.no_report and len(failures) < len(matrix):
-        args.measured = None
-        _analysis("report")(args)
-    return 1 if failures else 0
-
-
-def _status(args):
-    from .campaign import DONE, failure_reason, label, run_state
-    from .run import run_path
-
-    exp = _load(args.config)
-    chosen = exp and _campaign_specs(args, exp)
-    if not chosen:
-        return 2
-    specs = chosen[1]
-    counts = {}
-    for s in specs:
-        state = run_state(s, args.results)
-        counts[state] = counts.get(state, 0) + 1
-        detail = run_path(s, args.results) if state == DONE else failure_reason(s, args.results)
-        print(f"{state:8s} {label(s):28s} {detail}")
-    print(", ".join(f"{n} {state}" for state, n in sorted(counts.items())))
-    return 0
-
-
-def _validate(args):
-    from .config import ConfigError, load_experiments
-
-    try:
-        exp = load_experiments(args.file)
-    except ConfigError as e:
-        print(f"error: {e}", file=sys.stderr)
-        return 2
-    n = len(exp.campaign.tools) * len(exp.campaign.speeds) * len(exp.campaign.models)
-    print(f"{args.file}: valid; campaign {exp.name!r}: {n} runs per preset "
-          f"({', '.join(exp.presets)}), studies: {', '.join(exp.studies) or 'none'}")
-    return 0
+from ..campaign.config import CommandError, ConfigError
+from ..campaign.executor import SHARED_CACHE_CLUMPS
+from ..discrepancy.causes import EXTENSIONS
+from ..discrepancy.effects import EFFECTS
 
 
 def _campaign_arguments(p, matrix=False, measured=False, variant=False):
@@ -179,8 +28,6 @@ def _campaign_arguments(p, matrix=False, measured=False, variant=False):
 
 
 def _execution_arguments(p, cluster=True):
-    from .campaign import SHARED_CACHE_CLUMPS
-
     p.add_argument("--jobs", type=int, default=None,
                    help="parallel runs (default: one per core, or one at a time on all "
                         f"cores for beds of {SHARED_CACHE_CLUMPS:,} clumps or more; -1 with "
@@ -211,7 +58,7 @@ def build_parser():
                       help="target unbalanced force (default 0.01)")
     demo.add_argument("--max-steps", type=int, default=40_000, help="step cap (default 40000)")
     demo.add_argument("--threads", type=int, default=None, help="Numba threads (default: all)")
-    demo.set_defaults(func=_demo)
+    demo.set_defaults(func=_verb("campaign", "demo"))
 
     sim = sub.add_parser(
         "simulate", help="run one condition (tool, speed, soil model) and write its netCDF",
@@ -224,7 +71,7 @@ def build_parser():
     sim.add_argument("--speed", type=float, required=True, help="speed [m/s]")
     sim.add_argument("--model", required=True, help="soil model name from experiments.yaml")
     _campaign_arguments(sim)
-    sim.set_defaults(func=_simulate)
+    sim.set_defaults(func=_verb("campaign", "simulate"))
 
     run = sub.add_parser(
         "run", help="run a campaign (tool x speed x model) in parallel, resumably",
@@ -238,14 +85,14 @@ def build_parser():
     _campaign_arguments(run, matrix=True, variant=True)
     _execution_arguments(run)
     run.add_argument("--no-report", action="store_true", help="do not write the report")
-    run.set_defaults(func=_run)
+    run.set_defaults(func=_verb("campaign", "run"))
 
     status = sub.add_parser(
         "status", help="list the campaign's runs: done, failed (with the reason) or pending",
         epilog="example: soilbin status --preset smoke",
     )
     _campaign_arguments(status, matrix=True)
-    status.set_defaults(func=_status)
+    status.set_defaults(func=_verb("campaign", "status"))
 
     _analysis_parsers(sub)
 
@@ -256,29 +103,21 @@ def build_parser():
         epilog="example: soilbin validate experiments.yaml",
     )
     val.add_argument("file", nargs="?", default="experiments.yaml")
-    val.set_defaults(func=_validate)
+    val.set_defaults(func=_verb("campaign", "validate"))
     return parser
 
 
-def _analysis(name):
-    """A handler of :mod:`.analysis_commands` that turns its CommandError into exit status 2."""
+def _verb(module, name):
+    """The handler ``name`` of ``cli/<module>.py``, imported when the verb runs: ``soilbin
+    --help`` and the parser stay free of Numba, xarray and matplotlib (seconds to import)."""
 
     def handler(args):
-        from . import analysis_commands
-
-        try:
-            getattr(analysis_commands, name)(args)
-        except analysis_commands.CommandError as e:
-            print(f"error: {e}", file=sys.stderr)
-            return 2
-        return 0
+        return getattr(importlib.import_module(f".{module}", __package__), name)(args)
 
     return handler
 
 
 def _analysis_parsers(sub):
-    from .effects import EFFECTS
-
     synth = sub.add_parser(
         "synth", help="write a synthetic measured-data CSV (labelled synthetic in its header)",
         description="Make measured data from a truth: a finished campaign (or a variant of it, "
@@ -300,7 +139,7 @@ def _analysis_parsers(sub):
                        help="replicate coefficient of variation (default 0.10)")
     synth.add_argument("--n", type=int, default=5, help="replicates per condition (default 5)")
     synth.add_argument("--seed", type=int, default=1, help="random seed (default 1)")
-    synth.set_defaults(func=_analysis("synth"))
+    synth.set_defaults(func=_verb("analysis", "synth"))
 
     table = sub.add_parser(
         "table", help="the relative-error table (the study's Table 2 layout)",
@@ -311,7 +150,7 @@ def _analysis_parsers(sub):
         epilog="example: soilbin table --preset smoke --measured data/example_measured_smoke.csv",
     )
     _campaign_arguments(table, measured=True, variant=True)
-    table.set_defaults(func=_analysis("table"))
+    table.set_defaults(func=_verb("analysis", "table"))
 
     study = sub.add_parser(
         "study", help="run a sensitivity study of experiments.yaml (one-at-a-time or Morris)",
@@ -329,7 +168,7 @@ def _analysis_parsers(sub):
         epilog="example: soilbin report --preset smoke",
     )
     _campaign_arguments(report, measured=True, variant=True)
-    report.set_defaults(func=_analysis("report"))
+    report.set_defaults(func=_verb("analysis", "report"))
 
     diag = sub.add_parser(
         "diagnose", help="what the simulation gets wrong: the effect in ln(S/M), its cause",
@@ -342,7 +181,7 @@ def _analysis_parsers(sub):
     )
     _campaign_arguments(diag, measured=True, variant=True)
     diag.add_argument("--json", default=None, help="where to write the diagnosis JSON")
-    diag.set_defaults(func=_analysis("diagnose"))
+    diag.set_defaults(func=_verb("analysis", "diagnose"))
 
     cal = sub.add_parser(
         "calibrate", help="fit one or two parameters (key paths) to chosen conditions",
@@ -365,7 +204,7 @@ def _analysis_parsers(sub):
                      help="a calibration condition (repeatable)")
     cal.add_argument("--json", default=None, help="where to write the calibration JSON")
     _execution_arguments(cal, cluster=False)
-    cal.set_defaults(func=_analysis("calibrate"))
+    cal.set_defaults(func=_verb("analysis", "calibrate"))
 
     imp = sub.add_parser(
         "improve", help="extend the model for the diagnosed effect and measure the gain",
@@ -384,17 +223,24 @@ def _analysis_parsers(sub):
                           "choice for the verdict)")
     imp.add_argument("--json", default=None, help="where to write the result JSON")
     _execution_arguments(imp, cluster=False)
-    imp.set_defaults(func=_analysis("improve"))
+    imp.set_defaults(func=_verb("analysis", "improve"))
 
     study.add_argument("name", help="study name (under studies: in the experiments file)")
     _campaign_arguments(study)
     _execution_arguments(study)
-    study.set_defaults(func=_analysis("study"))
+    study.set_defaults(func=_verb("analysis", "study"))
 
 
 def main(argv=None):
+    """Parse ``argv`` and run the verb; returns the exit status (2 for a user error, printed
+    as ``error: ...``)."""
     args = build_parser().parse_args(argv)
-    return args.func(args)
+    try:
+        status = args.func(args)
+    except (CommandError, ConfigError) as e:
+        print(f"error: {e}", file=sys.stderr)
+        return 2
+    return 0 if status is None else status
 
 
 if __name__ == "__main__":

@@ -1,0 +1,125 @@
+"""Handlers of the campaign verbs: demo, simulate, run, status, validate. A user error is
+raised as :class:`~..campaign.config.CommandError` or ``ConfigError`` (exit status 2)."""
+import sys
+import time
+from pathlib import Path
+
+from tqdm import tqdm
+
+from ..campaign.config import CommandError, load_experiments, parse_overrides, resolve_run
+from ..campaign.dataset import campaign_file, campaign_is_current, write_campaign_dataset
+from ..campaign.executor import (
+    DONE,
+    campaign_specs,
+    execute_campaign,
+    failure_reason,
+    label,
+    run_state,
+    variant_name,
+)
+from ..campaign.progress import Progress, job_count
+from ..campaign.run import execute_run, run_path
+from ..scenario.demo import run_demo
+from . import analysis
+
+
+def demo(args):
+    _, _, converged = run_demo(n_clumps=args.clumps, seed=args.seed, threshold=args.threshold,
+                               max_steps=args.max_steps, threads=args.threads)
+    return 0 if converged else 1
+
+
+def simulate(args):
+    exp = load_experiments(args.config)
+    try:
+        spec = resolve_run(exp, args.preset or exp.default_preset, args.tool, args.speed,
+                           args.model, where=args.config)
+    except KeyError as e:
+        raise CommandError(str(e)) from None
+    settle_bar = tqdm(desc="settling bed", unit="step", leave=False)
+    pass_bar = tqdm(total=100, desc="tool pass", unit="%")
+
+    def on_settle(steps, unbalanced):
+        settle_bar.update(steps - settle_bar.n)
+        settle_bar.set_postfix(unbalanced=f"{unbalanced:.4f}")
+
+    def on_pass(fraction):
+        pass_bar.update(round(100 * fraction) - pass_bar.n)
+
+    path, ds = execute_run(spec, args.results, Path(args.config).parent, on_settle, on_pass)
+    settle_bar.close()
+    pass_bar.close()
+    a = ds.attrs
+    print(f"{args.tool} sweep, {args.speed:g} m/s, {args.model} model ({args.preset}): draught "
+          f"{a['draught_mean']:.2f} +- {a['draught_std']:.2f} N (steady window, "
+          f"n = {a['draught_n']} samples of {a['steps_per_sample'] * a['dt']:.4f} s); "
+          f"{a['n_clumps']} clumps, {a['removed_clumps']} removed at placement, bonds broken "
+          f"{a['bonds_broken']} of {a['bonds_created']}; {a['wall_time']:.1f} s\nwrote {path}")
+    return 0
+
+
+def _campaign_specs(args, exp):
+    """``(matrix, selected)``: every run of the campaign, and those the options select."""
+    preset = args.preset or exp.default_preset
+    args.overrides = parse_overrides(getattr(args, "set", None))
+    matrix = specs = campaign_specs(exp, preset, args.config, args.overrides)
+    for option, attr in (("tools", "tool_name"), ("speeds", "speed"), ("models", "model_name")):
+        chosen = getattr(args, option)
+        if chosen is None:
+            continue
+        allowed = list(dict.fromkeys(getattr(s, attr) for s in specs))
+        unknown = [c for c in chosen if c not in allowed]
+        if unknown:
+            raise CommandError(f"--{option}: {unknown} not in the campaign matrix of "
+                               f"{args.config}; allowed: {allowed}")
+        specs = [s for s in specs if getattr(s, attr) in chosen]
+    return matrix, specs
+
+
+def run(args):
+    matrix, specs = _campaign_specs(args, load_experiments(args.config))
+    try:
+        jobs = job_count(args.jobs, args.scheduler)
+    except ValueError as e:
+        raise CommandError(str(e)) from None
+    progress = Progress()
+    t0 = time.perf_counter()
+    outcomes = execute_campaign(specs, args.results, Path(args.config).parent, jobs,
+                                args.threads, args.scheduler, progress.outcome, progress.phase)
+    progress.close()
+    failures = progress.failures
+    variant = variant_name(args.overrides)
+    path = campaign_file(args.results, matrix, variant)
+    if outcomes or not campaign_is_current(path, matrix, args.results):
+        path = write_campaign_dataset(matrix, args.results, Path(args.config).read_text(),
+                                      variant, args.overrides)
+    done = len(outcomes) - len(failures)
+    print(f"campaign {specs[0].campaign!r}, preset {specs[0].preset!r}: {len(specs)} runs; "
+          f"{len(specs) - len(outcomes)} already done, {done} run now, {len(failures)} failed "
+          f"({time.perf_counter() - t0:.1f} s)\ncampaign dataset: {path}")
+    for f in failures:
+        print(f"failed: {f.label}: {f.reason}", file=sys.stderr)
+    if not args.no_report and len(failures) < len(matrix):
+        args.measured = None
+        analysis.report(args)
+    return 1 if failures else 0
+
+
+def status(args):
+    specs = _campaign_specs(args, load_experiments(args.config))[1]
+    counts = {}
+    for s in specs:
+        state = run_state(s, args.results)
+        counts[state] = counts.get(state, 0) + 1
+        detail = run_path(s, args.results) if state == DONE else failure_reason(s, args.results)
+        print(f"{state:8s} {label(s):28s} {detail}")
+    print(", ".join(f"{n} {state}" for state, n in sorted(counts.items())))
+    return 0
+
+
+def validate(args):
+    exp = load_experiments(args.file)
+    n = len(exp.campaign.tools) * len(exp.campaign.speeds) * len(exp.campaign.models)
+    print(f"{args.file}: valid; campaign {exp.name!r}: {n} runs per preset "
+          f"({', '.join(exp.presets)}), studies: {', '.join(exp.studies) or 'none'}")
+    return 0

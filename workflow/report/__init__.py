@@ -1,0 +1,2 @@
+"""Reporting: figures and the Markdown/HTML report of a campaign.
+"""
