@@ -1,8 +1,9 @@
 """A machine-wide budget of cores that every soilbin process running a time loop shares.
 
 Two processes whose parallel loops each use all the cores (a test suite beside a campaign, two
-paper campaigns) slow each other far beyond their share: at the end of every loop the threads
-of one wait for a thread that the other process holds off its core. So each time loop
+paper campaigns) can slow each other beyond their share: at the end of every loop the threads
+of one wait for a thread that the other process holds off its core. With the budget, each
+time loop
 (:meth:`~.simulation.Simulation.run`) first takes its share of the machine: it announces
 itself by a lock file in a folder shared by every process of the user on this machine, counts
 the live announcements of the others with their wishes, and runs on its max-min fair share of
@@ -11,8 +12,11 @@ again at every call, so a process speeds up again as soon as the others end; the
 not depend on it (the engine's results do not depend on the thread count). A file whose
 process has ended is removed by the next process that looks.
 
-``SOILBIN_CORE_BUDGET`` sets the cores to share (default: the cores this process may run on);
-``0`` or ``off`` turns the budget off. ``SOILBIN_CORE_BUDGET_DIR`` moves the folder.
+The budget is opt-in: ``SOILBIN_CORE_BUDGET=on`` shares the cores this process may run on,
+``SOILBIN_CORE_BUDGET=N`` shares N cores; unset, ``0`` or ``off`` leaves every loop on its own
+thread count (with the wheel's TBB the layer's waits yield, and processes side by side stayed
+within their fair share without it: ``benchmarks/results/sharing.jsonl``).
+``SOILBIN_CORE_BUDGET_DIR`` moves the folder.
 """
 import contextlib
 import fcntl
@@ -35,9 +39,9 @@ def machine_cores() -> int:
 def budget_cores() -> int:
     """Cores to share (0: no budget), from ``SOILBIN_CORE_BUDGET``."""
     value = os.environ.get(ENV, "").strip().lower()
-    if value in ("", "on"):
+    if value in ("on", "yes", "true"):
         return machine_cores()
-    if value in ("0", "off", "no", "false"):
+    if value in ("", "0", "off", "no", "false"):
         return 0
     try:
         return max(0, int(value))

@@ -86,6 +86,13 @@ def test_budget_off_gives_what_is_wanted(budget, monkeypatch):
         other.close()
 
 
+def test_the_budget_is_off_unless_asked_for(monkeypatch):
+    monkeypatch.delenv(core_budget.ENV, raising=False)
+    assert core_budget.budget_cores() == 0
+    monkeypatch.setenv(core_budget.ENV, "on")
+    assert core_budget.budget_cores() == core_budget.machine_cores()
+
+
 def test_bad_budget_value_names_the_variable_and_the_allowed_values(monkeypatch):
     monkeypatch.setenv(core_budget.ENV, "lots")
     with pytest.raises(ValueError, match="SOILBIN_CORE_BUDGET='lots'.*allowed"):

@@ -5,8 +5,8 @@ Numba's TBB pool finalizes oneTBB as the interpreter exits; with a system oneTBB
 for good after a campaign (``engine/threading_layer.py``). Each verb runs here as a user runs
 it, in a subprocess, on the tiny preset: ``run`` settles its bed in the main process and runs
 two passes on two loky workers (the case that hung), then ``simulate``, ``study`` and
-``improve``. ``.ci/run`` runs this module again once Yade (and with it Debian's TBB) is
-installed.
+``improve``. Marked slow (about a minute and a half of subprocesses): ``.ci/run`` runs it in
+its slow step and again once Yade (and with it Debian's TBB) is installed.
 """
 import json
 import os
@@ -19,6 +19,8 @@ import pytest
 import xarray as xr
 
 from tiny import tiny_config
+
+pytestmark = pytest.mark.slow
 
 LINGER = 30.0  # s allowed between a verb's last output and its exit (the issue's bound)
 DEADLINE = 600.0  # s for a whole verb on the tiny preset, compilation included
