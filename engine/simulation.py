@@ -144,8 +144,9 @@ class Simulation:
     def parallel_loops(self):
         """Context for calling the kernels: sets Numba's thread count (``threads``, if given;
         process-wide and left so), runs the loops on this process's share of the machine's
-        cores (:mod:`.core_budget`; the count is restored on exit) and sets this thread's
-        chunk size of parallel loops (:func:`parallel_chunk`, restored on exit)."""
+        cores when the opt-in budget is on (:mod:`.core_budget`; the count is restored on
+        exit) and sets this thread's chunk size of parallel loops (:func:`parallel_chunk`,
+        restored on exit)."""
         if self.threads is not None:
             numba.set_num_threads(int(self.threads))
         wanted = numba.get_num_threads()
