@@ -36,7 +36,7 @@ def _states(config, results):
     return specs, [run_state(s, results) for s in specs]
 
 
-@pytest.mark.slow  # about 40 s: three campaigns, one on a Dask cluster
+@pytest.mark.slow  # three campaigns, one on a Dask cluster
 def test_jobs_and_a_dask_cluster_give_the_same_results_to_the_bit(tmp_path):
     from dask.distributed import LocalCluster
 
@@ -55,7 +55,7 @@ def test_jobs_and_a_dask_cluster_give_the_same_results_to_the_bit(tmp_path):
     assert np.all(np.isfinite(a.draught_mean.values)) and np.all(a.draught_mean.values > 0)
 
 
-@pytest.mark.slow  # about 30 s: a campaign killed and run again
+@pytest.mark.slow  # a campaign killed and run again
 def test_a_killed_campaign_reruns_only_what_is_unfinished(tmp_path):
     config = tiny_config(tmp_path, speeds=[2.0, 1.0, 0.5])
     results = tmp_path / "results"

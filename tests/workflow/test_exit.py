@@ -5,7 +5,7 @@ Numba's TBB pool finalizes oneTBB as the interpreter exits; with a system oneTBB
 for good after a campaign (``engine/threading_layer.py``). Each verb runs here as a user runs
 it, in a subprocess, on the tiny preset: ``run`` settles its bed in the main process and runs
 two passes on two loky workers (the case that hung), then ``simulate``, ``study`` and
-``improve``. Marked slow (about a minute and a half of subprocesses): ``.ci/run`` runs it in
+``improve``. Marked slow (it starts several subprocesses): ``.ci/run`` runs it in
 its slow step and again once Yade (and with it Debian's TBB) is installed.
 """
 import json
