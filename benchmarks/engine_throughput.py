@@ -43,7 +43,6 @@ import numba
 import numpy as np
 
 from soilbin.engine import ENGINE_VERSION, Material, SceneBuilder, Simulation, core_budget
-from soilbin.engine.materials import material_table, mix_table
 from soilbin.engine.packing import add_clumps_for_spheres, default_templates, sphere_cloud
 from soilbin.engine.snapshot import FORMAT as SNAPSHOT_FORMAT
 from soilbin.engine.snapshot import load_scene, save_scene
@@ -111,8 +110,7 @@ def use_cohesive_law(scene):
     etaRoll = 0.001, moment law); the caller then bonds the existing contacts."""
     soil = Material(**SOIL, kind="cohfrict", normal_cohesion=2e3, shear_cohesion=1e3,
                     eta_roll=0.001, moment_law=True)
-    scene.materials = material_table([soil])
-    scene.mix = mix_table(scene.materials)
+    scene.set_materials([soil])
 
 
 def bed_simulation(path, threads, law):

@@ -10,11 +10,17 @@ calls, so the small phases (walls, tool) read larger than their kernels take.
 import time
 
 from soilbin.engine import stepper
-from soilbin.engine.forces import add_row_loads, sphere_pair_forces, sphere_wall_forces
+from soilbin.engine.contact.passes import (
+    add_row_loads,
+    sphere_pair_forces,
+    sphere_tool_forces,
+    sphere_wall_forces,
+    sum_tool_load,
+)
 from soilbin.engine.integrator import integrate
-from soilbin.engine.neighbours import rebuild
+from soilbin.engine.neighbours.rebuild import rebuild
+from soilbin.engine.neighbours.tool import rebuild_tool_list
 from soilbin.engine.state import C_ITER, C_NEED_REBUILD, C_NEED_TOOL_REBUILD, E_TOOL_WORK, OK
-from soilbin.engine.tool_contacts import rebuild_tool_list, sphere_tool_forces, sum_tool_load
 
 PHASES = ("rebuild", "pairs", "walls", "tool", "integrate", "other")
 
@@ -74,15 +80,15 @@ def _timed_steps(sim, n_steps):
                 continue
             reach = (reach[0], reach[1], max(reach[2], sc.tool_contacts.n[0]))
         t2 = clock()
-        sphere_pair_forces(sc.bodies, sc.spheres, sc.materials, sc.mix, sc.pairs, settings,
+        sphere_pair_forces(sc.bodies, sc.spheres, sc.materials, sc.models, sc.pairs, settings,
                            energy.pairs)
         t3 = clock()
-        sphere_wall_forces(sc.bodies, sc.spheres, sc.walls, sc.materials, sc.mix,
+        sphere_wall_forces(sc.bodies, sc.spheres, sc.walls, sc.materials, sc.models,
                            sc.wall_contacts, settings, energy.walls)
         add_row_loads(sc.wall_contacts, sc.spheres.pair_load)
         t4 = clock()
         if has_tool:
-            sphere_tool_forces(sc.bodies, sc.spheres, sc.materials, sc.mix, sc.mesh,
+            sphere_tool_forces(sc.bodies, sc.spheres, sc.materials, sc.models, sc.mesh,
                                sc.tool_contacts, settings, energy.tool)
             add_row_loads(sc.tool_contacts, sc.spheres.pair_load)
         t5 = clock()

@@ -19,13 +19,15 @@ STAMP = "soilbin-sources.sha256"
 
 
 def cache_folders(here=None):
-    """Where Numba may keep this package's compiled kernels."""
+    """Where Numba may keep the compiled kernels of this package and its sub-packages."""
     here = Path(here or _HERE)
-    folders = [here / "__pycache__"]
+    packages = [here] + sorted(p.parent for p in here.rglob("__init__.py") if p.parent != here)
+    folders = [package / "__pycache__" for package in packages]
     base = os.environ.get("NUMBA_CACHE_DIR")
     if base:
-        sub = UserProvidedCacheLocator.get_suitable_cache_subpath(str(here / "vec.py"))
-        folders.append(Path(base) / sub)
+        for package in packages:
+            sub = UserProvidedCacheLocator.get_suitable_cache_subpath(str(package / "x.py"))
+            folders.append(Path(base) / sub)
     return folders
 
 

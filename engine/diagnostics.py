@@ -5,7 +5,7 @@ import math
 import numpy as np
 from numba import njit, prange
 
-from .forces import contact_elastic_energy
+from .contact.kernel import contact_elastic_energy
 from .materials import DENSITY, YOUNG
 from .state import ACTIVE, DYNAMIC, O_FORCE
 from .vec import JIT, dot, load3, load4, rotation_matrix_apply
@@ -109,7 +109,7 @@ def body_energies(bodies, mesh, gx, gy, gz, dt):
 
 
 @njit(parallel=True, **JIT)
-def _slot_elastic_energies(spheres, walls, mesh, mats, mix, lst, on_sphere, on_wall,
+def _slot_elastic_energies(spheres, walls, mesh, mats, models, lst, on_sphere, on_wall,
                            always_moment, out):
     """Spring energy [J] of every active slot ``k`` of ``lst`` into ``out[k]`` (idle slots are
     not written). ``on_sphere``: ``b`` is a sphere; otherwise ``b`` is a wall (``on_wall``) or
@@ -120,18 +120,18 @@ def _slot_elastic_energies(spheres, walls, mesh, mats, mix, lst, on_sphere, on_w
             s = lst.a[k]
             if on_sphere:
                 j = lst.b[k]
-                out[k] = contact_elastic_energy(mats, mix, mat[s], rad[s], mat[j], rad[j],
+                out[k] = contact_elastic_energy(mats, models, mat[s], rad[s], mat[j], rad[j],
                                                 lst.hist, lst.flags, k, _out_force(lst, k, 1.0),
                                                 always_moment)
             else:
                 m_feature = walls.material[lst.b[k]] if on_wall else mesh.material[0]
-                out[k] = contact_elastic_energy(mats, mix, m_feature, 2.0 * rad[s], mat[s],
+                out[k] = contact_elastic_energy(mats, models, m_feature, 2.0 * rad[s], mat[s],
                                                 rad[s], lst.hist, lst.flags, k,
                                                 _out_force(lst, k, -1.0), always_moment)
 
 
 @njit(**JIT)
-def elastic_energy(spheres, walls, mesh, mats, mix, pairs, wall_contacts, tool_contacts,
+def elastic_energy(spheres, walls, mesh, mats, models, pairs, wall_contacts, tool_contacts,
                    always_moment):
     """Energy stored in the springs of all active contacts after the last force pass [J]:
     computed per slot in parallel, summed in slot order (pairs, walls, tool), so the thread
@@ -140,7 +140,7 @@ def elastic_energy(spheres, walls, mesh, mats, mix, pairs, wall_contacts, tool_c
     e = 0.0
     for lst, on_sphere, on_wall in ((pairs, True, False), (wall_contacts, False, True),
                                     (tool_contacts, False, False)):
-        _slot_elastic_energies(spheres, walls, mesh, mats, mix, lst, on_sphere, on_wall,
+        _slot_elastic_energies(spheres, walls, mesh, mats, models, lst, on_sphere, on_wall,
                                always_moment, per_slot)
         for k in range(lst.n[0]):
             if lst.flags[k] & ACTIVE:

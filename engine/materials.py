@@ -1,25 +1,19 @@
-"""Materials and their combination rules (Yade's Ip2 functors).
+"""Materials: the parameters of each particle, wall or tool material (Yade's FrictMat, CohFrictMat).
 
-Two kinds, as in Yade:
-    * ``"frict"``: ``FrictMat``; a contact between two of them (or with any frict material)
-      follows Ip2_FrictMat_FrictMat_FrictPhys + Law2_ScGeom_FrictPhys_CundallStrack;
-    * ``"cohfrict"``: ``CohFrictMat``; a contact between two of them follows
-      Ip2_CohFrictMat_CohFrictMat_CohFrictPhys + Law2_ScGeom6D_CohFrictPhys_CohesionMoment.
+Two kinds, as in Yade: ``"frict"`` (``FrictMat``) and ``"cohfrict"`` (``CohFrictMat``); a
+contact between two ``cohfrict`` materials follows Yade's cohesive law with moments, any other
+the Cundall-Strack law (:mod:`.contact.registry`).
 
 All quantities are SI. ``poisson`` follows Yade: it is the ratio ``ks/kn`` of one particle,
 not an elastic Poisson ratio.
 
 A material table is a ``(n_materials, N_MAT_COLUMNS)`` float64 array with the column indices
-below; the pair table ``(n_materials, n_materials, N_MIX_COLUMNS)`` holds the per-pair values
-that do not depend on radii (computed once, so kernels do no trigonometry).
+below; the contact model of each pair of materials (:mod:`.contact.registry`) follows from it.
 """
 import math
 from dataclasses import dataclass
 
 import numpy as np
-from numba import njit
-
-from .vec import JIT
 
 MATERIAL_KINDS = ("frict", "cohfrict")
 
@@ -27,14 +21,6 @@ MATERIAL_KINDS = ("frict", "cohfrict")
 (YOUNG, POISSON, FRICTION_ANGLE, DENSITY, KIND, IS_COHESIVE, NORMAL_COHESION, SHEAR_COHESION,
  FRAGILE, ETA_ROLL, ETA_TWIST, ALPHA_KR, ALPHA_KTW, MOMENT_LAW, VISCOUS_DAMPING) = range(15)
 N_MAT_COLUMNS = 15
-
-# pair table columns
-(MIX_TAN_PHI, MIX_LAW, MIX_BONDABLE, MIX_NORMAL_COHESION, MIX_SHEAR_COHESION, MIX_FRAGILE,
- MIX_ALPHA_KR, MIX_ALPHA_KTW, MIX_MOMENT_LAW, MIX_VISCOUS_DAMPING) = range(10)
-N_MIX_COLUMNS = 10
-
-# contact laws (values of MIX_LAW)
-LAW_CUNDALL_STRACK, LAW_COHESION_MOMENT = 0, 1
 
 
 @dataclass(frozen=True)
@@ -117,50 +103,3 @@ class Material:
 def material_table(materials):
     """``(n, N_MAT_COLUMNS)`` table of a sequence of :class:`Material`."""
     return np.array([m.row() for m in materials], dtype=np.float64).reshape(-1, N_MAT_COLUMNS)
-
-
-def mix_table(table):
-    """``(n, n, N_MIX_COLUMNS)`` pair table (Yade's Ip2 combination rules): tan of the
-    smaller friction angle; the law (CohesionMoment only when both are cohfrict); bondable
-    when both are cohesive; the smaller cohesions; fragile if either is; harmonic means of
-    the alphas; moment law only when both have it; the larger damping ratio (a dashpot is the
-    soil's response: a steel tool with none still meets it)."""
-    n = table.shape[0]
-    mix = np.zeros((n, n, N_MIX_COLUMNS))
-    for a in range(n):
-        for b in range(n):
-            ta, tb = table[a], table[b]
-            coh = ta[KIND] == 1 and tb[KIND] == 1
-            mix[a, b, MIX_TAN_PHI] = math.tan(min(ta[FRICTION_ANGLE], tb[FRICTION_ANGLE]))
-            mix[a, b, MIX_LAW] = LAW_COHESION_MOMENT if coh else LAW_CUNDALL_STRACK
-            mix[a, b, MIX_BONDABLE] = float(coh and ta[IS_COHESIVE] > 0 and tb[IS_COHESIVE] > 0)
-            mix[a, b, MIX_NORMAL_COHESION] = min(ta[NORMAL_COHESION], tb[NORMAL_COHESION])
-            mix[a, b, MIX_SHEAR_COHESION] = min(ta[SHEAR_COHESION], tb[SHEAR_COHESION])
-            mix[a, b, MIX_FRAGILE] = float(ta[FRAGILE] > 0 or tb[FRAGILE] > 0)
-            mix[a, b, MIX_ALPHA_KR] = harmonic_springs(ta[ALPHA_KR], tb[ALPHA_KR])
-            mix[a, b, MIX_ALPHA_KTW] = harmonic_springs(ta[ALPHA_KTW], tb[ALPHA_KTW])
-            mix[a, b, MIX_MOMENT_LAW] = float(coh and ta[MOMENT_LAW] > 0 and tb[MOMENT_LAW] > 0)
-            mix[a, b, MIX_VISCOUS_DAMPING] = max(ta[VISCOUS_DAMPING], tb[VISCOUS_DAMPING])
-    return mix
-
-
-@njit(**JIT)
-def harmonic_springs(ka, kb):
-    """Two springs in series, ``2 ka kb / (ka + kb)`` (0 when either is 0)."""
-    if ka <= 0.0 or kb <= 0.0:
-        return 0.0
-    return 2.0 * ka * kb / (ka + kb)
-
-
-@njit(**JIT)
-def contact_stiffness(mats, ma, ra, mb, rb):
-    """Normal and shear stiffness ``(kn, ks)`` [N/m] of a contact.
-
-    ``ra``, ``rb`` are Yade's ``refR1``/``refR2``: the sphere radii, or ``2 R`` on the side of a
-    wall or facet. ``kn = 2 Ea Ra Eb Rb / (Ea Ra + Eb Rb)``; ``ks`` likewise with ``E nu``.
-    """
-    kna = mats[ma, YOUNG] * ra
-    knb = mats[mb, YOUNG] * rb
-    kn = harmonic_springs(kna, knb)
-    ks = harmonic_springs(kna * mats[ma, POISSON], knb * mats[mb, POISSON])
-    return kn, ks

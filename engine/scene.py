@@ -14,7 +14,8 @@ from dataclasses import dataclass, replace
 import numpy as np
 
 from .massprops import clump_mass_properties, matrix_from_quaternion, principal_frame
-from .materials import Material, material_table, mix_table
+from .contact.registry import PairModels, pair_models
+from .materials import Material, material_table
 from .mesh import Mesh, empty_mesh, make_mesh
 from .state import (
     ACTIVE,
@@ -47,7 +48,7 @@ class Scene:
     spheres: Spheres
     walls: Walls
     materials: np.ndarray
-    mix: np.ndarray
+    models: PairModels
     mesh: Mesh
     pairs: ContactList
     wall_contacts: ContactList
@@ -57,6 +58,13 @@ class Scene:
     tool_bins: ToolBins
     counters: np.ndarray
     clock: np.ndarray
+
+    def set_materials(self, materials):
+        """Replace the material table by that of ``materials`` (a sequence of
+        :class:`~.materials.Material`, indexed as the spheres' and walls' material ids), and
+        the pairs' contact models with it."""
+        self.materials = material_table(materials)
+        self.models = pair_models(self.materials)
 
     @property
     def n_bodies(self):
@@ -229,7 +237,7 @@ class SceneBuilder:
         max_cells = 4 * ns + 64
         mesh = self._mesh if self._mesh is not None else empty_mesh()
         return Scene(
-            bodies=bodies, spheres=spheres, walls=walls, materials=mats, mix=mix_table(mats),
+            bodies=bodies, spheres=spheres, walls=walls, materials=mats, models=pair_models(mats),
             mesh=mesh, pairs=empty_contacts(capacity, ns, N_PAIR_OUT),
             wall_contacts=empty_contacts(ns + 16, ns), tool_contacts=empty_contacts(256, ns),
             history_buffer=empty_contacts(capacity, ns),

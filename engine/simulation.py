@@ -5,7 +5,7 @@ import numba
 import numpy as np
 
 from . import core_budget, diagnostics
-from .forces import PARTNER_FEATURE, PARTNER_SPHERE, bond_existing_contacts, count_bonds
+from .contact.passes import PARTNER_FEATURE, PARTNER_SPHERE, bond_existing_contacts, count_bonds
 from .stepper import run_steps
 from .state import (
     C_BONDS_BROKEN,
@@ -170,7 +170,7 @@ class Simulation:
         while left > 0:
             self._fit_energy()
             done, status = run_steps(sc.bodies, sc.spheres, sc.walls, sc.mesh, sc.materials,
-                                     sc.mix, sc.pairs, sc.wall_contacts, sc.tool_contacts,
+                                     sc.models, sc.pairs, sc.wall_contacts, sc.tool_contacts,
                                      sc.history_buffer, sc.workspace, sc.tool_bins, settings,
                                      sc.counters, sc.clock, self._energy, left)
             left -= done
@@ -237,13 +237,13 @@ class Simulation:
         adhesions ``Cn min(R1, R2)^2`` and ``Cs min(R1, R2)^2`` (R = 2R on the wall or tool
         side). Sphere pairs only unless ``with_walls`` / ``with_tool``. Returns bonds set."""
         sc = self.scene
-        n = int(bond_existing_contacts(sc.spheres, sc.materials, sc.mix, sc.pairs,
+        n = int(bond_existing_contacts(sc.spheres, sc.models, sc.pairs,
                                        sc.spheres.material, PARTNER_SPHERE))
         if with_walls:
-            n += int(bond_existing_contacts(sc.spheres, sc.materials, sc.mix, sc.wall_contacts,
+            n += int(bond_existing_contacts(sc.spheres, sc.models, sc.wall_contacts,
                                             sc.walls.material, PARTNER_FEATURE))
         if with_tool:
-            n += int(bond_existing_contacts(sc.spheres, sc.materials, sc.mix, sc.tool_contacts,
+            n += int(bond_existing_contacts(sc.spheres, sc.models, sc.tool_contacts,
                                             np.full(len(sc.mesh.triangles), sc.mesh.material[0]),
                                             PARTNER_FEATURE))
         sc.counters[C_BONDS_CREATED] += n
@@ -308,7 +308,7 @@ class Simulation:
         g = self.gravity
         kinetic, gravity, power = diagnostics.body_energies(sc.bodies, sc.mesh, g[0], g[1], g[2],
                                                             self.dt)
-        springs = diagnostics.elastic_energy(sc.spheres, sc.walls, sc.mesh, sc.materials, sc.mix,
+        springs = diagnostics.elastic_energy(sc.spheres, sc.walls, sc.mesh, sc.materials, sc.models,
                                              sc.pairs, sc.wall_contacts, sc.tool_contacts,
                                              int(self.always_use_moment_law))
         t = self._energy.totals

@@ -8,6 +8,7 @@ from pathlib import Path
 
 import numpy as np
 
+from .contact.registry import PairModels
 from .mesh import Mesh
 from .scene import Scene
 from .state import Bodies, ContactList, Spheres, ToolBins, Walls, Workspace
@@ -23,9 +24,10 @@ _GROUPS = {
     "history_buffer": ContactList,
     "workspace": Workspace,
     "tool_bins": ToolBins,
+    "models": PairModels,
 }
-_PLAIN = ("materials", "mix", "counters", "clock")
-FORMAT = 7  # bump when the scene layout changes; caches key on it
+_PLAIN = ("materials", "counters", "clock")
+FORMAT = 8  # bump when the scene layout changes; caches key on it
 
 
 class SnapshotFormatError(ValueError):

@@ -13,9 +13,15 @@ import math
 
 from numba import njit
 
-from .forces import add_row_loads, sphere_pair_forces, sphere_wall_forces
+from .contact.passes import (
+    add_row_loads,
+    sphere_pair_forces,
+    sphere_tool_forces,
+    sphere_wall_forces,
+    sum_tool_load,
+)
 from .integrator import integrate
-from .neighbours import rebuild
+from .neighbours.rebuild import rebuild
 from .state import (
     ACTIVE,
     C_BONDS_BROKEN,
@@ -31,7 +37,7 @@ from .state import (
     N_SLOT_ENERGY,
     OK,
 )
-from .tool_contacts import rebuild_tool_list, sphere_tool_forces, sum_tool_load
+from .neighbours.tool import rebuild_tool_list
 from .vec import JIT
 
 
@@ -96,7 +102,7 @@ def collect_energy(energy, pairs, wall_contacts, tool_contacts, reach):
 
 
 @njit(**JIT)
-def run_steps(bodies, spheres, walls, mesh, mats, mix, pairs, wall_contacts, tool_contacts,
+def run_steps(bodies, spheres, walls, mesh, mats, models, pairs, wall_contacts, tool_contacts,
               hbuf, work, bins, settings, counters, clock, energy, n_steps):
     """Advance the scene by up to ``n_steps`` steps of ``settings.dt``.
 
@@ -125,14 +131,14 @@ def run_steps(bodies, spheres, walls, mesh, mats, mix, pairs, wall_contacts, too
                 collect_energy(energy, pairs, wall_contacts, tool_contacts, reach)
                 return step, status
             reach = (reach[0], reach[1], max(reach[2], tool_contacts.n[0]))
-        broken, created = sphere_pair_forces(bodies, spheres, mats, mix, pairs, settings,
+        broken, created = sphere_pair_forces(bodies, spheres, mats, models, pairs, settings,
                                              energy.pairs)
-        broken_walls, _ = sphere_wall_forces(bodies, spheres, walls, mats, mix, wall_contacts,
+        broken_walls, _ = sphere_wall_forces(bodies, spheres, walls, mats, models, wall_contacts,
                                              settings, energy.walls)
         add_row_loads(wall_contacts, spheres.pair_load)
         broken_tool = 0
         if has_tool:
-            broken_tool = sphere_tool_forces(bodies, spheres, mats, mix, mesh, tool_contacts,
+            broken_tool = sphere_tool_forces(bodies, spheres, mats, models, mesh, tool_contacts,
                                              settings, energy.tool)
             add_row_loads(tool_contacts, spheres.pair_load)
         counters[C_BONDS_BROKEN] += broken + broken_walls + broken_tool

@@ -5,21 +5,10 @@ Vectors are ``UniTuple(float64, 3)`` and quaternions ``UniTuple(float64, 4)`` in
 The quaternion conventions are Eigen's (and hence Yade's): ``rotate(q, v)`` is ``q * v``.
 """
 import math
-import os
 
 from numba import njit
 
-# LLVM may fuse multiply-adds and multiply by a shared reciprocal instead of dividing (both
-# local to one expression): 5-8 % per step on the paper bed, interleaved. Results change in
-# the last bits against strict IEEE order and stay the same whatever the thread count, but a
-# CPU without FMA computes other last bits: SOILBIN_STRICT_MATH=1 (on every worker) keeps
-# IEEE order for bit-identical results across CPUs. Not "reassoc" and "nsz": 2 % more, but a
-# freshly compiled kernel then computed other bits than the same kernel loaded from the
-# cache (the tiny campaign's draught differed by 37 N between a first and a second run).
-# Not "nnan"/"ninf": the divergence check tests for NaN
-STRICT_MATH = os.environ.get("SOILBIN_STRICT_MATH", "") == "1"
-FASTMATH = set() if STRICT_MATH else {"contract", "arcp"}
-JIT = dict(cache=True, nogil=True, error_model="numpy", fastmath=FASTMATH)
+from .jit import JIT
 
 
 @njit(**JIT)

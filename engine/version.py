@@ -4,13 +4,13 @@ Settled beds and finished runs are cached under keys that include :data:`ENGINE_
 the digest must change whenever the engine may compute something else. It covers the syntax
 trees of the engine's modules without their docstrings (edits to comments, docstrings or
 layout keep it; any edit to code changes it) and the compiler's floating-point flags
-(``vec.FASTMATH``, which SOILBIN_STRICT_MATH changes).
+(``jit.FASTMATH``, which SOILBIN_STRICT_MATH changes).
 """
 import ast
 import hashlib
 from pathlib import Path
 
-from .vec import FASTMATH
+from .jit import FASTMATH
 
 RELEASE = "0.2.0"
 
@@ -31,11 +31,12 @@ def _without_docstrings(tree):
 
 
 def code_digest(folder=_HERE):
-    """SHA-256 (hex) of the ``*.py`` modules in ``folder`` without docstrings and comments,
-    and of ``vec.FASTMATH``."""
+    """SHA-256 (hex) of the ``*.py`` modules in ``folder`` and its sub-packages without
+    docstrings and comments, and of ``jit.FASTMATH``."""
+    folder = Path(folder)
     h = hashlib.sha256(repr(sorted(FASTMATH)).encode())
-    for path in sorted(Path(folder).glob("*.py")):
-        h.update(path.name.encode())
+    for path in sorted(folder.rglob("*.py"), key=lambda p: p.relative_to(folder).parts):
+        h.update(path.relative_to(folder).as_posix().encode())
         h.update(ast.dump(_without_docstrings(ast.parse(path.read_bytes()))).encode())
     return h.hexdigest()
 

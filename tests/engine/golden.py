@@ -26,7 +26,6 @@ import numba
 import numpy as np
 
 from soilbin.engine import Material, Simulation
-from soilbin.engine.materials import material_table, mix_table
 from soilbin.engine.mesh import distances_to_mesh, make_mesh
 from soilbin.engine.scene import remove_bodies
 from soilbin.engine.state import ACTIVE, BONDED
@@ -57,8 +56,7 @@ def _cohesive(beta=0.0):
 
 def _switch(scene, soil):
     steel = Material(1e5, 0.3, math.radians(20), RHO)
-    scene.materials = material_table([soil, steel])
-    scene.mix = mix_table(scene.materials)
+    scene.set_materials([soil, steel])
     scene.walls.material[:] = 1
 
 

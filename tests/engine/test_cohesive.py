@@ -10,18 +10,17 @@ import numpy as np
 import pytest
 
 from soilbin.engine import Material, SceneBuilder, Simulation
-from soilbin.engine.materials import (
-    MIX_ALPHA_KR,
-    MIX_FRAGILE,
-    MIX_LAW,
-    MIX_NORMAL_COHESION,
-    MIX_SHEAR_COHESION,
-    MIX_TAN_PHI,
-    LAW_COHESION_MOMENT,
-    LAW_CUNDALL_STRACK,
-    mix_table,
-    material_table,
+from soilbin.engine.contact.registry import (
+    C_FRAGILE,
+    P_ALPHA_KR,
+    P_NORMAL_COHESION,
+    P_SHEAR_COHESION,
+    P_TAN_PHI,
+    SLOTS,
+    model_names,
+    pair_models,
 )
+from soilbin.engine.materials import material_table
 from soilbin.engine.state import (ACTIVE, BONDED, C_REBUILDS, H_ADHESION_N, H_ADHESION_S, H_ROLL,
                                   H_SHEAR)
 
@@ -156,18 +155,35 @@ def test_moment_law_off_for_unbonded_contacts_unless_always():
         assert has == expect_moment
 
 
+# Yade's two laws as the registry's slot choices (the other slots "none")
+COHESION_MOMENT = {"normal": "hooke", "tangential": "adhesive_coulomb", "rolling": "elastic_plastic",
+                   "twisting": "elastic_plastic", "damping": "none", "cohesion": "bond"}
+CUNDALL_STRACK = {"normal": "hooke", "tangential": "coulomb", "rolling": "none",
+                  "twisting": "none", "damping": "none", "cohesion": "none"}
+
+
+def slot_models(models, a, b):
+    """``{slot: model name}`` of the pair (a, b)."""
+    names = {}
+    for s, slot in enumerate(SLOTS):
+        by_id = {ident: name for name, ident in model_names(slot).items()}
+        names[slot] = by_id[int(models.choice[a, b, s])]
+    return names
+
+
 def test_combination_rules_of_unequal_materials():
     a = coh(normal_cohesion=3e5, shear_cohesion=1e5, friction_angle=math.radians(20),
             alpha_kr=2.0, eta_roll=0.2, fragile=False, moment_law=True)
     b = coh(young=2e7, poisson=0.2, normal_cohesion=1e5, shear_cohesion=4e5,
             friction_angle=math.radians(35), alpha_kr=6.0, eta_roll=0.05, fragile=True,
             moment_law=True)
-    mix = mix_table(material_table([a, b]))
-    assert mix[0, 1, MIX_LAW] == LAW_COHESION_MOMENT
-    assert mix[0, 1, MIX_TAN_PHI] == pytest.approx(math.tan(math.radians(20)))
-    assert mix[0, 1, MIX_NORMAL_COHESION] == 1e5 and mix[0, 1, MIX_SHEAR_COHESION] == 1e5
-    assert mix[0, 1, MIX_ALPHA_KR] == pytest.approx(2 * 2.0 * 6.0 / 8.0)  # harmonic
-    assert mix[0, 1, MIX_FRAGILE] == 1.0  # fragile if either is
+    models = pair_models(material_table([a, b]))
+    assert slot_models(models, 0, 1) == COHESION_MOMENT
+    param = models.param[0, 1]
+    assert param[P_TAN_PHI] == pytest.approx(math.tan(math.radians(20)))
+    assert param[P_NORMAL_COHESION] == 1e5 and param[P_SHEAR_COHESION] == 1e5
+    assert param[P_ALPHA_KR] == pytest.approx(2 * 2.0 * 6.0 / 8.0)  # harmonic
+    assert models.choice[0, 1, C_FRAGILE] == 1  # fragile if either is
     # radii matter for adhesion (smaller radius) and the rolling cap (smaller eta R)
     r_b = 0.02
     sim = kinematic_pair(a, gap=1e-4, r_b=r_b, material_b=b, angvel_b=(0, 0, 0.05))
@@ -177,7 +193,7 @@ def test_combination_rules_of_unequal_materials():
     assert hist[H_ADHESION_S] == pytest.approx(1e5 * R**2)
     # a frictional partner makes the contact frictional (CundallStrack)
     frict = Material(young=E, poisson=NU, friction_angle=PHI, density=RHO)
-    assert mix_table(material_table([a, frict]))[0, 1, MIX_LAW] == LAW_CUNDALL_STRACK
+    assert slot_models(pair_models(material_table([a, frict])), 0, 1) == CUNDALL_STRACK
     # the rolling cap uses min(eta_a R_a, eta_b R_b) = min(0.2*0.01, 0.05*0.02) = 0.001 m
     moments = []
     for _ in range(4000):

@@ -12,14 +12,14 @@ import pytest
 _PROBE = """
 import json
 from numba import njit
-from soilbin.engine import vec
+from soilbin.engine import jit
 
-@njit(**dict(vec.JIT, cache=False))
+@njit(**dict(jit.JIT, cache=False))
 def mul_add(a, b, c):
     return a * b + c
 
 e = 2.0 ** -30
-print(json.dumps({"strict": vec.STRICT_MATH, "value": mul_add(1.0 + e, 1.0 - e, -1.0)}))
+print(json.dumps({"strict": jit.STRICT_MATH, "value": mul_add(1.0 + e, 1.0 - e, -1.0)}))
 """
 
 

@@ -11,7 +11,6 @@ import pytest
 
 from soilbin.engine import Material, SceneBuilder, Simulation
 from soilbin.engine.massprops import matrix_from_quaternion
-from soilbin.engine.materials import material_table, mix_table
 from soilbin.engine.mesh import distances_to_mesh, make_mesh
 from soilbin.engine.scene import remove_bodies
 from soilbin.engine.snapshot import load_scene, save_scene
@@ -258,8 +257,7 @@ def tool_pass(bed, threads, damping, steps, beta=0.0):
                     normal_cohesion=3e3, shear_cohesion=3e3, eta_roll=0.05, moment_law=True,
                     viscous_damping=beta)
     steel = Material(1e5, 0.3, math.radians(20), RHO_SOIL)
-    scene.materials = material_table([soil, steel])
-    scene.mix = mix_table(scene.materials)
+    scene.set_materials([soil, steel])
     scene.walls.material[:] = 1
     plate = np.array([[0, 0.015, 0.01], [0, 0.045, 0.01], [0, 0.045, 0.21], [0, 0.015, 0.21]])
     scene.mesh = make_mesh(plate, [[0, 1, 2], [0, 2, 3]], material=1, origin=(0.02, 0, 0),

@@ -10,7 +10,7 @@ import numba
 import numpy as np
 import pytest
 
-from soilbin.engine.vec import FASTMATH
+from soilbin.engine.jit import FASTMATH
 
 from golden import SCENES, THREADS, path, record, scene_run
 

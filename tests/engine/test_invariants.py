@@ -280,7 +280,7 @@ def test_the_list_holds_exactly_the_pairs_within_the_sum_of_their_reaches(fast_s
     wide reaches are searched apart from the bulk's cells (the premise is checked: some
     spheres, fewer than WIDE_SHARE, reach beyond the bulk's ``r_max + skin/2``); with 30 %
     the cells are sized for the widest reach."""
-    from soilbin.engine.neighbours import WIDE_SHARE
+    from soilbin.engine.neighbours.skins import WIDE_SHARE
 
     def velocity(rng):
         speed = 3.0 if rng.random() < fast_share else 0.01

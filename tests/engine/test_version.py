@@ -11,9 +11,10 @@ ENGINE = Path(soilbin.engine.__file__).resolve().parent
 
 def _copy(tmp_path):
     folder = tmp_path / "engine"
-    folder.mkdir()
-    for path in ENGINE.glob("*.py"):
-        shutil.copy(path, folder)
+    for path in ENGINE.rglob("*.py"):
+        target = folder / path.relative_to(ENGINE)
+        target.parent.mkdir(parents=True, exist_ok=True)
+        shutil.copy(path, target)
     return folder
 
 
@@ -32,16 +33,17 @@ def test_docstrings_comments_and_layout_do_not_change_the_digest(tmp_path):
     folder = _copy(tmp_path)
     before = code_digest(folder)
     assert before == code_digest(ENGINE)
-    _edit(folder / "frictional.py", '"""The frictional contact law', '"""The Coulomb law')
-    _edit(folder / "frictional.py", "    fn = kn * un\n",
-          "    # the normal spring\n    fn = (kn\n          * un)\n")
+    _edit(folder / "contact" / "normal.py", '"""Normal slot', '"""The normal slot')
+    _edit(folder / "contact" / "normal.py", "    return kn * (un - unp)\n",
+          "    # the normal spring\n    return (kn\n            * (un - unp))\n")
     assert code_digest(folder) == before
 
 
 def test_a_change_of_code_changes_the_digest(tmp_path):
     folder = _copy(tmp_path)
     before = code_digest(folder)
-    _edit(folder / "frictional.py", "    fn = kn * un\n", "    fn = kn * un * 1.0\n")
+    _edit(folder / "contact" / "normal.py", "    return kn * (un - unp)\n",
+          "    return kn * (un - unp) * 1.0\n")
     assert code_digest(folder) != before
 
 
@@ -71,6 +73,25 @@ def test_the_compiled_cache_is_cleared_when_the_code_digest_changes(tmp_path, mo
     fresh.write_bytes(b"machine code")
     _jit_cache.clear_stale_cache()  # same code: the cache stays
     assert fresh.exists()
+
+
+def test_the_caches_of_sub_packages_are_cleared_too(tmp_path, monkeypatch):
+    # a kernel of engine/contact/ that inlines an edited function of engine/ (or the reverse)
+    # must not run stale code: every package's cache shares the one digest
+    from soilbin.engine import _jit_cache
+
+    monkeypatch.delenv("NUMBA_CACHE_DIR", raising=False)
+    monkeypatch.setattr(_jit_cache, "_HERE", tmp_path)
+    (tmp_path / "contact").mkdir()
+    (tmp_path / "contact" / "__init__.py").write_text("")
+    cache = tmp_path / "contact" / "__pycache__"
+    cache.mkdir()
+    (cache / _jit_cache.STAMP).write_text("the digest of an older engine")
+    stale = cache / "passes.sphere_pair_forces-1.py311.nbi"
+    stale.write_bytes(b"machine code")
+    _jit_cache.clear_stale_cache()
+    assert not stale.exists()
+    assert (cache / _jit_cache.STAMP).read_text() == code_digest()
 
 
 def test_the_cache_under_numba_cache_dir_is_checked_too(tmp_path, monkeypatch):

@@ -247,6 +247,21 @@ def _attrs(units, long_name):
     return dict(units=units, long_name=long_name)
 
 
+# the per-condition variables of the comparison: (name, column of the conditions, measured
+# (then one value per condition, whatever the source), units, long name)
+_PER_CONDITION = (
+    ("simulated_draught", "simulated_N", False, "N", "simulated mean draught force"),
+    ("simulated_draught_std", "simulated_std_N", False, "N",
+     "standard deviation of the simulated draught force"),
+    ("measured_draught", "measured_N", True, "N", "measured mean draught force"),
+    ("measured_draught_std", "measured_std_N", True, "N",
+     "standard deviation of the measured draught force"),
+    ("measured_samples", "measured_n", True, "1", "number of measured samples"),
+    ("signed_relative_error", "signed_re_pct", False, "percent",
+     "signed relative error 100 (S - M)/M (negative: underestimation)"),
+)
+
+
 def to_dataset(errors: RelativeErrors) -> xr.Dataset:
     """The comparison as an xarray Dataset with dims ``source``, ``tool``, ``model``,
     ``speed`` [m/s] (CF-style ``units`` and ``long_name``; NaN where no value exists)."""
@@ -268,20 +283,13 @@ def to_dataset(errors: RelativeErrors) -> xr.Dataset:
     re_all = errors.unsigned(()).set_index("source").unsigned_re_pct
     tm = pd.MultiIndex.from_product([errors.sources, errors.tools, errors.models])
     sm = pd.MultiIndex.from_product([errors.sources, errors.models])
+    per_condition = {
+        name: (dims3, measured_cube(column), _attrs(units, long_name)) if measured
+        else (dims4, cube(column), _attrs(units, long_name))
+        for name, column, measured, units, long_name in _PER_CONDITION}
     ds = xr.Dataset(
         dict(
-            simulated_draught=(dims4, cube("simulated_N"), _attrs(
-                "N", "simulated mean draught force")),
-            simulated_draught_std=(dims4, cube("simulated_std_N"), _attrs(
-                "N", "standard deviation of the simulated draught force")),
-            measured_draught=(dims3, measured_cube("measured_N"), _attrs(
-                "N", "measured mean draught force")),
-            measured_draught_std=(dims3, measured_cube("measured_std_N"), _attrs(
-                "N", "standard deviation of the measured draught force")),
-            measured_samples=(dims3, measured_cube("measured_n"), _attrs(
-                "1", "number of measured samples")),
-            signed_relative_error=(dims4, cube("signed_re_pct"), _attrs(
-                "percent", "signed relative error 100 (S - M)/M (negative: underestimation)")),
+            **per_condition,
             unsigned_relative_error=(
                 ("source", "tool", "model"),
                 re_tm.reindex(tm).to_numpy(float).reshape(shape[:3]),

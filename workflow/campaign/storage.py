@@ -4,6 +4,7 @@ A run file holds the force series on the time and travel axes, the profiles, and
 attributes every scalar, the full parameters as JSON, the run id and the provenance. A file
 counts as a finished run only when it carries ``run_complete = 1`` and the expected run id.
 """
+import csv
 import functools
 import json
 import os
@@ -18,43 +19,20 @@ import numpy as np
 import xarray as xr
 
 from soilbin.engine import ENGINE_VERSION, threading_layer
-from soilbin.engine.vec import FASTMATH
+from soilbin.engine.jit import FASTMATH
 
-UNITS = dict(time="s", travel="m", draught="N", lateral_force="N", vertical_force="N",
-             kinetic_energy="J", tool_work="J", potential_energy_change="J",
-             elastic_energy_change="J", friction_dissipated="J", bond_rupture_energy="J",
-             erased_elastic="J", viscous_dissipated="J", damping_dissipated="J",
-             profile_before="m", profile_after="m",
-             profile_y="m", section_x="m", particle_x="m", particle_y="m", particle_z="m",
-             particle_dz="m", particle_radius="m", particle_coordination="1")
-LONG_NAMES = dict(
-    time="simulated time at the end of each sampling interval",
-    travel="tool travel from its start position",
-    draught="draught force: mean resisting force along the travel over the interval (-Fx)",
-    lateral_force="mean lateral force on the tool (Fy)",
-    vertical_force="mean vertical force on the tool (Fz)",
-    kinetic_energy="kinetic energy of the soil particles",
-    tool_work="cumulative work done by the tool on the soil",
-    potential_energy_change="change of the soil's gravitational potential energy",
-    elastic_energy_change="change of the energy stored in the contact springs",
-    friction_dissipated="cumulative plastic dissipation (Coulomb sliding, rolling and twisting "
-                        "caps, tensile yield)",
-    bond_rupture_energy="cumulative elastic energy released by breaking bonds",
-    erased_elastic="cumulative spring energy of contacts erased on separation",
-    viscous_dissipated="cumulative dissipation of the contact dashpots",
-    damping_dissipated="cumulative dissipation of local damping (0: the pass is undamped)",
-    bonds_broken="cumulative cohesive bonds broken",
-    steady="sample inside the steady window",
-    profile_before="surface height across the bin before the pass",
-    profile_after="surface height across the bin after the pass",
-    profile_y="lateral position of the profile bins", section_x="position of the sections",
-    particle_x="clump centre after the pass (x, along the travel)",
-    particle_y="clump centre after the pass (y, across the bin)",
-    particle_z="clump centre after the pass (z, up)",
-    particle_dz="vertical displacement of the clump centre during the pass",
-    particle_radius="radius of the sphere of the clump's volume",
-    particle_coordination="sphere-sphere contacts of the clump after the pass",
-)
+# the CF attributes (units, long_name) of a run file's variables and coordinates
+_VARIABLES_CSV = Path(__file__).with_name("run_variables.csv")
+
+
+def _read_variables(path=_VARIABLES_CSV):
+    """``{name: {"units": ..., "long_name": ...}}`` of the run variables (empty values left out)."""
+    with open(path, newline="") as fh:
+        return {row.pop("name"): {k: v for k, v in row.items() if v}
+                for row in csv.DictReader(fh)}
+
+
+VARIABLES = _read_variables()
 
 
 RUN_FORMAT = 4  # of the run files: what they record; a file of another format is not done
@@ -151,10 +129,7 @@ def pass_dataset(result, params: dict, run_id: str, extra_attrs=None):
                     section_x=("section", r.sections_x), profile_y=("y", r.profile_y)),
     )
     for name in list(ds.data_vars) + list(ds.coords):
-        if name in UNITS:
-            ds[name].attrs["units"] = UNITS[name]
-        if name in LONG_NAMES:
-            ds[name].attrs["long_name"] = LONG_NAMES[name]
+        ds[name].attrs.update(VARIABLES.get(name, {}))
     attrs = {k: (float(v) if isinstance(v, (float, np.floating)) else v) for k, v in r.scalars.items()}
     attrs.update(extra_attrs or {})
     attrs.update(provenance())

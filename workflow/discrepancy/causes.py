@@ -1,5 +1,6 @@
 """The cause catalogue: each candidate effect, its physical causes, and the model extensions
-that can remove it, each with the one parameter (a key path of a run) that calibrates it.
+that can remove it, each with the one parameter (a key path of a run) that calibrates it
+(the catalogue itself is the data file ``causes.toml``).
 
 The causes are the failure modes the DEM tillage literature reports (see
 ``../shared/reference/tillage-literature.md`` sec. 3): a rate-independent contact law cannot
@@ -8,7 +9,9 @@ the inertial (v^2) part; particles large against the tool blur the tool-size eff
 that are too weak or too strong, or whose strength does not scale with particle size, bias the
 cohesive model, and more for one tool size than another.
 """
+import tomllib
 from dataclasses import dataclass
+from pathlib import Path
 from typing import Optional
 
 
@@ -29,41 +32,24 @@ class Extension:
         """Whether the extension acts on a soil model of contact law ``law``."""
         return not self.cohesive_only or law == "cohfrict"
 
-EXTENSIONS = {e.name: e for e in (
-    Extension("contact_stiffness", "base.contact.young", 5.0e4, 1.0e7, True,
-              "Young's modulus of the soil contacts (Yade's young), Pa"),
-    Extension("friction_angle", "base.contact.friction_angle_deg", 15.0, 45.0, False,
-              "inter-particle friction angle, deg"),
-    Extension("bed_density", "base.settling.deposition_friction_deg", 0.0, 30.0, False,
-              "friction angle while the bed settles (lower: a denser, heavier packing), deg"),
-    Extension("particle_size", "base.particles.size_scale", 0.6, 1.0, False,
-              "particle radii relative to the study's 20-24 mm (more, finer clumps)", off=1.0),
-    Extension("contact_damping", "base.contact.viscous_damping", 0.02, 0.9, True,
-              "critical damping ratio of normal and tangential contact dashpots during the "
-              "tool pass (a rate-dependent soil response), -"),
-    Extension("bond_strength", "model.cohesion_scale", 0.3, 100.0, True,
-              "factor on the normal and shear cohesion of the cohesive model", True),
-)}
 
-CAUSES = {
-    "none": dict(cause="no systematic error beyond the measured and simulated scatter",
-                 extensions=[]),
-    "scale": dict(cause="a uniform bias: the soil is too stiff/soft or too frictional "
-                        "(contact stiffness, inter-particle friction)",
-                  extensions=["contact_stiffness", "friction_angle"]),
-    "speed_linear": dict(cause="a rate-dependent soil response the rate-independent contact "
-                               "law lacks (viscous resistance of the soil)",
-                         extensions=["contact_damping"]),
-    "speed_quadratic": dict(cause="wrong soil inertia: the bulk density of the packing, which "
-                                  "sets the v^2 (acceleration) part of the draught",
-                            extensions=["bed_density"]),
-    "width": dict(cause="particles too large against the tool: the tool-size effect is "
-                        "blurred by the particle scale",
-                  extensions=["particle_size"]),
-    "moisture": dict(cause="the soil condition is mis-modelled: bond (cohesion) strength of "
-                           "the wet soil",
-                     extensions=["bond_strength"]),
-    "width_x_moisture": dict(cause="bond strength that does not scale with the failure zone "
-                                   "of the tool: the cohesive model's error depends on tool size",
-                             extensions=["bond_strength", "particle_size"]),
-}
+CATALOGUE = Path(__file__).with_name("causes.toml")
+
+
+def read_catalogue(path=CATALOGUE):
+    """``(extensions, causes)`` of a catalogue file: ``{name: Extension}`` and ``{effect:
+    {"cause": text, "extensions": [names]}}``; a cause naming an unknown extension is an
+    error that names the file."""
+    data = tomllib.loads(Path(path).read_text())
+    extensions = {name: Extension(name=name, **row) for name, row in data["extensions"].items()}
+    causes = {effect: dict(cause=row["cause"], extensions=list(row["extensions"]))
+              for effect, row in data["causes"].items()}
+    for effect, row in causes.items():
+        unknown = sorted(set(row["extensions"]) - set(extensions))
+        if unknown:
+            raise ValueError(f"{path}: causes.{effect} names unknown extensions {unknown}; "
+                             f"known: {sorted(extensions)}")
+    return extensions, causes
+
+
+EXTENSIONS, CAUSES = read_catalogue()

@@ -22,7 +22,6 @@ from pathlib import Path
 import numpy as np
 
 from soilbin.engine import Material, Simulation
-from soilbin.engine.materials import material_table, mix_table
 from soilbin.engine.mesh import distances_to_mesh, make_mesh
 from soilbin.engine.scene import remove_bodies
 from soilbin.engine.state import ACTIVE
@@ -150,9 +149,7 @@ def prepare_pass(scene, base, model, vertices, triangles, speed):
     # materials: soil (model), walls, tool
     mats = [soil_model_material(base, model), wall_material(base.walls, base.particles.density),
             wall_material(base.tool_material, base.particles.density)]
-    table = material_table(mats)
-    scene.materials = table
-    scene.mix = mix_table(table)
+    scene.set_materials(mats)
     scene.mesh = make_mesh(vertices, triangles, material=2, origin=origin,
                            velocity=(speed, 0.0, 0.0))
     d = distances_to_mesh(scene.mesh, scene.spheres.pos)

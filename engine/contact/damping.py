@@ -1,4 +1,4 @@
-"""Contact dashpots: viscous damping in parallel with the springs of either contact law.
+"""Damping slot: ``dashpot``, viscous damping in parallel with the springs of either law.
 
 A model extension (not in the paper's Yade setup): a rate-dependent soil response. A contact
 of critical damping ratio ``beta`` and effective mass ``m`` [kg] (the two bodies' reduced
@@ -25,7 +25,8 @@ import math
 
 from numba import njit
 
-from .vec import JIT, dot, scale, sub
+from ..jit import JIT
+from ..vec import dot, scale, sub
 
 
 @njit(**JIT)

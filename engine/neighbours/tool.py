@@ -1,4 +1,4 @@
-"""Sphere-tool contacts: the tool's own Verlet list, its forces, and the force on the tool.
+"""Sphere-tool list: the tool's own Verlet list of (sphere, triangle) candidates.
 
 The tool (a translating :class:`~.mesh.Mesh`) has a list of (sphere, triangle) candidates of
 its own, so that its motion never forces a rebuild of the sphere-pair lists. Triangles are
@@ -7,31 +7,17 @@ binned in the cell grid of the last sphere rebuild, with their bounding box grow
 were binned); each sphere then tests the triangles of its cell. The list is rebuilt after every
 sphere rebuild and whenever ``|tool displacement| + (largest sphere displacement since the
 list was built) > tool_skin/2``.
-
-The law and stiffness follow Yade's facets: the tool is body 1 with reference radius 2R.
 """
 import math
 
 from numba import njit, prange
 
-from .forces import contact_law, end_contact, history_energy, open_contact
-from .frictional import frame_motion
-from .mesh import owns_contact, triangle_closest
-from .neighbours import cell_range, history_lost, prefix_sum, restore_history, save_history
-from .state import (
-    ACTIVE,
-    BIN_OVERFLOW,
-    C_NEED_TOOL_REBUILD,
-    C_REQUIRED,
-    C_TOOL_REBUILDS,
-    E_ERASED,
-    O_FORCE,
-    O_TORQUE_A,
-    O_TORQUE_B,
-    OK,
-    TOOL_OVERFLOW,
-)
-from .vec import JIT, add, cross, dot, load3, scale, sub
+from ..jit import JIT
+from ..mesh import triangle_closest
+from ..state import BIN_OVERFLOW, C_NEED_TOOL_REBUILD, C_REQUIRED, C_TOOL_REBUILDS, OK, TOOL_OVERFLOW
+from ..vec import dot, sub
+from .cells import cell_range, prefix_sum
+from .history import history_lost, restore_history, save_history
 
 
 @njit(**JIT)
@@ -143,80 +129,3 @@ def rebuild_tool_list(spheres, mesh, tool_contacts, hbuf, work, bins, settings, 
     counters[C_TOOL_REBUILDS] += 1
     counters[C_NEED_TOOL_REBUILD] = 0
     return OK
-
-
-@njit(parallel=True, **JIT)
-def sphere_tool_forces(bodies, spheres, mats, mix, mesh, tool_contacts, settings, lost):
-    """Forces of every sphere-triangle slot; ``out`` holds the force and torque on the sphere
-    and the torque on the tool about its origin; ``lost`` as in
-    :func:`~.forces.sphere_pair_forces`. Returns bonds broken."""
-    pos, rad, vel, mat, owner = spheres.pos, spheres.radius, spheres.vel, spheres.material, spheres.body
-    angvel = bodies.angvel
-    flags, hist, out = tool_contacts.flags, tool_contacts.hist, tool_contacts.out
-    sa, sb = tool_contacts.a, tool_contacts.b
-    origin = (mesh.origin[0], mesh.origin[1], mesh.origin[2])
-    v_tool = (mesh.velocity[0], mesh.velocity[1], mesh.velocity[2])
-    m_tool = mesh.material[0]
-    broken = 0
-    for k in prange(tool_contacts.n[0]):
-        s = sa[k]
-        t = sb[k]
-        xs = load3(pos, s)
-        p = sub(xs, origin)
-        closest, region = triangle_closest(mesh, t, p)
-        d = sub(p, closest)
-        dist = math.sqrt(dot(d, d))
-        r = rad[s]
-        fresh = (flags[k] & ACTIVE) == 0
-        if fresh and dist > r:  # most candidates: no contact, and no owner to look for
-            flags[k] = 0
-            continue
-        if dist == 0.0 or (settings.per_triangle == 0 and not owns_contact(mesh, t, region, p)):
-            if fresh:
-                flags[k] = 0
-            else:  # handed over to another triangle, which starts without history
-                lost[k, E_ERASED] += history_energy(mats, mix, m_tool, 2.0 * r, mat[s], r, hist,
-                                                    flags, k, settings.always_moment)
-                end_contact(hist, flags, out, k, lost, k)
-            continue
-        if fresh:
-            open_contact(hist, flags, k)
-        un = r - dist
-        n = scale(1.0 / dist, d)  # from the tool to the sphere
-        ws = load3(angvel, owner[s])
-        arm = r - 0.5 * un
-        c_point = sub(xs, scale(arm, n))
-        v_rel = sub(sub(load3(vel, s), cross(ws, scale(arm, n))), v_tool)
-        shear_inc = scale(settings.dt, sub(v_rel, scale(dot(n, v_rel), n)))
-        orth, twist = frame_motion(hist, k, fresh, n, ws, settings.dt)
-        keep, f_tool, m, b = contact_law(mats, mix, m_tool, 2.0 * r, mat[s], r, hist, flags, k,
-                                         fresh, un, n, shear_inc, orth, twist, ws, v_rel,
-                                         bodies.mass[owner[s]], settings, lost)
-        broken += b
-        if not keep:
-            end_contact(hist, flags, out, k, lost, k)
-            continue
-        for c in range(3):
-            out[k, O_FORCE + c] = -f_tool[c]
-        ts = add(scale(arm, cross(n, f_tool)), m)
-        tt = sub(cross(sub(c_point, origin), f_tool), m)
-        for c in range(3):
-            out[k, O_TORQUE_A + c] = ts[c]
-            out[k, O_TORQUE_B + c] = tt[c]
-    return broken
-
-
-@njit(**JIT)
-def sum_tool_load(mesh, tool_contacts, dt):
-    """Force and torque (about the origin) on the tool, summed in slot order; returns the work
-    [J] the tool does on the soil in this step, ``-dt F . v``."""
-    for c in range(3):
-        mesh.force[c] = 0.0
-        mesh.torque[c] = 0.0
-    for k in range(tool_contacts.n[0]):
-        if tool_contacts.flags[k] & ACTIVE:
-            for c in range(3):
-                mesh.force[c] -= tool_contacts.out[k, O_FORCE + c]
-                mesh.torque[c] += tool_contacts.out[k, O_TORQUE_B + c]
-    return -dt * (mesh.force[0] * mesh.velocity[0] + mesh.force[1] * mesh.velocity[1]
-                  + mesh.force[2] * mesh.velocity[2])

@@ -6,8 +6,8 @@ workspace) and is deterministic. Member spheres stay contiguous in their body's 
 """
 from numba import njit, prange
 
-from .state import RADIX
-from .vec import JIT
+from ..state import RADIX
+from ..jit import JIT
 
 MORTON_BITS = 21  # bits per axis: 3 x 21 = 63 bits
 

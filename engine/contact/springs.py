@@ -1,0 +1,59 @@
+"""A contact's linear springs: their caps and what they hold (Yade's energy definitions).
+
+A spring of stiffness ``k`` holding a force or moment ``F`` stores ``F^2 / (2 k)`` [J]; capped
+at ``|F| <= L``, it dissipates ``L (|F_trial| - L) / k`` (the capped force times the slip). The
+shear spring's force and the bending and twisting moments are in the contact's history row.
+"""
+import math
+
+from numba import njit
+
+from ..jit import JIT
+from ..state import H_ROLL, H_SHEAR, H_TWIST
+from ..vec import dot, scale
+
+
+@njit(**JIT)
+def spring_energy(f2, k):
+    """Energy [J] of a linear spring of stiffness ``k`` [N/m or N m/rad] holding a force or
+    moment of squared magnitude ``f2`` (0 when ``k`` is 0)."""
+    return 0.5 * f2 / k if k > 0.0 else 0.0
+
+
+@njit(**JIT)
+def _vector(hist, k, c):
+    return (hist[k, c], hist[k, c + 1], hist[k, c + 2])
+
+
+@njit(**JIT)
+def stored_shear_energy(hist, k, ks):
+    """Energy [J] of contact ``k``'s shear spring of stiffness ``ks`` [N/m]."""
+    fs = _vector(hist, k, H_SHEAR)
+    return spring_energy(dot(fs, fs), ks)
+
+
+@njit(**JIT)
+def stored_moment_energy(hist, k, kr, ktw):
+    """Energy [J] of contact ``k``'s bending and twisting springs [N m/rad]."""
+    bend = _vector(hist, k, H_ROLL)
+    tw = _vector(hist, k, H_TWIST)
+    return spring_energy(dot(bend, bend), kr) + spring_energy(dot(tw, tw), ktw)
+
+
+@njit(**JIT)
+def stored_energy(hist, k, ks, kr, ktw, with_moments):
+    """Stored shear energy plus, ``with_moments``, the stored moment energy [J]."""
+    e = stored_shear_energy(hist, k, ks)
+    if with_moments:
+        e += stored_moment_energy(hist, k, kr, ktw)
+    return e
+
+
+@njit(**JIT)
+def capped(v, limit, k):
+    """``(v, slip)``: ``v`` scaled down to magnitude ``limit`` if longer, and the energy [J] the
+    slip of a spring of stiffness ``k`` dissipates (0 if not)."""
+    m = math.sqrt(dot(v, v))
+    if m > limit:
+        return scale(limit / m, v), limit * (m - limit) / k
+    return v, 0.0
