@@ -98,6 +98,25 @@ def empty_mesh():
                 impulse=np.zeros(6), ref=np.zeros(4))
 
 
+@njit(inline="always", **JIT)
+def _vertex_or_edge(p, a, e, f, v, d_a, o_a, vertex, edge):
+    """Ericson's test of the point ``p`` against vertex ``v = a + e`` of a triangle and its
+    edge ``(a, v)``; ``f`` is the triangle's other edge from ``a``, ``d_a``, ``o_a`` the dot
+    products of ``e`` and ``f`` with ``p - a``. Returns ``(region, point, w, d_v, o_v)``:
+    the region (-1 when the point lies in neither), the closest point, the edge's barycentric
+    weight and the dot products of ``e`` and ``f`` with ``p - v``."""
+    vp = sub(p, v)
+    d_v = dot(e, vp)
+    o_v = dot(f, vp)
+    w = d_a * o_v - d_v * o_a
+    if d_v >= 0.0 and o_v <= d_v:
+        return vertex, v, w, d_v, o_v
+    if w <= 0.0 and d_a >= 0.0 and d_v <= 0.0:
+        s = d_a / (d_a - d_v)
+        return edge, (a[0] + s * e[0], a[1] + s * e[1], a[2] + s * e[2]), w, d_v, o_v
+    return -1, v, w, d_v, o_v
+
+
 @njit(**JIT)
 def closest_on_triangle(p, a, b, c):
     """Closest point of triangle (a, b, c) to ``p`` and its region (FACE, EDGE_*, VERTEX_*)."""
@@ -108,24 +127,12 @@ def closest_on_triangle(p, a, b, c):
     d2 = dot(ac, ap)
     if d1 <= 0.0 and d2 <= 0.0:
         return a, VERTEX_A
-    bp = sub(p, b)
-    d3 = dot(ab, bp)
-    d4 = dot(ac, bp)
-    if d3 >= 0.0 and d4 <= d3:
-        return b, VERTEX_B
-    vc = d1 * d4 - d3 * d2
-    if vc <= 0.0 and d1 >= 0.0 and d3 <= 0.0:
-        s = d1 / (d1 - d3)
-        return (a[0] + s * ab[0], a[1] + s * ab[1], a[2] + s * ab[2]), EDGE_AB
-    cp = sub(p, c)
-    d5 = dot(ab, cp)
-    d6 = dot(ac, cp)
-    if d6 >= 0.0 and d5 <= d6:
-        return c, VERTEX_C
-    vb = d5 * d2 - d1 * d6
-    if vb <= 0.0 and d2 >= 0.0 and d6 <= 0.0:
-        s = d2 / (d2 - d6)
-        return (a[0] + s * ac[0], a[1] + s * ac[1], a[2] + s * ac[2]), EDGE_CA
+    region, point, vc, d3, d4 = _vertex_or_edge(p, a, ab, ac, b, d1, d2, VERTEX_B, EDGE_AB)
+    if region >= 0:
+        return point, region
+    region, point, vb, d6, d5 = _vertex_or_edge(p, a, ac, ab, c, d2, d1, VERTEX_C, EDGE_CA)
+    if region >= 0:
+        return point, region
     va = d3 * d6 - d5 * d4
     if va <= 0.0 and (d4 - d3) >= 0.0 and (d5 - d6) >= 0.0:
         s = (d4 - d3) / ((d4 - d3) + (d5 - d6))

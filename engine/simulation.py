@@ -39,10 +39,10 @@ from .state import (
 
 # the parallel loops are cut into chunks that the threads take as they finish. Numba's default
 # gives each thread one equal share of the iterations, and the thread with the denser half of
-# the bed (13 % more contacts in one half of the paper's bed), or the one the host slows down,
-# then keeps the others waiting. Chunks of 1024 gave 3-11 % per step (median of interleaved
-# rounds, five comparisons on 60,000 spheres) under TBB; under OpenMP's layer, which deals
-# the chunks out up front, no difference (hence the dependency on tbb).
+# the bed (a tool pass leaves more contacts in one half than in the other), or the one the host
+# slows down, then keeps the others waiting. Chunks are faster under TBB, which hands them out
+# as threads finish; under OpenMP's layer, which deals them out up front, they change nothing
+# (hence the dependency on tbb).
 # A chunk is at most MAX_CHUNK iterations and at least CHUNKS_PER_THREAD chunks of bodies go
 # to each thread. Results do not depend on the chunks: every write in a parallel loop has one
 # owner

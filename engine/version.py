@@ -41,5 +41,5 @@ def code_digest(folder=_HERE):
     return h.hexdigest()
 
 
-CODE_DIGEST = code_digest()  # once per process: parsing the modules takes about 0.2 s
+CODE_DIGEST = code_digest()  # once per process: the modules are parsed
 ENGINE_VERSION = f"{RELEASE}+{CODE_DIGEST[:12]}"

@@ -1,6 +1,4 @@
-"""The contact model: geometry gives one contact frame, sub-model slots give its loads.
-
-``geometry`` (sphere-sphere, sphere-plane, sphere-triangle), the slots ``normal``,
-``tangential``, ``rolling``, ``twisting``, ``damping`` and ``cohesion``, the ``registry`` of
-their models with Yade's combination rules, one ``kernel`` per contact and the three ``passes``.
+"""The contact model: geometry gives a contact's frame, the sub-model slots (normal, tangential,
+rolling, twisting, damping, cohesion) its loads; a registry maps the slots' model names to
+integer ids with Yade's combination rules, one kernel applies them in the three force passes.
 """

@@ -10,7 +10,8 @@ from numba import njit
 
 from ..jit import JIT
 from ..state import H_ROLL, H_SHEAR, H_TWIST
-from ..vec import dot, scale
+from ..vec import dot, scale, sub
+from .geometry import rotate_shear
 
 
 @njit(**JIT)
@@ -57,3 +58,26 @@ def capped(v, limit, k):
     if m > limit:
         return scale(limit / m, v), limit * (m - limit) / k
     return v, 0.0
+
+
+@njit(**JIT)
+def moment_stiffness(mats, ma, ra, mb, rb, ks, alpha, eta_column):
+    """``(k, lever)`` of a moment spring: stiffness ``alpha ks Ra Rb`` [N m/rad] and the lever
+    arm of its cap ``min(eta_a Ra, eta_b Rb)`` [m] (< 0: no cap), ``eta`` the material-table
+    column ``eta_column``."""
+    return ra * rb * ks * alpha, min(mats[ma, eta_column] * ra, mats[mb, eta_column] * rb)
+
+
+@njit(inline="always", **JIT)
+def moment_step(hist, k, column, orth, twist, increment, lever, f_normal, stiffness):
+    """Contact ``k``'s moment in history columns ``column .. column+2`` carried into the new
+    frame, minus ``increment`` (3,) [N m], capped at ``lever |f_normal|`` when ``lever >= 0``
+    and stored. Returns the moment [N m] and the energy [J] its cap dissipates."""
+    old = (hist[k, column], hist[k, column + 1], hist[k, column + 2])
+    m = sub(rotate_shear(old, orth, twist), increment)
+    slip = 0.0
+    if lever >= 0.0:
+        m, slip = capped(m, lever * abs(f_normal), stiffness)
+    for c in range(3):
+        hist[k, column + c] = m[c]
+    return m, slip

@@ -10,28 +10,21 @@ from numba import njit
 from ..jit import JIT
 from ..materials import ETA_TWIST
 from ..state import H_TWIST
-from ..vec import dot, scale, sub
-from .geometry import rotate_shear
+from ..vec import dot, scale
 from .registry import P_ALPHA_KTW
-from .springs import capped
+from .springs import moment_step, moment_stiffness
 
 
 @njit(**JIT)
 def twisting_spring(mats, models, ma, ra, mb, rb, ks):
     """``(ktw, max_twist)``: the stiffness [N m/rad] and the cap's lever arm [m] (< 0: none)."""
-    ktw = ra * rb * ks * models.param[ma, mb, P_ALPHA_KTW]
-    return ktw, min(mats[ma, ETA_TWIST] * ra, mats[mb, ETA_TWIST] * rb)
+    return moment_stiffness(mats, ma, ra, mb, rb, ks, models.param[ma, mb, P_ALPHA_KTW],
+                            ETA_TWIST)
 
 
 @njit(inline="always", **JIT)
 def twisting_moment(hist, k, n, dw, orth, twist, ktw, max_twist, f_normal, dt):
     """Contact ``k``'s new twisting moment [N m] (stored in its history) and the energy [J]
     its cap dissipates."""
-    old = (hist[k, H_TWIST], hist[k, H_TWIST + 1], hist[k, H_TWIST + 2])
-    tw = sub(rotate_shear(old, orth, twist), scale(ktw * dt * dot(n, dw), n))
-    slip = 0.0
-    if max_twist >= 0.0:
-        tw, slip = capped(tw, max_twist * abs(f_normal), ktw)
-    for c in range(3):
-        hist[k, H_TWIST + c] = tw[c]
-    return tw, slip
+    return moment_step(hist, k, H_TWIST, orth, twist, scale(ktw * dt * dot(n, dw), n), max_twist,
+                       f_normal, ktw)

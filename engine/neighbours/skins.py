@@ -15,7 +15,7 @@ from ..state import DYNAMIC
 # each of them searches a full stencil of its own, 27 to 64 cells against the bulk's 14 with
 # the default skins, where cells sized for the widest reach would make every sphere test about
 # twice as many candidates. Above this share of all spheres (a conservative bound, not tuned;
-# the paper's pass has about 0.2 %) the cells are sized for the widest reach instead
+# a tool pass has far fewer) the cells are sized for the widest reach instead
 WIDE_SHARE = 0.05
 
 

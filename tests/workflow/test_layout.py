@@ -86,6 +86,9 @@ def test_no_import_cycle():
 
 
 def test_every_sub_package_opens_with_a_docstring_of_its_job():
-    for init in sorted((ROOT / "workflow").glob("*/__init__.py")):
+    inits = sorted((ROOT / "workflow").glob("*/__init__.py")) + sorted(
+        (ROOT / "engine").glob("*/__init__.py"))
+    assert len(inits) >= 9, inits
+    for init in inits:
         doc = ast.get_docstring(ast.parse(init.read_text()))
         assert doc and 1 <= len(doc.splitlines()) <= 4, init

@@ -161,10 +161,9 @@ def _reason(exc) -> str:
 
 
 # From this bed size on, one run at a time on all cores beats one run per core: two runs'
-# contact lists no longer fit the shared cache together. Measured on 2 cores, settled beds
-# under the cohesive law (benchmarks/engine_throughput.py beds): 20,000 clumps 6.1 ms per step
-# on 2 threads against 13.1-13.8 ms for each of two 1-thread runs at once; 10,000 clumps 3.05
-# against 5.4-5.5 ms, where one run per core still wins.
+# contact lists no longer fit the shared cache together (benchmarks/engine_throughput.py beds
+# under the cohesive law, timed both ways on 2 cores: the paper's 20,000 clumps on the far side
+# of the crossover, 10,000 on the near side).
 SHARED_CACHE_CLUMPS = 15_000
 
 
