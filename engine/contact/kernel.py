@@ -75,7 +75,7 @@ def end_contact(hist, flags, out, out_k, lost, k):
     lost[k, E_FRICTION] += hist[k, H_DISSIPATED]
 
 
-@njit(**JIT)
+@njit(inline="always", **JIT)
 def has_dashpots(models, ma, mb):
     """Whether contacts between materials ``ma`` and ``mb`` have dashpots."""
     return models.choice[ma, mb, S_DAMPING] == DASHPOT
@@ -94,16 +94,26 @@ def reduced_mass(bodies, ba, bb):
     return ma if da else (mb if db else 0.0)
 
 
-@njit(**JIT)
-def moment_springs(mats, models, ma, ra, mb, rb, ks):
-    """``(kr, max_roll, ktw, max_twist)`` of the pair's rolling and twisting slots (zero
-    stiffness and no cap where a slot is ``none``)."""
+@njit(inline="always", **JIT)
+def moment_springs(mats, models, ma, ra, mb, rb, ks, rolling, twisting):
+    """``(kr, max_roll, ktw, max_twist)`` of the pair's rolling and twisting models (ids;
+    zero stiffness and no cap where a slot is ``none``)."""
     kr, max_roll, ktw, max_twist = 0.0, -1.0, 0.0, -1.0
-    if models.choice[ma, mb, S_ROLLING] != NONE:
+    if rolling != NONE:
         kr, max_roll = bending_spring(mats, models, ma, ra, mb, rb, ks)
-    if models.choice[ma, mb, S_TWISTING] != NONE:
+    if twisting != NONE:
         ktw, max_twist = twisting_spring(mats, models, ma, ra, mb, rb, ks)
     return kr, max_roll, ktw, max_twist
+
+
+@njit(inline="always", **JIT)
+def pair_choice(models, ma, mb):
+    """The model ids of the pair's slots and its flags, read once per contact:
+    ``(tangential, rolling, twisting, damping, cohesion, fragile)`` (the normal slot has one
+    model)."""
+    c = models.choice
+    return (c[ma, mb, S_TANGENTIAL], c[ma, mb, S_ROLLING], c[ma, mb, S_TWISTING],
+            c[ma, mb, S_DAMPING], c[ma, mb, S_COHESION], c[ma, mb, C_FRAGILE])
 
 
 @njit(inline="always", **JIT)
@@ -120,7 +130,7 @@ def _spring_force(fn, fs, n):
     return (-fn * n[0] - fs[0], -fn * n[1] - fs[1], -fn * n[2] - fs[2])
 
 
-@njit(**JIT)
+@njit(inline="always", **JIT)
 def _frictional_shear(hist, k, fresh, kn, ks, tan_phi, un, n, shear_inc, orth, twist):
     """The shear of a pair whose slots are ``normal=hooke, tangential=coulomb`` and nothing
     else (Yade's Cundall-Strack law, most contacts of a campaign): a path without the moment
@@ -133,18 +143,20 @@ def _frictional_shear(hist, k, fresh, kn, ks, tan_phi, un, n, shear_inc, orth, t
 
 
 @njit(inline="always", **JIT)
-def _composed(mats, models, ma, ra, mb, rb, hist, flags, k, fresh, kn, ks, tan_phi, un, n,
+def _composed(mats, models, ma, ra, mb, rb, ids, hist, flags, k, fresh, kn, ks, tan_phi, un, n,
               shear_inc, orth, twist, dw, settings, lost):
     """Any other pair: the slots in turn (normal and cohesion in tension, tangential and a
-    bond breaking in shear, rolling, twisting). Returns ``(keep, f, m, broken)``."""
-    choice = models.choice
-    kr, max_roll, ktw, max_twist = moment_springs(mats, models, ma, ra, mb, rb, ks)
-    moments = choice[ma, mb, S_ROLLING] != NONE or choice[ma, mb, S_TWISTING] != NONE
+    bond breaking in shear, rolling, twisting); ``ids`` from :func:`pair_choice`. Returns
+    ``(keep, f, m, broken)``."""
+    tangential, rolling, twisting, _, cohesion, fragile_pair = ids
+    kr, max_roll, ktw, max_twist = moment_springs(mats, models, ma, ra, mb, rb, ks, rolling,
+                                                  twisting)
+    moments = rolling != NONE or twisting != NONE
     always_moment = settings.always_moment
     bonded = (flags[k] & BONDED) != 0
     # normal, and cohesion in tension
-    if choice[ma, mb, S_COHESION] == BOND:
-        fragile = (not bonded) or choice[ma, mb, C_FRAGILE] != 0
+    if cohesion == BOND:
+        fragile = (not bonded) or fragile_pair != 0
         keep, fn, broken = tension(hist, k, un, kn, ks, kr, ktw, bonded, fragile, moments,
                                    always_moment, settings.unp_max, lost)
         if not keep:
@@ -158,7 +170,7 @@ def _composed(mats, models, ma, ra, mb, rb, hist, flags, k, fresh, kn, ks, tan_p
         fn = hooke_force(kn, un, 0.0)
     # tangential
     fs = trial_shear(hist, k, fresh, orth, twist, ks, shear_inc)
-    if choice[ma, mb, S_TANGENTIAL] == COULOMB:
+    if tangential == COULOMB:
         fs, slip = coulomb(fs, fn, tan_phi, ks)
         f_normal = fn
     else:
@@ -173,11 +185,11 @@ def _composed(mats, models, ma, ra, mb, rb, hist, flags, k, fresh, kn, ks, tan_p
     m = ZERO
     if moments and (bonded or always_moment):
         bend, tw = ZERO, ZERO
-        if choice[ma, mb, S_ROLLING] != NONE:
+        if rolling != NONE:
             bend, slip_bend = bending_moment(hist, k, n, dw, orth, twist, kr, max_roll, f_normal,
                                              settings.dt)
             slip += slip_bend
-        if choice[ma, mb, S_TWISTING] != NONE:
+        if twisting != NONE:
             tw, slip_twist = twisting_moment(hist, k, n, dw, orth, twist, ktw, max_twist,
                                              f_normal, settings.dt)
             slip += slip_twist
@@ -197,11 +209,11 @@ def contact_law(mats, models, ma, ra, mb, rb, hist, flags, k, fresh, un, n, shea
     Returns ``(keep, f, m, broken)``: survival, force on body a [N], moment ``m`` [N m]
     (a receives ``-m``, b ``+m``), bonds broken (0 or 1).
     """
-    choice = models.choice
+    ids = pair_choice(models, ma, mb)
+    tangential, rolling, twisting, damping, cohesion, _ = ids
     kn, ks = contact_stiffness(mats, ma, ra, mb, rb)
     tan_phi = models.param[ma, mb, P_TAN_PHI]
-    if (choice[ma, mb, S_TANGENTIAL] == COULOMB and choice[ma, mb, S_COHESION] == NONE
-            and choice[ma, mb, S_ROLLING] == NONE and choice[ma, mb, S_TWISTING] == NONE):
+    if tangential == COULOMB and cohesion == NONE and rolling == NONE and twisting == NONE:
         if un < 0.0:
             lost[k, E_ERASED] += stored_shear_energy(hist, k, ks)
             return False, ZERO, ZERO, 0
@@ -212,11 +224,11 @@ def contact_law(mats, models, ma, ra, mb, rb, hist, flags, k, fresh, un, n, shea
         m = ZERO
         broken = 0
     else:
-        keep, f, m, broken = _composed(mats, models, ma, ra, mb, rb, hist, flags, k, fresh, kn,
-                                       ks, tan_phi, un, n, shear_inc, orth, twist, dw, settings,
-                                       lost)
+        keep, f, m, broken = _composed(mats, models, ma, ra, mb, rb, ids, hist, flags, k, fresh,
+                                       kn, ks, tan_phi, un, n, shear_inc, orth, twist, dw,
+                                       settings, lost)
     # damping
-    if keep and choice[ma, mb, S_DAMPING] == DASHPOT:
+    if keep and damping == DASHPOT:
         cn, cs = dashpot_coefficients(models.param[ma, mb, P_DAMPING_RATIO], m_eff, kn, ks)
         f, fn_visc, dissipated = add_dashpots(f, n, v_contact, cn, cs, hist[k, H_ADHESION_S],
                                               tan_phi, (flags[k] & BONDED) != 0, settings.dt)
@@ -254,9 +266,9 @@ def history_energy(mats, models, ma, ra, mb, rb, hist, flags, k, always_moment):
     """Energy [J] of contact ``k``'s shear spring and, where the moments act, its bending and
     twisting springs, as its history holds them."""
     _, ks = contact_stiffness(mats, ma, ra, mb, rb)
-    kr, _, ktw, _ = moment_springs(mats, models, ma, ra, mb, rb, ks)
-    moments = (models.choice[ma, mb, S_ROLLING] != NONE
-               or models.choice[ma, mb, S_TWISTING] != NONE)
+    _, rolling, twisting, _, _, _ = pair_choice(models, ma, mb)
+    kr, _, ktw, _ = moment_springs(mats, models, ma, ra, mb, rb, ks, rolling, twisting)
+    moments = rolling != NONE or twisting != NONE
     return stored_energy(hist, k, ks, kr, ktw,
                          moments and ((flags[k] & BONDED) != 0 or always_moment))
 

@@ -16,7 +16,7 @@ from .registry import P_ALPHA_KR
 from .springs import moment_step, moment_stiffness
 
 
-@njit(**JIT)
+@njit(inline="always", **JIT)
 def bending_spring(mats, models, ma, ra, mb, rb, ks):
     """``(kr, max_roll)``: the stiffness [N m/rad] and the cap's lever arm [m] (< 0: none)."""
     return moment_stiffness(mats, ma, ra, mb, rb, ks, models.param[ma, mb, P_ALPHA_KR], ETA_ROLL)

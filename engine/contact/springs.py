@@ -60,7 +60,7 @@ def capped(v, limit, k):
     return v, 0.0
 
 
-@njit(**JIT)
+@njit(inline="always", **JIT)
 def moment_stiffness(mats, ma, ra, mb, rb, ks, alpha, eta_column):
     """``(k, lever)`` of a moment spring: stiffness ``alpha ks Ra Rb`` [N m/rad] and the lever
     arm of its cap ``min(eta_a Ra, eta_b Rb)`` [m] (< 0: no cap), ``eta`` the material-table
