@@ -50,6 +50,19 @@ def run(path, command, side, metric):
     return rows[-1]
 
 
+def revision(tree):
+    """The git revision of ``tree`` (with ``+dirty`` when it has uncommitted changes), or None."""
+    try:
+        head = subprocess.run(["git", "-C", str(tree), "rev-parse", "--short", "HEAD"],
+                              capture_output=True, text=True, check=True).stdout.strip()
+        dirty = subprocess.run(["git", "-C", str(tree), "status", "--porcelain", "--",
+                                "engine", "workflow"], capture_output=True, text=True,
+                               check=True).stdout.strip()
+    except (OSError, subprocess.CalledProcessError):
+        return None
+    return head + ("+dirty" if dirty else "")
+
+
 def record(line):
     print(json.dumps(line), flush=True)
     RESULTS.parent.mkdir(parents=True, exist_ok=True)
@@ -67,7 +80,8 @@ def main(argv=None):
     p.add_argument("command", nargs="+", help="the benchmark script and its arguments")
     args = p.parse_args(argv)
     common = dict(event="ab", label=args.label, command=args.command, a=str(args.a),
-                  b=str(args.b), host=platform.node(), cpus=os.cpu_count(),
+                  b=str(args.b), a_revision=revision(args.a), b_revision=revision(args.b),
+                  host=platform.node(), cpus=os.cpu_count(),
                   date=datetime.datetime.now().isoformat(timespec="seconds"))
     values = {"a": [], "b": []}
     with tempfile.TemporaryDirectory(prefix="soilbin-ab-") as work:
