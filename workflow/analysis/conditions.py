@@ -11,6 +11,8 @@ import numpy as np
 import pandas as pd
 
 from .analytic import DRY_SAND, WET_SAND, predict_draught
+from .measured import KEY_DECIMALS
+from .relerror import check_depths, measured_conditions, measured_only
 from ..scenario.tool_pass import tool_geometry, tool_width
 
 CONDITION_COLUMNS = ("tool", "model", "width_m", "speed_m_s", "moisture_pct", "depth_m")
@@ -66,14 +68,25 @@ def analytic_from_conditions(conditions: pd.DataFrame, exp) -> pd.DataFrame:
 
 def diagnosis_input(simulated: pd.DataFrame, measured) -> pd.DataFrame:
     """The conditions found in both ``simulated`` (a table of this module) and ``measured``
-    (a :class:`MeasuredData` with models), in the columns :func:`.diagnose.diagnose` takes."""
-    m = measured.data.assign(speed_key=measured.data.speed_m_s.round(6))
-    s = simulated.assign(speed_key=simulated.speed_m_s.round(6))
-    joined = s.merge(m[["tool", "model", "speed_key", "draught_mean_N", "draught_std_N", "n"]],
-                     on=["tool", "model", "speed_key"], suffixes=("", "_measured"))
+    (a :class:`MeasuredData` with models), in the columns :func:`.diagnose.diagnose` takes.
+    The rules are the relative-error table's: one measured row per tool, model and speed,
+    measured at the simulated depth (ValueError naming the file and rows otherwise); the
+    measured conditions without a simulation are :func:`measured_without_simulation`."""
+    meas = measured_conditions(measured)
+    check_depths(simulated, meas, measured.path)
+    s = simulated.assign(speed_key=simulated.speed_m_s.round(KEY_DECIMALS))
+    joined = s.merge(meas.rename(columns={"speed_m_s": "speed_key"}),
+                     on=["tool", "model", "speed_key"])
     return pd.DataFrame(dict(
         tool=joined.tool, model=joined.model, width_m=joined.width_m,
         speed_m_s=joined.speed_m_s, moisture_pct=joined.moisture_pct,
         simulated_N=joined.draught_mean_N, simulated_se_N=joined.draught_se_N.fillna(0.0),
-        measured_N=joined.draught_mean_N_measured, measured_std_N=joined.draught_std_N_measured,
-        measured_n=joined.n))
+        measured_N=joined.measured_N, measured_std_N=joined.measured_std_N,
+        measured_n=joined.measured_n))
+
+
+def measured_without_simulation(simulated: pd.DataFrame, measured) -> pd.DataFrame:
+    """The measured conditions (rows of :func:`.relerror.measured_conditions`) that
+    ``simulated`` lacks: they take no part in a comparison, and the verbs list them."""
+    return measured_only(simulated.assign(speed_m_s=simulated.speed_m_s.round(KEY_DECIMALS)),
+                         measured_conditions(measured))

@@ -133,6 +133,14 @@ def load_measured(path, tools=None, moisture_to_model=None) -> MeasuredData:
         text = path.read_text(encoding="utf-8-sig")  # a spreadsheet's BOM is not a header
     except FileNotFoundError:
         raise MeasuredDataError(f"{path}: file not found") from None
+    except UnicodeDecodeError as e:
+        raise MeasuredDataError(f"{path}: not UTF-8 text (byte {e.object[e.start]:#04x} at "
+                                f"offset {e.start}); allowed: a CSV text file in UTF-8 (a "
+                                f"spreadsheet saved as 'CSV UTF-8', not as a workbook)") from None
+    if "\0" in text:
+        line = text.count("\n", 0, text.index("\0")) + 1
+        raise MeasuredDataError(f"{path}: line {line}: a NUL byte: a binary file, not text; "
+                                f"allowed: a CSV text file in UTF-8")
     lines = text.splitlines(keepends=True)
     skip = 0
     metadata = {}

@@ -29,6 +29,7 @@ from ..campaign.storage import write_atomic, write_text_atomic
 
 SIMULATED_REQUIRED = ("tool", "model", "speed_m_s", "draught_mean_N")
 KEYS = ("tool", "model", "speed_m_s")
+DEPTH_TOLERANCE_M = 1e-3  # a measured depth within 1 mm of the simulated one is the same
 CAPTION = ("Relative error of the draught force [%]. Speed columns: signed per-condition error "
            "100 (S - M)/M (negative: the simulation underestimates). RE column and summary: "
            "unsigned relative error of eq. (1), RE = 100/n sum |S - M|/M over the n conditions "
@@ -99,6 +100,8 @@ def _simulated(df, label):
                          f"and draught_mean_N must be finite numbers, the speed > 0 (got "
                          f"{df.loc[bad.index, ['speed_m_s', 'draught_mean_N']].values.tolist()})")
     out["speed_m_s"] = out.speed_m_s.round(KEY_DECIMALS)
+    if "depth_m" in df.columns:
+        out["depth_m"] = pd.to_numeric(df["depth_m"], errors="coerce").astype(float)
     dup = out[out.duplicated(list(KEYS), keep=False)]
     if len(dup):
         raise ValueError(f"{label} simulated conditions: rows {dup.index.tolist()} repeat a "
@@ -106,7 +109,10 @@ def _simulated(df, label):
     return out
 
 
-def _measured(measured: MeasuredData):
+def measured_conditions(measured: MeasuredData) -> pd.DataFrame:
+    """The measured conditions keyed for the comparison (``KEYS``), with ``measured_N``,
+    ``measured_std_N``, ``measured_n``, ``measured_depth_m`` and ``measured_row``; raises
+    ValueError when two rows are one condition (they differ in depth or moisture only)."""
     d = measured.data
     if d["model"].isna().any():
         raise ValueError(f"{measured.path}: rows {d.loc[d.model.isna(), 'row'].tolist()} have no "
@@ -114,7 +120,8 @@ def _measured(measured: MeasuredData):
     out = pd.DataFrame({"tool": d.tool, "model": d.model,
                         "speed_m_s": d.speed_m_s.round(KEY_DECIMALS),
                         "measured_N": d.draught_mean_N, "measured_std_N": d.draught_std_N,
-                        "measured_n": d.n, "measured_row": d.row})
+                        "measured_n": d.n, "measured_depth_m": d.depth_m,
+                        "measured_row": d.row})
     dup = out[out.duplicated(list(KEYS), keep=False)]
     if len(dup):
         raise ValueError(f"{measured.path}: rows {dup.measured_row.tolist()} are one condition "
@@ -122,6 +129,28 @@ def _measured(measured: MeasuredData):
                          f"or moisture); allowed: one row per tool, model and speed (select a "
                          f"depth first)")
     return out
+
+
+def check_depths(simulated: pd.DataFrame, meas: pd.DataFrame, path) -> None:
+    """Raise ValueError, one line per row of the measured file ``path``, when a measured
+    condition (:func:`measured_conditions`) was measured at another depth than the simulated
+    one (``simulated`` with ``depth_m``; without it nothing is checked)."""
+    if "depth_m" not in simulated.columns:
+        return
+    j = simulated[list(KEYS) + ["depth_m"]].merge(meas, on=list(KEYS))
+    bad = j[~(abs(j.depth_m - j.measured_depth_m) <= DEPTH_TOLERANCE_M)]
+    if len(bad):
+        raise ValueError("\n".join(
+            f"{path}: row {r.measured_row}, column 'depth_m': measured at {r.measured_depth_m:g} "
+            f"m, but the campaign simulates {r.tool}, {r.model}, {r.speed_m_s:g} m/s at "
+            f"{r.depth_m:g} m; allowed: the simulated depth within {1e3 * DEPTH_TOLERANCE_M:g} "
+            f"mm (or a campaign at that depth)" for r in bad.itertuples()))
+
+
+def measured_only(simulated: pd.DataFrame, meas: pd.DataFrame) -> pd.DataFrame:
+    """The rows of ``meas`` (:func:`measured_conditions`) that no simulated condition has."""
+    j = meas.merge(simulated[list(KEYS)], on=list(KEYS), how="left", indicator=True)
+    return j.loc[j._merge == "left_only", list(meas.columns)].reset_index(drop=True)
 
 
 def compare(simulated: pd.DataFrame, measured: MeasuredData, second: pd.DataFrame = None,
@@ -135,9 +164,13 @@ def compare(simulated: pd.DataFrame, measured: MeasuredData, second: pd.DataFram
         if labels[1] == labels[0]:
             raise ValueError(f"the two sources need different labels (got {labels!r})")
         sources[labels[1]] = _simulated(second, labels[1])
-    meas = _measured(measured)
+    meas = measured_conditions(measured)
+    for sim in sources.values():
+        check_depths(sim, meas, measured.path)
+    meas = meas.drop(columns="measured_depth_m")
     matched, unmatched = [], []
     for label, sim in sources.items():
+        sim = sim.drop(columns="depth_m", errors="ignore")
         left = sim.merge(meas, on=list(KEYS), how="left", indicator=True)  # in given order
         right = meas.merge(sim[list(KEYS)], on=list(KEYS), how="left", indicator=True)
         matched.append(left[left._merge == "both"].assign(source=label))

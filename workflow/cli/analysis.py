@@ -3,7 +3,7 @@ import json
 import sys
 from pathlib import Path
 
-from ..analysis.conditions import diagnosis_input
+from ..analysis.conditions import diagnosis_input, measured_without_simulation
 from ..analysis.context import CommandError, Context
 from ..analysis.relerror import compare, to_markdown, write_csv, write_netcdf
 from ..analysis.study import study_dataset, study_specs
@@ -103,22 +103,36 @@ def report(args):
 
 
 def _diagnosis_input(ctx, given):
-
     return diagnosis_input(ctx.simulated(), ctx.measured(given))
+
+
+def _listed(missing):
+    """The measured conditions without a simulation, as JSON rows and as one line of text."""
+    rows = [dict(row=int(r.measured_row), tool=r.tool, model=r.model, speed_m_s=r.speed_m_s)
+            for r in missing.itertuples()]
+    text = "; ".join(f"row {r['row']} ({r['tool']}, {r['model']}, {r['speed_m_s']:g} m/s)"
+                     for r in rows)
+    return rows, text
 
 
 def diagnose(args):
     """Diagnose the campaign against measured data; print the verdict, write the JSON."""
     ctx = Context(args)
+    simulated, measured = ctx.simulated(), ctx.measured(args.measured)
     try:
-        result = run_diagnosis(_diagnosis_input(ctx, args.measured))
+        result = run_diagnosis(diagnosis_input(simulated, measured))
+        missing, missing_text = _listed(measured_without_simulation(simulated, measured))
     except ValueError as e:
         raise CommandError(str(e)) from None
-    data = dict(result.to_json(), explanation=explain(result))
+    data = dict(result.to_json(), explanation=explain(result),
+                measured_without_simulation=missing)
     out = Path(args.json) if args.json else ctx.folder / "diagnosis.json"
     write_text_atomic(out, json.dumps(data, indent=1))
     scores = sorted(result.effects, key=lambda e: e["bic"])[:5]
     print(explain(result))
+    if missing:
+        print(f"\nnot diagnosed, the campaign lacks them: {len(missing)} measured conditions of "
+              f"{measured.path}: {missing_text}")
     print("\nbest candidates (BIC, weight):", ", ".join(
         f"{e['name']} ({e['bic']:.1f}, {e['weight']:.2f})" for e in scores))
     print(f"wrote {out}", file=sys.stderr)
