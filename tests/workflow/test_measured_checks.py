@@ -114,3 +114,22 @@ def test_a_measured_condition_the_campaign_lacks_is_listed_not_dropped(
     assert f"- measured only (DEM): {tool} / " in capsys.readouterr().out
     text = (results / "paper" / "tiny" / "table.md").read_text()
     assert f"at 3 m/s (measured row {row})" in text
+
+
+def test_diagnose_names_the_rows_without_scatter_and_table_still_works(
+        tiny_campaign, exact, tmp_path, capsys):
+    def single(d):
+        d.loc[d.index[1], "n"] = 1
+        d.loc[d.index[4], "draught_std_N"] = 0.0
+        return d
+
+    config, results = tiny_campaign
+    measured = _variant(exact, tmp_path / "single.csv", single)
+    rows = load_measured(measured).data.row
+    out = tmp_path / "d.json"
+    assert main(["diagnose", *_args(config, results, "--measured", str(measured),
+                                    "--json", str(out))]) == 2
+    err = capsys.readouterr().err
+    assert f"{measured}: row {rows.iloc[4]}, column 'draught_std_N': 0 N" in err
+    assert f"{measured}: row {rows.iloc[1]}, column 'n': 1" in err and not out.exists()
+    assert main(["table", *_args(config, results, "--measured", str(measured))]) == 0

@@ -74,6 +74,7 @@ def diagnosis_input(simulated: pd.DataFrame, measured) -> pd.DataFrame:
     measured conditions without a simulation are :func:`measured_without_simulation`."""
     meas = measured_conditions(measured)
     check_depths(simulated, meas, measured.path)
+    _check_scatter(meas, measured.path)
     s = simulated.assign(speed_key=simulated.speed_m_s.round(KEY_DECIMALS))
     joined = s.merge(meas.rename(columns={"speed_m_s": "speed_key"}),
                      on=["tool", "model", "speed_key"])
@@ -83,6 +84,19 @@ def diagnosis_input(simulated: pd.DataFrame, measured) -> pd.DataFrame:
         simulated_N=joined.draught_mean_N, simulated_se_N=joined.draught_se_N.fillna(0.0),
         measured_N=joined.measured_N, measured_std_N=joined.measured_std_N,
         measured_n=joined.measured_n))
+
+
+def _check_scatter(meas, path):
+    """The diagnosis weighs each condition by its replicates' scatter: refuse, naming the
+    file's rows, a std of 0 or a single sample (the relative-error table does not need them)."""
+    problems = [f"{path}: row {r.measured_row}, column 'draught_std_N': 0 N; the diagnosis "
+                f"needs the replicates' scatter: allowed: > 0 N" for r in meas.itertuples()
+                if not r.measured_std_N > 0]
+    problems += [f"{path}: row {r.measured_row}, column 'n': {r.measured_n}; the diagnosis "
+                 f"needs the replicates' scatter: allowed: n >= 2" for r in meas.itertuples()
+                 if r.measured_n < 2]
+    if problems:
+        raise ValueError("\n".join(problems))
 
 
 def measured_without_simulation(simulated: pd.DataFrame, measured) -> pd.DataFrame:
