@@ -9,7 +9,9 @@ decide), so each is shrunk towards a common value as far as the spread of the c_
 
 Candidates (:data:`.effects.EFFECTS`, regressors ``x`` of :func:`.effects.regressor`): ``none``
 (r = 0), ``scale`` (r = a), each shape s (r = a + b x_s) and each pair of shapes
-(r = a + b1 x_s + b2 x_t). All are fitted by weighted least squares, weights 1 / var_r, with
+(r = a + b1 x_s + b2 x_t). Shapes that add the same column to the intercept on the given
+conditions (a linear and a quadratic speed trend with two speeds) are one group, tested once
+under the first name and reported with every member's cause (``verdict["ambiguous"]``). All are fitted by weighted least squares, weights 1 / var_r, with
 ``var(r_i) = phi var_r_i``: phi, a common factor on the stated variances (model misfit,
 under-stated uncertainties), is estimated by maximum likelihood (RSS_w / N), so the likelihood
 ratios do not depend on the overall level of the stated uncertainties.
@@ -70,7 +72,9 @@ class Diagnosis:
     """Result of :func:`diagnose`.
 
     ``verdict``: ``effect`` (a name, or a list), ``estimate`` [ln(S/M) per unit range],
-    ``interval`` (95 %), ``cause``, ``extensions`` (catalogue), ``support`` (summed BIC weight
+    ``interval`` (95 %), ``cause``, ``extensions`` (catalogue; of every shape of an effect's
+    ``ambiguous`` group), ``ambiguous`` (the groups of shapes these conditions cannot tell
+    apart, each tested as one under its first name), ``support`` (summed BIC weight
     of the candidates with the shape), ``model`` and its BIC ``weight``, ``p_value`` (against
     noise), ``runner_up`` (best other model of the same size, delta BIC) and the selection
     ``steps``. ``effects``: one dict per candidate (estimates, intervals, log-likelihood, BIC,
@@ -213,6 +217,17 @@ def _samples(res, n_boot, seed):
     return np.vstack([res.r.to_numpy(), r]), 1.0 / var
 
 
+def _alike(fits, shapes):
+    """``{first: (first, *twins)}``: the ``shapes`` grouped by the span they add to the
+    intercept on these conditions (with two speeds, a linear and a quadratic speed trend are
+    one column); the first of each group, in the order of SHAPES, stands for the group."""
+    groups = {}
+    for s in shapes:
+        first = next((g for g in groups if not fits.full_rank(("scale", g, s))), None)
+        groups[first or s] = groups.get(first, ()) + (s,) if first else (s,)
+    return groups
+
+
 def _candidates(fits, shapes):
     """Terms of every candidate model: none, scale, each shape and each pair of shapes."""
     terms = [(), ("scale",)] + [("scale", s) for s in shapes] \
@@ -305,7 +320,8 @@ def diagnose(data: pd.DataFrame, alpha: float = ALPHA, n_boot: int = N_BOOT,
         raise ValueError(f"alpha must be in (0, 1) and n_boot >= 1, got {alpha}, {n_boot}")
     res = _residuals(data)
     fits = _Fits(res, *_samples(res, n_boot, seed))
-    shapes = tuple(s for s in SHAPES if fits.full_rank(("scale", s)))
+    groups = _alike(fits, tuple(s for s in SHAPES if fits.full_rank(("scale", s))))
+    shapes = tuple(groups)
     reference = _reference(fits, shapes)
     if fits.n < len(reference) + 2:
         raise ValueError(f"diagnose needs at least {len(reference) + 2} conditions for the "
@@ -319,12 +335,22 @@ def diagnose(data: pd.DataFrame, alpha: float = ALPHA, n_boot: int = N_BOOT,
     table["sd_r"] = 1.0 / np.sqrt(fits.w[0])
     table["sd_r_stated"] = np.sqrt(res.relative_var / res.n + res.var_simulated)
     table["fitted"] = fits.design(terms) @ np.asarray(beta, float) if terms else 0.0
-    return Diagnosis(verdict=_verdict(order, steps, terms, beta, ci, scored), effects=scored,
+    return Diagnosis(verdict=_verdict(order, steps, terms, beta, ci, scored, groups),
+                     effects=scored,
                      residuals=table,
                      method=_method(len(res), len(candidates), alpha, n_boot, seed))
 
 
-def _verdict(order, steps, terms, beta, ci, scored):
+def _cause(effect, group):
+    """The catalogue's cause of ``effect``, or of every shape of its ``group`` when the design
+    cannot tell them apart."""
+    if len(group) < 2:
+        return CAUSES[effect]["cause"]
+    return (f"one of {' or '.join(group)}, which these conditions cannot tell apart: "
+            + "; or ".join(CAUSES[e]["cause"] for e in group))
+
+
+def _verdict(order, steps, terms, beta, ci, scored, groups):
     """The verdict dict (module docstring); scalars for one effect, lists for several."""
     model = next(c for c in scored if c["parameters"] == list(terms))
     rivals = [c for c in scored if len(c["parameters"]) == len(terms) and c is not model]
@@ -341,8 +367,10 @@ def _verdict(order, steps, terms, beta, ci, scored):
         values = dict.fromkeys(values)
     return dict(
         effect=order[0] if len(order) == 1 else (order or "none"), **values,
-        cause="; and ".join(CAUSES[e]["cause"] for e in order or ["none"]),
-        extensions=list(dict.fromkeys(x for e in order for x in CAUSES[e]["extensions"])),
+        cause="; and ".join(_cause(e, groups.get(e, (e,))) for e in order or ["none"]),
+        extensions=list(dict.fromkeys(x for e in order for g in groups.get(e, (e,))
+                                      for x in CAUSES[g]["extensions"])),
+        ambiguous=[list(g) for g in groups.values() if len(g) > 1],
         model=model["name"], weight=model["weight"], p_value=steps[0]["p_value"],
         runner_up=runner and dict(name=runner["name"],
                                   delta_bic=runner["bic"] - model["bic"]),
@@ -375,8 +403,9 @@ def _levels(res, column):
     return f"{res[column].min():g}", f"{res[column].max():g}"
 
 
-def _change(effect, b, ci, res):
-    """One clause [ln(S/M)]: what the simulation gets wrong, the size and its 95 % interval."""
+def _change(effect, b, ci, res, alike=False):
+    """One clause [ln(S/M)]: what the simulation gets wrong, the size and its 95 % interval
+    (``alike``: the design cannot tell this shape from another one)."""
     if effect == "scale":
         return (f"the simulation {'over' if b > 0 else 'under'}-estimates draught by "
                 f"{abs(np.expm1(b)) * 100:.0f} % at every condition (ln(S/M) = {b:+.2f}, "
@@ -397,6 +426,8 @@ def _change(effect, b, ci, res):
         width_x_moisture=((f"the simulated draught grows too {fast} with tool width in the "
                            f"{m1} % moisture soil relative to the {m0} % one"),
                           "across the range of the width x moisture interaction"))[effect]
+    if alike:
+        span = span.split(",")[0]  # not "linearly" or "with the square": the data cannot say
     lo, hi = (ci[0], ci[1]) if b > 0 else (-ci[1], -ci[0])
     return (f"{lead}: ln(S/M) {'rises' if b > 0 else 'falls'} by {abs(b):.2f} (95 % CI "
             f"{lo:.2f} to {hi:.2f}) {span}")
@@ -416,7 +447,9 @@ def explain(diagnosis: Diagnosis) -> str:
     several = isinstance(v["effect"], list)
     names, est, ci, support = ((v[k] if several else [v[k]])
                                for k in ("effect", "estimate", "interval", "support"))
-    changes = "; and ".join(_change(*x, res) for x in zip(names, est, ci))
+    alike = [g for g in v.get("ambiguous", []) if g[0] in names]
+    changes = "; and ".join(_change(*x, res, any(x[0] == g[0] for g in alike))
+                            for x in zip(names, est, ci))
     what = " plus ".join(f"{_DESCRIPTION[e]} ({e})" for e in names)
     weights = "".join(f"{s:.2f} for the models with {e}, " for e, s in zip(names, support)
                       if s is not None)
@@ -429,7 +462,10 @@ def explain(diagnosis: Diagnosis) -> str:
     rival = (f"; {v['runner_up']['name']} fits about as well (delta BIC "
              f"{v['runner_up']['delta_bic']:.1f}), so the two are not told apart") if close else ""
     plural = "s" if len(v["extensions"]) > 1 else ""
+    apart = "".join(f" These conditions cannot tell {' and '.join(g)} apart (their patterns "
+                    f"coincide here: measure a third level of the factor to separate them), so "
+                    f"the causes of all of them are given." for g in alike)
     return (f"{changes[0].upper()}{changes[1:]}. {what[0].upper()}{what[1:]} is preferred "
             f"({_p(v['p_value'])} against noise, {among}{later}{rest}; BIC weight {weights}"
-            f"{v['weight']:.2f} for the {v['model']} model{rival}). Likely cause: "
+            f"{v['weight']:.2f} for the {v['model']} model{rival}).{apart} Likely cause: "
             f"{v['cause']}; candidate extension{plural}: {', '.join(v['extensions'])}.")

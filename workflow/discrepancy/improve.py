@@ -101,6 +101,9 @@ def improve(exp, preset, measured, diagnosis, results, widths, config_dir=".", j
     ``extensions`` (names of :data:`.catalogue.EXTENSIONS`) the catalogue's choice."""
     effect = diagnosis.verdict["effect"]
     effects = effect if isinstance(effect, list) else [effect]
+    # an effect the design cannot tell from others stands for its whole group
+    groups = {g[0]: g for g in diagnosis.verdict.get("ambiguous", [])}
+    effects = [e for name in effects for e in groups.get(name, [name])]
     names = extensions_to_try(effects, extensions)
     base_specs = campaign_specs(exp, preset, where)
     conditions = matrix_conditions(base_specs, widths)
