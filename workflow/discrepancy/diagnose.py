@@ -56,6 +56,7 @@ from .effects import EFFECTS, regressor
 
 ALPHA = 0.01
 N_BOOT = 999
+OUTLIER_ALPHA = 0.05  # family-wise: Bonferroni over the conditions
 SHAPES = tuple(e for e in EFFECTS if e not in ("none", "scale"))
 CONDITION_COLUMNS = ("tool", "model", "width_m", "speed_m_s", "moisture_pct")
 COLUMNS = CONDITION_COLUMNS + ("simulated_N", "simulated_se_N", "measured_N", "measured_std_N",
@@ -310,12 +311,40 @@ def _select(fits, shapes, reference, alpha):
             kept += (names[best],)
 
 
+def _outliers(fits, terms, beta, res):
+    """Conditions whose externally studentised residual under the verdict model exceeds the
+    Bonferroni threshold of Student's t (family-wise OUTLIER_ALPHA over the N conditions).
+
+    ``t_i = e_i / sqrt(max(1, s_(i)^2) (1 - h_i))`` with ``e_i`` the weighted residual, ``h_i``
+    its leverage and ``s_(i)^2`` the variance factor without condition i: against the stated
+    variances, or the scatter of the others when that is larger. Returns ``(rows, threshold)``
+    with one dict per flagged condition (its factors and ``z`` = t_i)."""
+    n, p = fits.n, len(terms)
+    dof = n - p - 1
+    if dof < 1:
+        return [], None
+    x = fits.design(terms)
+    w = fits.w[0]
+    fitted = x @ np.asarray(beta, float) if terms else np.zeros(n)
+    e = np.sqrt(w) * (fits.r[0] - fitted)
+    h = w * np.einsum("ni,ij,nj->n", x, fits(terms)[2][0], x) if terms else np.zeros(n)
+    s2 = (np.sum(e ** 2) - e ** 2 / (1 - h)) / dof
+    z = e / np.sqrt(np.maximum(1.0, s2) * (1 - h))
+    threshold = float(stats.t.ppf(1 - OUTLIER_ALPHA / (2 * n), dof))
+    rows = [dict(tool=res.tool[i], model=res.model[i], width_m=float(res.width_m[i]),
+                 speed_m_s=float(res.speed_m_s[i]), moisture_pct=float(res.moisture_pct[i]),
+                 z=float(z[i]), index=int(i)) for i in np.flatnonzero(np.abs(z) > threshold)]
+    return rows, threshold
+
+
 def diagnose(data: pd.DataFrame, alpha: float = ALPHA, n_boot: int = N_BOOT,
-             seed: int = 0) -> Diagnosis:
+             seed: int = 0, check_outliers: bool = True) -> Diagnosis:
     """Diagnose the residuals ln(S/M) of ``data`` (one row per condition, :data:`COLUMNS`;
     forces in N, width in m, speed in m/s, moisture in %): see the module docstring.
     ``alpha``: significance of each selection step; ``n_boot``: null samples; ``seed``: of
-    the null samples (the result is reproducible)."""
+    the null samples (the result is reproducible). With ``check_outliers``, conditions the
+    verdict model does not explain (:func:`_outliers`) are listed in ``verdict["outliers"]``
+    and the diagnosis without them is ``verdict["without_outliers"]``."""
     if not 0 < alpha < 1 or n_boot < 1:
         raise ValueError(f"alpha must be in (0, 1) and n_boot >= 1, got {alpha}, {n_boot}")
     res = _residuals(data)
@@ -335,8 +364,21 @@ def diagnose(data: pd.DataFrame, alpha: float = ALPHA, n_boot: int = N_BOOT,
     table["sd_r"] = 1.0 / np.sqrt(fits.w[0])
     table["sd_r_stated"] = np.sqrt(res.relative_var / res.n + res.var_simulated)
     table["fitted"] = fits.design(terms) @ np.asarray(beta, float) if terms else 0.0
-    return Diagnosis(verdict=_verdict(order, steps, terms, beta, ci, scored, groups),
-                     effects=scored,
+    verdict = _verdict(order, steps, terms, beta, ci, scored, groups)
+    verdict["outliers"], verdict["outlier_threshold"] = ([], None)
+    verdict["without_outliers"] = None
+    if check_outliers:
+        flagged, verdict["outlier_threshold"] = _outliers(fits, terms, beta, res)
+        verdict["outliers"] = [{k: v for k, v in o.items() if k != "index"} for o in flagged]
+        if flagged:
+            rest = data.reset_index(drop=True).drop(index=[o["index"] for o in flagged])
+            try:
+                without = diagnose(rest, alpha, n_boot, seed, check_outliers=False).verdict
+                verdict["without_outliers"] = {k: without[k] for k in (
+                    "effect", "estimate", "interval", "cause", "extensions", "p_value")}
+            except ValueError as e:  # too few conditions left for these factors
+                verdict["without_outliers"] = dict(effect=None, note=str(e))
+    return Diagnosis(verdict=verdict, effects=scored,
                      residuals=table,
                      method=_method(len(res), len(candidates), alpha, n_boot, seed))
 
@@ -435,13 +477,43 @@ def _change(effect, b, ci, res, alike=False):
 
 def explain(diagnosis: Diagnosis) -> str:
     """Two or three sentences on the verdict for the screen."""
+    return _explain_verdict(diagnosis) + _outliers_text(diagnosis)
+
+
+def _outliers_text(diagnosis):
+    """Sentences on the conditions the verdict does not explain, and the verdict without them."""
+    v, res = diagnosis.verdict, diagnosis.residuals
+    if not v.get("outliers"):
+        return ""
+    r = {(t, m, s): x for t, m, s, x in zip(res.tool, res.model, res.speed_m_s, res.r)}
+    listed = "; ".join(
+        f"{o['tool']}, {o['model']}, {o['speed_m_s']:g} m/s (the simulation is "
+        f"{abs(np.expm1(r[o['tool'], o['model'], o['speed_m_s']])) * 100:.0f} % "
+        f"{'above' if o['z'] > 0 else 'below'} the measurement, z = {o['z']:+.1f})"
+        for o in v["outliers"])
+    count = len(v["outliers"])
+    lead = (f" {count} condition{'s do' if count > 1 else ' does'} not fit the verdict, beyond "
+            f"what the scatter allows at {len(res)} conditions (|z| > "
+            f"{v['outlier_threshold']:.1f}): {listed}. Check {'them' if count > 1 else 'it'} "
+            f"(a measurement or a run gone wrong, or an effect of that condition alone).")
+    w = v["without_outliers"]
+    if w is None or w.get("effect") is None:
+        return lead + (f" Without {'them' if count > 1 else 'it'} too few conditions are left "
+                       f"to diagnose." if w else "")
+    effect = w["effect"] if isinstance(w["effect"], str) else " + ".join(w["effect"])
+    return lead + f" Without {'them' if count > 1 else 'it'} the verdict is {effect}."
+
+
+def _explain_verdict(diagnosis):
     v, res = diagnosis.verdict, diagnosis.residuals
     first = v["steps"][0]
     among = f"corrected for choosing among {len(first['candidates'])}"
     if v["effect"] == "none":
         return (f"No systematic error found (verdict: none): ln(S/M) (mean "
                 f"{res.r.mean():+.2f} over {len(res)} conditions) is consistent with the "
-                f"measured and simulated scatter. The best candidate, {first['best']}, is not "
+                f"measured and simulated scatter"
+                f"{', apart from what is said below' if v.get('outliers') else ''}. "
+                f"The best candidate, {first['best']}, is not "
                 f"significant against noise ({_p(first['p_value'])}, {among}), so no model "
                 "extension is indicated.")
     several = isinstance(v["effect"], list)
