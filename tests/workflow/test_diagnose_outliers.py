@@ -6,6 +6,7 @@ condition's factor comes from 15-50 %, the range of a load cell or a run gone wr
 import json
 
 import numpy as np
+import pytest
 
 from soilbin.workflow.discrepancy.diagnose import diagnose, explain
 
@@ -29,6 +30,7 @@ def test_one_bad_condition_is_flagged_and_the_verdict_without_it_is_clean():
     assert hits >= 9 and clean >= 9
 
 
+@pytest.mark.slow  # 200 data sets of pure noise
 def test_pure_noise_flags_at_most_the_family_wise_rate():
     rng = np.random.default_rng(8)
     flagged = sum(bool(diagnose(_conditions(SPEEDS, rng, lambda w, v, m: 0.0), n_boot=49,

@@ -311,6 +311,109 @@ def _select(fits, shapes, reference, alpha):
             kept += (names[best],)
 
 
+LOF_FACTORS = (("tool", "tool"), ("speed", "speed_m_s"), ("moisture", "moisture_pct"))
+LOF_STEPS = 3  # at most this many terms are named where the misfit lies
+INTERACTION_GATE = 0.05  # an interaction is named, not its main effects, when its cells add this
+
+
+def _rss(fits, x):
+    """RSS_w (S,) of the design ``x`` (N, p) on every sample (minimum-norm fit)."""
+    if x.shape[1] == 0:
+        return np.sum(fits.w * fits.r ** 2, axis=1)
+    a = np.einsum("sn,ni,nj->sij", fits.w, x, x)
+    beta = np.einsum("sij,sj->si", np.linalg.pinv(a), np.einsum("sn,ni->si", fits.w * fits.r, x))
+    return np.sum(fits.w * (fits.r - beta @ x.T) ** 2, axis=1)
+
+
+def _dummies(values):
+    """Indicator columns (N, k) of the k levels of ``values``, and the level labels."""
+    levels = sorted(set(values), key=lambda v: (isinstance(v, str), v))
+    return np.column_stack([np.asarray(values) == v for v in levels]).astype(float), levels
+
+
+def _where_terms(res):
+    """``{name: (main-effect columns, own columns)}`` where a misfit may lie, the columns
+    (N, k) each: each level of a factor alone (``tool=medium``: that tool's conditions off by a
+    common factor), each factor's levels together (``tool``: the tools off in a pattern of
+    their own) and each two-way interaction of the factors (``speed x moisture``: the speed
+    trend differs between the soils), whose own columns are its cells beside the two factors'
+    main effects."""
+    levels = {}
+    for name, column in LOF_FACTORS:
+        d, lv = _dummies(res[column].tolist())
+        if len(lv) > 1:
+            levels[name] = (d, lv)
+    none = np.zeros((len(res), 0))
+    terms = {}
+    for name, (d, lv) in levels.items():
+        for j, v in enumerate(lv):
+            terms[f"{name}={v:g}" if not isinstance(v, str) else f"{name}={v}"] = (none, d[:, [j]])
+        if len(lv) > 2:
+            terms[name] = (none, d)
+    names = list(levels)
+    for i, a in enumerate(names):
+        for b in names[i + 1:]:
+            cells = np.column_stack([levels[a][0][:, [j]] * levels[b][0]
+                                     for j in range(levels[a][0].shape[1])])
+            terms[f"{a} x {b}"] = (np.hstack([levels[a][0], levels[b][0]]), cells)
+    return terms
+
+
+def _lack_of_fit(fits, terms, res, alpha):
+    """Whether the verdict model's residual scatter exceeds the stated variances, and where.
+
+    The statistic is the model's RSS_w (the stated variances give it a chi-square-like null);
+    its p-value is the parametric bootstrap of the selection (the null samples refitted with
+    the same terms). When it is significant at ``alpha``, terms of :func:`_where_terms` are
+    added forward, each the one that lowers RSS_w most, kept while its drop (per degree of
+    freedom) beats the bootstrap maximum of the step at ``alpha``, up to LOF_STEPS; each comes
+    with its share of the model's RSS_w, and the terms that fit exactly as well (the same
+    pattern on these conditions) in ``alike``. Returns the ``lack_of_fit`` dict of the
+    verdict."""
+    x = fits.design(terms)
+    rss0 = _rss(fits, x)
+    p_value = float((1 + np.sum(rss0[1:] >= rss0[0])) / len(rss0))
+    out = dict(detected=p_value < alpha, p_value=p_value, where=[], shares=[], alike={})
+    if not out["detected"]:
+        return out
+    candidates = _where_terms(res)
+    current, rss = x, rss0
+    for _ in range(LOF_STEPS):
+        scores = {}
+        for name, (mains, own) in candidates.items():
+            base = np.hstack([current, mains])
+            trial = np.hstack([base, own])
+            rank = np.linalg.matrix_rank(trial)
+            df = rank - np.linalg.matrix_rank(current)
+            if df < 1 or rank >= fits.n:
+                continue
+            after = _rss(fits, trial)
+            if mains.shape[1]:  # an interaction is named only when its cells add to its mains
+                extra = rank - np.linalg.matrix_rank(base)
+                if extra < 1 or (stats.chi2.sf(_rss(fits, base)[0] - after[0], extra)
+                                 >= INTERACTION_GATE):
+                    continue
+            # against the stated variances the drop is chi-square with df degrees of freedom:
+            # its tail probability compares terms of different sizes
+            scores[name] = (stats.chi2.logsf(rss - after, df), after, trial)
+        if not scores:
+            break
+        best = min(scores, key=lambda k: scores[k][0][0])
+        null_min = np.min([s[0][1:] for s in scores.values()], axis=0)
+        if (1 + np.sum(null_min <= scores[best][0][0])) / (1 + len(null_min)) >= alpha:
+            break
+        out["where"].append(best)
+        out["shares"].append(float((rss[0] - scores[best][1][0]) / rss0[0]))
+        # terms that fit exactly as well are the same pattern on these conditions
+        alike = [k for k in scores if k != best
+                 and np.isclose(scores[k][1][0], scores[best][1][0], rtol=1e-9, atol=0.0)]
+        if alike:
+            out["alike"][best] = alike
+        current, rss = scores[best][2], scores[best][1]
+        del candidates[best]
+    return out
+
+
 def _outliers(fits, terms, beta, res):
     """Conditions whose externally studentised residual under the verdict model exceeds the
     Bonferroni threshold of Student's t (family-wise OUTLIER_ALPHA over the N conditions).
@@ -365,6 +468,7 @@ def diagnose(data: pd.DataFrame, alpha: float = ALPHA, n_boot: int = N_BOOT,
     table["sd_r_stated"] = np.sqrt(res.relative_var / res.n + res.var_simulated)
     table["fitted"] = fits.design(terms) @ np.asarray(beta, float) if terms else 0.0
     verdict = _verdict(order, steps, terms, beta, ci, scored, groups)
+    verdict["lack_of_fit"] = _lack_of_fit(fits, terms, res, alpha)
     verdict["outliers"], verdict["outlier_threshold"] = ([], None)
     verdict["without_outliers"] = None
     if check_outliers:
@@ -477,7 +581,41 @@ def _change(effect, b, ci, res, alike=False):
 
 def explain(diagnosis: Diagnosis) -> str:
     """Two or three sentences on the verdict for the screen."""
-    return _explain_verdict(diagnosis) + _outliers_text(diagnosis)
+    return (_explain_verdict(diagnosis) + _lack_of_fit_text(diagnosis)
+            + _outliers_text(diagnosis))
+
+
+_PLURAL = dict(tool="tools", speed="speeds", moisture="soils")
+
+
+def _where_words(term):
+    """A soil scientist's words for a term of :func:`_where_terms`."""
+    if " x " in term:
+        a, b = term.split(" x ")
+        trend = dict(tool="tool-size pattern", speed="speed trend")[a]
+        return f"the {trend} differs between the {_PLURAL[b]}"
+    if "=" not in term:
+        return f"the {_PLURAL[term]} are off in a pattern of their own"
+    factor, level = term.split("=")
+    return dict(tool=f"the {level} tool is off as a whole",
+                speed=f"the {level} m/s conditions are off together",
+                moisture=f"the {level} % moisture soil is off as a whole")[factor]
+
+
+def _lack_of_fit_text(diagnosis):
+    """Sentences on a misfit the catalogue does not explain, and where it lies."""
+    lof = diagnosis.verdict.get("lack_of_fit")
+    if not lof or not lof["detected"]:
+        return ""
+    where = "; ".join(
+        f"{term} ({_where_words(term)}; {100 * share:.0f} % of what is left"
+        + (f"; or equally {', '.join(lof['alike'][term])}: the same pattern on these "
+           f"conditions" if term in lof.get("alike", {}) else "") + ")"
+        for term, share in zip(lof["where"], lof["shares"]))
+    return (f" But the residuals scatter more than the measured and simulated uncertainties "
+            f"allow ({_p(lof['p_value'])}): part of the error is not explained by the "
+            f"catalogue" + (f". It lies in {where}." if where else
+                            ", and no single factor level or interaction carries it."))
 
 
 def _outliers_text(diagnosis):
@@ -508,6 +646,10 @@ def _explain_verdict(diagnosis):
     v, res = diagnosis.verdict, diagnosis.residuals
     first = v["steps"][0]
     among = f"corrected for choosing among {len(first['candidates'])}"
+    if v["effect"] == "none" and v.get("lack_of_fit", {}).get("detected"):
+        return (f"No effect of the catalogue explains the error (verdict: none; the best "
+                f"candidate, {first['best']}, is not significant, {_p(first['p_value'])}, "
+                f"{among}).")
     if v["effect"] == "none":
         return (f"No systematic error found (verdict: none): ln(S/M) (mean "
                 f"{res.r.mean():+.2f} over {len(res)} conditions) is consistent with the "

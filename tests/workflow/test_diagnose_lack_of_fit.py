@@ -1,0 +1,75 @@
+"""Errors outside the catalogue are not "none": the lack of fit is detected and located.
+
+Truths are plain formulas of the factors (``_conditions`` of the ambiguity tests: replicate
+noise drawn per sample, independent of the detector's regressors and of ``synth``), sizes
+drawn from 15-50 % of draught: the cases a soil bin produces that the catalogue has no shape
+for."""
+import json
+
+import numpy as np
+import pytest
+
+from soilbin.workflow.discrepancy.diagnose import ALPHA, diagnose, explain
+
+from test_diagnose_ambiguous import _conditions
+
+SPEEDS = (0.5, 1.0, 2.0)
+WET = 15.0
+
+
+def _size(rng):
+    return np.log1p(rng.uniform(0.15, 0.50)) * rng.choice([-1.0, 1.0])
+
+
+CASES = {
+    # a 15-50 % bias and speed trends of opposite sign in the two soils
+    "bias_and_opposite_speed_trends": (
+        lambda a, b: lambda w, v, m: a + (b if m == WET else -b) * (v - 0.5) / 1.5,
+        "speed x moisture"),
+    # a speed trend in the wet soil only
+    "speed_trend_in_the_wet_soil": (
+        lambda a, b: lambda w, v, m: (b if m == WET else 0.0) * (v - 0.5) / 1.5,
+        "speed x moisture"),
+    # the medium sweep alone is off
+    "medium_sweep_only": (lambda a, b: lambda w, v, m: b * (w == 0.23), "tool=medium"),
+}
+
+
+@pytest.mark.parametrize("case", sorted(CASES))
+def test_a_misfit_outside_the_catalogue_is_detected_and_located(case):
+    make, where = CASES[case]
+    rng = np.random.default_rng(sorted(CASES).index(case) + 40)
+    located = 0
+    for trial in range(10):
+        data = _conditions(SPEEDS, rng, make(_size(rng), _size(rng)))
+        lof = diagnose(data, n_boot=199, seed=trial).verdict["lack_of_fit"]
+        located += lof["detected"] and lof["where"][:1] == [where]
+    assert located >= 9
+
+
+@pytest.mark.slow  # 200 data sets of pure noise
+def test_pure_noise_and_a_catalogue_effect_show_no_lack_of_fit():
+    rng = np.random.default_rng(9)
+    noise = sum(diagnose(_conditions(SPEEDS, rng, lambda w, v, m: 0.0), n_boot=199,
+                         seed=s).verdict["lack_of_fit"]["detected"] for s in range(200))
+    assert noise / 200 <= ALPHA + 0.02
+    width = 0
+    for trial in range(10):
+        b = _size(rng)
+        v = diagnose(_conditions(SPEEDS, rng, lambda w, s, m: b * (w - 0.1) / 0.2), n_boot=199,
+                     seed=trial).verdict
+        width += not v["lack_of_fit"]["detected"]
+    assert width >= 9
+
+
+def test_the_explanation_says_what_is_not_explained_and_where():
+    data = _conditions(SPEEDS, np.random.default_rng(4),
+                       lambda w, v, m: (0.3 if m == WET else 0.0) * (v - 0.5) / 1.5)
+    d = diagnose(data, n_boot=199)
+    lof = json.loads(json.dumps(d.to_json()))["verdict"]["lack_of_fit"]
+    assert lof["detected"] and lof["p_value"] < ALPHA and lof["where"] == ["speed x moisture"]
+    assert 0.5 < lof["shares"][0] <= 1.0
+    text = explain(d)
+    assert "not explained by the catalogue" in text
+    assert "speed x moisture (the speed trend differs between the soils" in text
+    assert "No systematic error found" not in text
