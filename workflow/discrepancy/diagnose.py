@@ -48,7 +48,7 @@ from itertools import combinations
 
 import numpy as np
 import pandas as pd
-from scipy import stats
+from scipy import optimize, stats
 from scipy.special import digamma, polygamma
 
 from .causes import CAUSES
@@ -301,7 +301,7 @@ def _select(fits, shapes, reference, alpha):
         best = int(np.argmax(f[:, 0]))
         p = float((1 + np.sum(f[:, 1:].max(axis=0) >= f[best, 0])) / f.shape[1])
         steps.append(dict(best=names[best], candidates=names, f=float(f[best, 0]), p_value=p,
-                          added=p < alpha))
+                          added=p < alpha, null_max=f[:, 1:].max(axis=0)))
         if p >= alpha:
             return order, steps
         order.append(names[best])
@@ -414,6 +414,39 @@ def _lack_of_fit(fits, terms, res, alpha):
     return out
 
 
+POWER = 0.8
+
+
+def _power(fits, shapes, reference, steps, alpha):
+    """``{effect: {"magnitude": b, "percent": p}}``: the smallest effect (ln(S/M) across the
+    factor's range; ``percent`` the same as a change of draught) that the first selection step
+    detects with probability POWER on these conditions and these stated variances.
+
+    The step's statistic for a term is its drop of RSS_w over the variance factor of the
+    reference model (N - p degrees of freedom); with an effect b it is noncentral F with
+    (1, N - p) degrees of freedom and noncentrality b^2 S_xx / phi, phi >= 1 the stated
+    variances' factor (S_xx: the weighted sum of squares of the term's regressor about its
+    weighted mean, or the sum of the weights for ``scale``), and it must
+    beat the bootstrap's 1 - alpha quantile of the step's maximum (which holds the correction
+    for choosing among the candidates). An approximation: it ignores the scatter of the
+    stated variances themselves, and the verdict may name a correlated shape instead (a
+    quadratic for a linear speed trend)."""
+    phi = max(1.0, float(fits(reference)[1][0] / (fits.n - len(reference))))
+    w = fits.w[0]
+    null_max = np.sort(np.asarray(steps[0]["null_max"]))
+    critical = float(np.quantile(null_max, 1 - alpha))
+    dof = fits.n - len(reference)
+    target = optimize.brentq(lambda lam: stats.ncf.sf(critical, 1, dof, lam) - POWER, 1e-9, 1e4)
+    out = {}
+    for term in ("scale",) + shapes:
+        x = fits.x[term]
+        sxx = np.sum(w) if term == "scale" else np.sum(w * (x - np.sum(w * x) / np.sum(w)) ** 2)
+        if sxx > 0:
+            b = float(np.sqrt(target * phi / sxx))
+            out[term] = dict(magnitude=b, percent=float(100 * np.expm1(b)))
+    return out
+
+
 def _outliers(fits, terms, beta, res):
     """Conditions whose externally studentised residual under the verdict model exceeds the
     Bonferroni threshold of Student's t (family-wise OUTLIER_ALPHA over the N conditions).
@@ -469,6 +502,9 @@ def diagnose(data: pd.DataFrame, alpha: float = ALPHA, n_boot: int = N_BOOT,
     table["fitted"] = fits.design(terms) @ np.asarray(beta, float) if terms else 0.0
     verdict = _verdict(order, steps, terms, beta, ci, scored, groups)
     verdict["lack_of_fit"] = _lack_of_fit(fits, terms, res, alpha)
+    verdict["power"] = _power(fits, shapes, reference, steps, alpha)
+    for step in steps:
+        del step["null_max"]  # (the bootstrap's maxima: not part of the result)
     verdict["outliers"], verdict["outlier_threshold"] = ([], None)
     verdict["without_outliers"] = None
     if check_outliers:
