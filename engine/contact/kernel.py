@@ -133,8 +133,8 @@ def _spring_force(fn, fs, n):
 @njit(inline="always", **JIT)
 def _frictional_shear(hist, k, fresh, kn, ks, tan_phi, un, n, shear_inc, orth, twist):
     """The shear of a pair whose slots are ``normal=hooke, tangential=coulomb`` and nothing
-    else (Yade's Cundall-Strack law, most contacts of a campaign): a path without the moment
-    and bond branches. Returns ``(fn, fs)``."""
+    else (Yade's Cundall-Strack law: a frict soil, and the walls and the tool against any
+    soil): a path without the moment and bond branches. Returns ``(fn, fs)``."""
     fn = hooke_force(kn, un, 0.0)
     fs, slip = coulomb(trial_shear(hist, k, fresh, orth, twist, ks, shear_inc), fn, tan_phi, ks)
     _store_frame(hist, k, fs, n)
