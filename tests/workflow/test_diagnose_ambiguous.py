@@ -60,3 +60,17 @@ def test_three_speeds_tell_the_speed_shapes_apart(speeds):
     assert d.verdict["ambiguous"] == []
     scored = {e["name"] for e in d.effects}
     assert {"speed_linear", "speed_quadratic"} <= scored
+
+
+def test_the_weights_of_every_candidate_sum_to_one_and_name_the_verdict_model():
+    rng = np.random.default_rng(5)
+    d = diagnose(_conditions((0.5, 1.0, 2.0), rng, lambda w, v, m: 0.3 * (w - 0.1) / 0.2),
+                 n_boot=199)
+    weights = d.verdict["weights"]
+    assert set(weights) == {e["name"] for e in d.effects}
+    assert sum(weights.values()) == pytest.approx(1.0)
+    assert weights[d.verdict["model"]] == d.verdict["weight"]
+    heaviest = max(weights, key=weights.get)
+    text = explain(d)
+    assert (f"the model of the largest BIC weight is {heaviest}" in text) == (
+        heaviest != d.verdict["model"])

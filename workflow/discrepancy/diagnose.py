@@ -73,7 +73,8 @@ class Diagnosis:
     """Result of :func:`diagnose`.
 
     ``verdict``: ``effect`` (a name, or a list), ``estimate`` [ln(S/M) per unit range],
-    ``interval`` (95 %), ``cause``, ``extensions`` (catalogue; of every shape of an effect's
+    ``interval`` (95 %), ``weights`` (the BIC weight of every candidate model), ``cause``,
+    ``extensions`` (catalogue; of every shape of an effect's
     ``ambiguous`` group), ``ambiguous`` (the groups of shapes these conditions cannot tell
     apart, each tested as one under its first name), ``support`` (summed BIC weight
     of the candidates with the shape), ``model`` and its BIC ``weight``, ``p_value`` (against
@@ -554,6 +555,7 @@ def _verdict(order, steps, terms, beta, ci, scored, groups):
                                       for x in CAUSES[g]["extensions"])),
         ambiguous=[list(g) for g in groups.values() if len(g) > 1],
         model=model["name"], weight=model["weight"], p_value=steps[0]["p_value"],
+        weights={c["name"]: c["weight"] for c in scored},
         runner_up=runner and dict(name=runner["name"],
                                   delta_bic=runner["bic"] - model["bic"]),
         steps=steps)
@@ -708,6 +710,10 @@ def _explain_verdict(diagnosis):
     last = v["steps"][-1]
     rest = "" if last["added"] else (f"; no further term is significant (best {last['best']}, "
                                      f"{_p(last['p_value'])})")
+    heaviest = max(v["weights"], key=v["weights"].get) if v.get("weights") else v["model"]
+    disagree = (f"; the model of the largest BIC weight is {heaviest} "
+                f"({v['weights'][heaviest]:.2f}): BIC alone would choose it, the tests keep "
+                f"{v['model']}") if heaviest != v["model"] else ""
     close = v["runner_up"] and v["runner_up"]["delta_bic"] < 2
     rival = (f"; {v['runner_up']['name']} fits about as well (delta BIC "
              f"{v['runner_up']['delta_bic']:.1f}), so the two are not told apart") if close else ""
@@ -717,5 +723,5 @@ def _explain_verdict(diagnosis):
                     f"the causes of all of them are given." for g in alike)
     return (f"{changes[0].upper()}{changes[1:]}. {what[0].upper()}{what[1:]} is preferred "
             f"({_p(v['p_value'])} against noise, {among}{later}{rest}; BIC weight {weights}"
-            f"{v['weight']:.2f} for the {v['model']} model{rival}).{apart} Likely cause: "
-            f"{v['cause']}; candidate extension{plural}: {', '.join(v['extensions'])}.")
+            f"{v['weight']:.2f} for the {v['model']} model{rival}{disagree}).{apart} Likely "
+            f"cause: {v['cause']}; candidate extension{plural}: {', '.join(v['extensions'])}.")
