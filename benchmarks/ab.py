@@ -21,8 +21,9 @@ import sys
 import tempfile
 from pathlib import Path
 
+from results_log import record
+
 ROOT = Path(__file__).resolve().parent.parent
-RESULTS = ROOT / "benchmarks" / "results" / "ab.jsonl"
 
 
 def shim(tree, folder):
@@ -63,13 +64,6 @@ def revision(tree):
     return head + ("+dirty" if dirty else "")
 
 
-def record(line):
-    print(json.dumps(line), flush=True)
-    RESULTS.parent.mkdir(parents=True, exist_ok=True)
-    with RESULTS.open("a") as f:
-        f.write(json.dumps(line) + "\n")
-
-
 def main(argv=None):
     p = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     p.add_argument("--a", required=True, help="tree A (the reference)")
@@ -90,14 +84,14 @@ def main(argv=None):
             for side in ("ab" if r % 2 == 0 else "ba"):
                 row = run(paths[side], args.command, side, args.metric)
                 values[side].append(row[args.metric])
-                record(dict(common, side=side, round=r, value=row[args.metric],
-                            steal_pct=row.get("steal_pct"), run=row))
+                record("ab", dict(common, side=side, round=r, value=row[args.metric],
+                                  steal_pct=row.get("steal_pct"), run=row))
     a, b = statistics.median(values["a"]), statistics.median(values["b"])
-    record(dict(common, side="summary", metric=args.metric, median_a=a, median_b=b,
-                ratio_b_over_a=round(b / a, 4),
-                median_round_ratio=round(statistics.median(
-                    y / x for x, y in zip(values["a"], values["b"])), 4),
-                a_values=values["a"], b_values=values["b"]))
+    record("ab", dict(common, side="summary", metric=args.metric, median_a=a, median_b=b,
+                      ratio_b_over_a=round(b / a, 4),
+                      median_round_ratio=round(statistics.median(
+                          y / x for x, y in zip(values["a"], values["b"])), 4),
+                      a_values=values["a"], b_values=values["b"]))
 
 
 if __name__ == "__main__":

@@ -13,7 +13,6 @@ the fair share of ``copies`` campaigns on one machine is ``copies``. Appends eve
 """
 import argparse
 import datetime
-import json
 import os
 import platform
 import shutil
@@ -25,9 +24,9 @@ import time
 from pathlib import Path
 
 from host_load import StealMeter
+from results_log import record
 
 ROOT = Path(__file__).resolve().parent.parent
-RESULTS = ROOT / "benchmarks" / "results" / "sharing.jsonl"
 
 
 def campaign_command(args, results):
@@ -73,13 +72,6 @@ def fresh(work, name, beds):
     return folder
 
 
-def record(line):
-    print(json.dumps(line), flush=True)
-    RESULTS.parent.mkdir(parents=True, exist_ok=True)
-    with RESULTS.open("a") as f:
-        f.write(json.dumps(line) + "\n")
-
-
 def main(argv=None):
     p = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     p.add_argument("--preset", default="smoke")
@@ -108,17 +100,17 @@ def main(argv=None):
         for r in range(args.repeat):
             walls, steal = timed(args, [fresh(work, "alone", beds)])
             alone.append(walls[0])
-            record(dict(common, mode="alone", repetition=r, wall_s=[round(w, 1) for w in walls],
-                        steal_pct=steal))
+            record("sharing", dict(common, mode="alone", repetition=r,
+                                   wall_s=[round(w, 1) for w in walls], steal_pct=steal))
             walls, steal = timed(args, [fresh(work, f"copy{i}", beds)
                                         for i in range(args.copies)])
             together.append(max(walls))
-            record(dict(common, mode="together", copies=args.copies, repetition=r,
-                        wall_s=[round(w, 1) for w in walls], steal_pct=steal))
+            record("sharing", dict(common, mode="together", copies=args.copies, repetition=r,
+                                   wall_s=[round(w, 1) for w in walls], steal_pct=steal))
         a, t = statistics.median(alone), statistics.median(together)
-        record(dict(common, mode="summary", copies=args.copies, alone_s=round(a, 1),
-                    together_slowest_s=round(t, 1), slowdown=round(t / a, 2),
-                    fair_share=args.copies))
+        record("sharing", dict(common, mode="summary", copies=args.copies,
+                               alone_s=round(a, 1), together_slowest_s=round(t, 1),
+                               slowdown=round(t / a, 2), fair_share=args.copies))
 
 
 if __name__ == "__main__":

@@ -11,10 +11,11 @@ Candidates (:data:`.effects.EFFECTS`, regressors ``x`` of :func:`.effects.regres
 (r = 0), ``scale`` (r = a), each shape s (r = a + b x_s) and each pair of shapes
 (r = a + b1 x_s + b2 x_t). Shapes that add the same column to the intercept on the given
 conditions (a linear and a quadratic speed trend with two speeds) are one group, tested once
-under the first name and reported with every member's cause (``verdict["ambiguous"]``). All are fitted by weighted least squares, weights 1 / var_r, with
-``var(r_i) = phi var_r_i``: phi, a common factor on the stated variances (model misfit,
-under-stated uncertainties), is estimated by maximum likelihood (RSS_w / N), so the likelihood
-ratios do not depend on the overall level of the stated uncertainties.
+under the first name and reported with every member's cause (``verdict["ambiguous"]``).
+All are fitted by weighted least squares, weights 1 / var_r, with ``var(r_i) = phi var_r_i``:
+phi, a common factor on the stated variances (model misfit, under-stated uncertainties), is
+estimated by maximum likelihood (RSS_w / N), so the likelihood ratios do not depend on the
+overall level of the stated uncertainties.
 
 Criterion: BIC = -2 ln L + k ln N (k coefficients plus phi, N conditions), weights
 exp(-dBIC / 2) normalised. The question is which effect is present, not which model predicts
@@ -566,8 +567,8 @@ def _method(n, m, alpha, n_boot, seed):
         f"Residuals r = ln(S/M) for {n} conditions, variance c_M/n_M + (se_S/S)^2 with the "
         "replicates' relative variances c_M moderated by empirical Bayes (Smyth 2004). "
         f"{m} candidate models (none, scale, each shape with an intercept, each pair of "
-        "shapes; regressors of soilbin.workflow.discrepancy.effects, unit range) fitted by weighted least "
-        "squares with a common variance factor estimated by maximum likelihood; scored by "
+        "shapes; regressors of soilbin.workflow.discrepancy.effects, unit range) fitted by "
+        "weighted least squares with a common variance factor estimated by maximum likelihood; scored by "
         "BIC, with BIC weights. Verdict by forward selection: each step adds the term with "
         "the largest BIC gain if its F-to-enter (drop of RSS_w over the variance factor of the "
         "model with every shape) is significant at "
