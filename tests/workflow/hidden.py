@@ -23,7 +23,8 @@ CV, REPLICATES, TRIALS = 0.10, 5, 10
 # 0.2 is found in 99 % of trials, but a quarter of them name the wrong one of the two.
 RANGES = dict(none=(0.0, 0.0), scale=(0.07, 0.14), speed_linear=(0.6, 1.2),
               speed_quadratic=(0.7, 1.4), width=(0.175, 0.35), moisture=(0.15, 0.3),
-              width_x_moisture=(0.175, 0.35))
+              width_x_moisture=(0.175, 0.35), speed_x_moisture=(0.35, 0.7),
+              offset=(60.0, 120.0))
 
 
 def measure(hidden, rng, conditions, n=REPLICATES):
@@ -38,9 +39,8 @@ def measure(hidden, rng, conditions, n=REPLICATES):
 
 
 def named(verdict):
-    """The verdict's effects as one string, e.g. "width" or "width+moisture"."""
-    effect = verdict["effect"]
-    return effect if isinstance(effect, str) else "+".join(effect)
+    """The verdict's effects as one string, e.g. "width" or "width+moisture" ("none")."""
+    return "+".join(verdict["effect"]) or "none"
 
 
 def run_trials(conditions):

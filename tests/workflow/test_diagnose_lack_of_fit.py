@@ -22,29 +22,26 @@ def _size(rng):
 
 
 CASES = {
-    # a 15-50 % bias and speed trends of opposite sign in the two soils
-    "bias_and_opposite_speed_trends": (
-        lambda a, b: lambda w, v, m: a + (b if m == WET else -b) * (v - 0.5) / 1.5,
-        "speed x moisture"),
-    # a speed trend in the wet soil only
-    "speed_trend_in_the_wet_soil": (
-        lambda a, b: lambda w, v, m: (b if m == WET else 0.0) * (v - 0.5) / 1.5,
-        "speed x moisture"),
-    # the medium sweep alone is off
-    "medium_sweep_only": (lambda a, b: lambda w, v, m: b * (w == 0.23), "tool=medium"),
+    # the tool-size effect grows with speed: a width trend times a speed trend
+    "width_trend_growing_with_speed": (
+        lambda b: lambda w, v, m: b * (w - 0.1) / 0.2 * (v - 0.5) / 1.5, "tool x speed", 8),
+    # one cell: the medium sweep in the wet soil alone
+    "medium_sweep_in_the_wet_soil": (
+        lambda b: lambda w, v, m: b * (w == 0.23) * (m == WET), "tool x moisture", 9),
 }
 
 
 @pytest.mark.parametrize("case", sorted(CASES))
 def test_a_misfit_outside_the_catalogue_is_detected_and_located(case):
-    make, where = CASES[case]
+    """Measured over 20 trials: 17 and 20 located."""
+    make, where, least = CASES[case]
     rng = np.random.default_rng(sorted(CASES).index(case) + 40)
     located = 0
     for trial in range(10):
-        data = _conditions(SPEEDS, rng, make(_size(rng), _size(rng)))
+        data = _conditions(SPEEDS, rng, make(_size(rng)))
         lof = diagnose(data, n_boot=199, seed=trial).verdict["lack_of_fit"]
         located += lof["detected"] and lof["where"][:1] == [where]
-    assert located >= 9
+    assert located >= least
 
 
 @pytest.mark.slow  # 200 data sets of pure noise
@@ -64,12 +61,12 @@ def test_pure_noise_and_a_catalogue_effect_show_no_lack_of_fit():
 
 def test_the_explanation_says_what_is_not_explained_and_where():
     data = _conditions(SPEEDS, np.random.default_rng(4),
-                       lambda w, v, m: (0.3 if m == WET else 0.0) * (v - 0.5) / 1.5)
+                       lambda w, v, m: 0.3 * (w == 0.23) * (m == WET))
     d = diagnose(data, n_boot=199)
     lof = json.loads(json.dumps(d.to_json()))["verdict"]["lack_of_fit"]
-    assert lof["detected"] and lof["p_value"] < ALPHA and lof["where"] == ["speed x moisture"]
+    assert lof["detected"] and lof["p_value"] < ALPHA and lof["where"][0] == "tool x moisture"
     assert 0.5 < lof["shares"][0] <= 1.0
     text = explain(d)
     assert "not explained by the catalogue" in text
-    assert "speed x moisture (the speed trend differs between the soils" in text
+    assert "tool x moisture (the tool-size pattern differs between the soils" in text
     assert "No systematic error found" not in text

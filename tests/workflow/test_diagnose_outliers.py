@@ -26,7 +26,7 @@ def test_one_bad_condition_is_flagged_and_the_verdict_without_it_is_clean():
         v = diagnose(data, n_boot=199, seed=trial).verdict
         flagged = [(o["tool"], o["model"], o["speed_m_s"]) for o in v["outliers"]]
         hits += flagged == [(data.tool[bad], data.model[bad], data.speed_m_s[bad])]
-        clean += v["without_outliers"] is not None and v["without_outliers"]["effect"] == "none"
+        clean += v["without_outliers"] is not None and v["without_outliers"]["effect"] == []
     assert hits >= 9 and clean >= 9
 
 

@@ -26,7 +26,7 @@ def test_the_stated_magnitude_is_detected_often_and_twice_it_nearly_always(effec
     rates = []
     for factor in (1.0, 2.0):
         found = sum(diagnose(_conditions(SPEEDS, rng, SHAPES[effect](-factor * b)), n_boot=399,
-                             seed=s).verdict["effect"] != "none" for s in range(30))
+                             seed=s).verdict["effect"] != [] for s in range(30))
         rates.append(found / 30)
     # measured with these seeds: 1.0 / 1.0 for all three (stated 6.1 %, 15.3 %, 15.5 %); with
     # another noise realisation (seed 2: stated 4.3 %, 10.6 %, 10.6 %) 0.68, 0.95 and 0.97 at

@@ -56,7 +56,7 @@ def test_improve_recovers_a_hidden_contact_stiffness_and_halves_the_heldout_erro
     assert main(["run", *common, "--no-report"]) == 0
     assert main(["diagnose", *common, "--measured", str(measured)]) == 0
     diagnosis = json.loads((results / "paper" / "tiny" / "diagnosis.json").read_text())
-    assert diagnosis["verdict"]["effect"] != "none"
+    assert diagnosis["verdict"]["effect"] != []
     out = tmp_path / "improve.json"
     on = [f"{tool}/{speed}/{model}" for tool in ("small", "medium", "large")
           for speed in (0.5, 2) for model in ("friction", "cohesion")]
@@ -68,6 +68,6 @@ def test_improve_recovers_a_hidden_contact_stiffness_and_halves_the_heldout_erro
     assert trial["value"] == pytest.approx(HIDDEN, rel=0.25)
     assert trial["re_after"] <= 0.5 * trial["re_before"]
     assert result["extension"] == "contact_stiffness"
-    assert result["rediagnosis"]["effect"] == "none"
+    assert result["rediagnosis"]["effect"] == []
     assert set(map(tuple, trial["heldout_conditions"])).isdisjoint(
         map(tuple, trial["calibration_conditions"]))

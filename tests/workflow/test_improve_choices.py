@@ -56,8 +56,8 @@ def test_an_extension_that_leaves_no_effect_ranks_before_a_lower_error():
     """The stiffness fixes the bias and leaves nothing; the friction angle fits the held-out
     mean better but leaves a speed trend: the stiffness comes first."""
     trials = [dict(extension="friction_angle", re_after=6.7,
-                   rediagnosis=dict(effect="speed_linear")),
-              dict(extension="contact_stiffness", re_after=8.4, rediagnosis=dict(effect="none")),
-              dict(extension="bed_density", re_after=9.0, rediagnosis=dict(effect="none"))]
+                   rediagnosis=dict(effect=["speed_linear"])),
+              dict(extension="contact_stiffness", re_after=8.4, rediagnosis=dict(effect=[])),
+              dict(extension="bed_density", re_after=9.0, rediagnosis=dict(effect=[]))]
     assert [t["extension"] for t in sorted(trials, key=trial_rank)] == [
         "contact_stiffness", "bed_density", "friction_angle"]

@@ -186,13 +186,13 @@ def improve(args):
     progress.close()
     out = Path(args.json) if args.json else ctx.folder / "improve.json"
     write_text_atomic(out, json.dumps(result, indent=1, default=float))
-    print(f"diagnosed: {diagnosis.verdict['effect']}")
+    print(f"diagnosed: {' + '.join(diagnosis.verdict['effect']) or 'none'}")
     for t in result["trials"]:
         print(f"- {t['extension']}: {t['parameter']} = {t['value']:.4g} (calibrated on "
               f"{len(t['calibration_conditions'])} conditions); held-out RE "
               f"{t['re_before']:.1f} % -> {t['re_after']:.1f} % on "
               f"{len(t['heldout_conditions'])} conditions; re-diagnosis: "
-              f"{t['rediagnosis']['effect']}")
+              f"{' + '.join(t['rediagnosis']['effect']) or 'none'}")
     for s in result.get("skipped", []):
         print(f"- {s['extension']}: skipped ({s['reason']})")
     if result["extension"]:

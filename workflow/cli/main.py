@@ -100,9 +100,12 @@ def _analysis_parsers(sub):
     synth.add_argument("--out", required=True, help="CSV to write")
     synth.add_argument("--source", choices=["campaign", "analytic"], default="campaign",
                        help="the truth (default: the campaign dataset)")
-    synth.add_argument("--effect", choices=EFFECTS, default="none", help="hidden effect")
+    synth.add_argument("--effect", default="none",
+                       help=f"hidden effect: one of {', '.join(EFFECTS)}, or tool=<name> (one "
+                            f"tool's conditions alone)")
     synth.add_argument("--magnitude", type=float, default=0.0,
-                       help="change of ln(draught) across the effect's factor range")
+                       help="change of ln(draught) across the effect's factor range (for "
+                            "offset: a force in N added to every condition)")
     synth.add_argument("--cv", type=float, default=0.10,
                        help="replicate coefficient of variation (default 0.10)")
     synth.add_argument("--n", type=int, default=5, help="replicates per condition (default 5)")

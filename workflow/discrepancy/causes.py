@@ -53,3 +53,15 @@ def read_catalogue(path=CATALOGUE):
 
 
 EXTENSIONS, CAUSES = read_catalogue()
+TOOL_LEVEL_CAUSE = "tool_level"  # the catalogue's entry of every "tool=<name>" effect
+
+
+def cause_of(effect: str, catalogue=None) -> dict:
+    """``{"cause": text, "extensions": [names]}`` of ``effect`` in ``catalogue`` (default the
+    project's :data:`CAUSES`); an effect ``tool=<name>`` takes the ``tool_level`` entry with
+    the tool's name in its text."""
+    catalogue = CAUSES if catalogue is None else catalogue
+    tool = effect.partition("=")[2] if "=" in effect else None
+    row = catalogue[TOOL_LEVEL_CAUSE if tool is not None else effect]
+    return dict(cause=row["cause"].format(tool=tool) if tool else row["cause"],
+                extensions=list(row["extensions"]))

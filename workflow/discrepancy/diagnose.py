@@ -52,29 +52,41 @@ import pandas as pd
 from scipy import optimize, stats
 from scipy.special import digamma, polygamma
 
-from .causes import CAUSES
-from .effects import EFFECTS, regressor
+from .causes import cause_of
+from .effects import TOOL_LEVEL, regressor, shapes as effect_shapes
 
 ALPHA = 0.01
 N_BOOT = 999
 OUTLIER_ALPHA = 0.05  # family-wise: Bonferroni over the conditions
-SHAPES = tuple(e for e in EFFECTS if e not in ("none", "scale"))
+UNCENTRED = "offset"  # the one shape not centred: its models need no intercept
 CONDITION_COLUMNS = ("tool", "model", "width_m", "speed_m_s", "moisture_pct")
 COLUMNS = CONDITION_COLUMNS + ("simulated_N", "simulated_se_N", "measured_N", "measured_std_N",
                                "measured_n")
+N_KINDS = ("replicates", "samples")  # what measured_n counts (optional column measured_n_kind)
 _DESCRIPTION = dict(
     scale="a uniform bias", speed_linear="a linear speed trend",
     speed_quadratic="a trend with the square of the speed", width="a tool-width trend",
     moisture="a soil-condition (moisture) offset",
-    width_x_moisture="a width trend that differs between the soils")
+    width_x_moisture="a width trend that differs between the soils",
+    speed_x_moisture="a speed trend that differs between the soils",
+    offset="an additive force, the same at every condition")
+
+
+def _description(effect):
+    """A few words on what ``effect`` means."""
+    if effect.startswith(TOOL_LEVEL):
+        return f"an error of the {effect[len(TOOL_LEVEL):]} tool alone"
+    return _DESCRIPTION[effect]
 
 
 @dataclass
 class Diagnosis:
     """Result of :func:`diagnose`.
 
-    ``verdict``: ``effect`` (a name, or a list), ``estimate`` [ln(S/M) per unit range],
-    ``interval`` (95 %), ``weights`` (the BIC weight of every candidate model), ``cause``,
+    ``verdict``: ``effect`` (the list of effect names kept, empty for none), ``estimate``
+    [ln(S/M) per unit range] and ``interval`` (95 %), one item per effect, ``offset_N`` (the
+    additive force [N] and its interval when ``offset`` is kept, else None), ``weights``
+    (the BIC weight of every candidate model), ``cause``,
     ``extensions`` (catalogue; of every shape of an effect's
     ``ambiguous`` group), ``ambiguous`` (the groups of shapes these conditions cannot tell
     apart, each tested as one under its first name), ``support`` (summed BIC weight
@@ -104,8 +116,16 @@ def _plain(value):
 
 
 def _residuals(data: pd.DataFrame) -> pd.DataFrame:
-    """Condition columns plus r = ln(S/M), the replicates' relative variance (s_M / M)^2,
-    their number and the simulated variance (se_S / S)^2, validated."""
+    """Condition columns plus r = ln(S/M), the replicates' relative variance c = (s_M / M)^2,
+    the divisor ``n`` of c in the variance of the mean, the degrees of freedom ``dof`` of c,
+    the simulated variance (se_S / S)^2 and S, validated.
+
+    ``measured_n_kind`` (optional, default ``replicates``) says what ``measured_n`` counts.
+    Replicates: independent passes, so the mean's variance is c / n with n - 1 degrees of
+    freedom. Samples: points of one force series, correlated in time, so n says nothing about
+    the mean's precision: the mean's variance is taken as c (divisor 1), known only up to a
+    common factor (``res.attrs["stated_level"]`` is False: the diagnosis then estimates the
+    level from the residuals and cannot test a lack of fit against it)."""
     missing = [c for c in COLUMNS if c not in data.columns]
     if missing:
         raise ValueError(f"diagnose: missing columns {missing}; required: {list(COLUMNS)}")
@@ -124,11 +144,23 @@ def _residuals(data: pd.DataFrame) -> pd.DataFrame:
         if not np.all(ok):
             rows = np.flatnonzero(~ok).tolist()
             raise ValueError(f"diagnose: {column} must be {allowed}; bad rows {rows}")
+    kinds = (data["measured_n_kind"].fillna("replicates").astype(str).to_numpy()
+             if "measured_n_kind" in data.columns else np.full(len(data), "replicates"))
+    bad = sorted(set(kinds) - set(N_KINDS))
+    if bad:
+        raise ValueError(f"diagnose: measured_n_kind must be one of {list(N_KINDS)}; got {bad}")
+    if len(set(kinds)) > 1:
+        raise ValueError(f"diagnose: measured_n_kind must be the same for every condition "
+                         f"(one measured file), got {sorted(set(kinds))}")
     out = data[list(CONDITION_COLUMNS)].reset_index(drop=True).copy()
     out["r"] = np.log(num["simulated_N"] / num["measured_N"])
     out["relative_var"] = (num["measured_std_N"] / num["measured_N"]) ** 2
-    out["n"] = num["measured_n"]
+    samples = kinds[0] == "samples"
+    out["n"] = 1.0 if samples else num["measured_n"]
+    out["dof"] = num["measured_n"] - 1
+    out.attrs["stated_level"] = not samples
     out["var_simulated"] = (se / num["simulated_N"]) ** 2
+    out["simulated_N"] = num["simulated_N"]
     return out
 
 
@@ -160,13 +192,30 @@ def _moderate(s2, dof):
 
 
 class _Fits:
-    """WLS fits of term sets on the observed residuals (row 0) and null samples (rows 1..)."""
+    """WLS fits of term sets on the observed residuals (row 0) and null samples (rows 1..),
+    over the ``shapes`` of :func:`.effects.shapes` (in that order)."""
 
     def __init__(self, conditions, r, w):
-        self.x = {t: regressor(t, conditions) for t in ("scale",) + SHAPES}
+        # the stated variances hold their level (else only their ratios: phi is estimated)
+        self.floor = 1.0 if conditions.attrs.get("stated_level", True) else 0.0
+        self.shapes = effect_shapes(conditions)
+        self.s = conditions["simulated_N"].to_numpy(float)  # S [N], for the offset
+        self.x = {t: regressor(t, conditions) for t in ("scale",) + self.shapes}
         self.r, self.w = r, w
         self.n = r.shape[1]
         self._cache = {}
+
+    def penalty(self, term):
+        """``-2 ln`` of a term's prior weight against a shape's, on the scale of F: the
+        ``tool=<name>`` levels are one hypothesis (one tool is off) split among the k tools,
+        so each has prior 1/k (2 ln k; the log posterior odds of BIC add 2 ln prior)."""
+        if not term.startswith(TOOL_LEVEL):
+            return 0.0
+        return 2.0 * np.log(sum(s.startswith(TOOL_LEVEL) for s in self.shapes))
+
+    def model(self, names, intercept=True):
+        """Terms of the model with the shapes among ``names``, in the order of the shapes."""
+        return ("scale",) * intercept + tuple(s for s in self.shapes if s in names)
 
     def design(self, terms):
         """Design matrix (N, p) of ``terms`` ("scale" is the column of ones)."""
@@ -184,8 +233,34 @@ class _Fits:
             inv = np.linalg.inv(a) if terms else a
             beta = np.einsum("sij,sj->si", inv, np.einsum("sn,ni->si", self.w * self.r, x))
             rss = np.sum(self.w * (self.r - beta @ x.T) ** 2, axis=1)
+            if UNCENTRED in terms:  # the observed row with the offset's bend fitted too
+                rss[0] = self.exact_offset(terms)[1]
             self._cache[terms] = (beta, rss, inv)
         return self._cache[terms]
+
+    def exact_offset(self, terms):
+        """The model ``terms`` with the offset fitted exactly, ``r = -ln(1 - F/S) + the other
+        terms``, on the observed residuals: ``(F [N], RSS_w, rss, fitted)`` with ``rss(F)``
+        the profile of RSS_w over F (the other coefficients by WLS at each F; domain
+        :func:`_offset_domain`) and ``fitted(F)`` (N,) its fitted r. The null samples have no
+        offset: their linear fit stands."""
+        w, r = self.w[0], self.r[0]
+        x = self.design(tuple(t for t in terms if t != UNCENTRED))
+
+        def fitted(force):
+            bend = -np.log1p(-force / self.s)
+            if not x.shape[1]:
+                return bend
+            coef = np.linalg.lstsq(x * np.sqrt(w)[:, None], (r - bend) * np.sqrt(w),
+                                   rcond=None)[0]
+            return bend + x @ coef
+
+        def rss(force):
+            return float(np.sum(w * (r - fitted(force)) ** 2))
+
+        best = optimize.minimize_scalar(rss, bounds=_offset_domain(self.s), method="bounded",
+                                        options=dict(xatol=1e-6 * self.s.min())).x
+        return best, rss(best), rss, fitted
 
     def loglik(self, terms):
         """Maximised Gaussian log-likelihood with phi = RSS_w / N, per sample."""
@@ -201,7 +276,7 @@ class _Fits:
         """Observed coefficients and 95 % intervals [(lo, hi)] of the model ``terms``."""
         beta, rss, inv = (a[0] for a in self(terms))
         dof = self.n - len(terms)
-        phi = max(1.0, rss / dof)
+        phi = max(self.floor, rss / dof)
         half = stats.t.ppf(0.975, dof) * np.sqrt(phi * np.diag(inv))
         return beta, [(b - h, b + h) for b, h in zip(beta, half)]
 
@@ -211,7 +286,7 @@ def _samples(res, n_boot, seed):
     samples with the observed (moderated) variances as the truth and redrawn replicate
     variances, moderated again."""
     rng = np.random.default_rng(seed)
-    dof = res.n.to_numpy() - 1
+    dof = res.dof.to_numpy()
     n, sim = res.n.to_numpy(), res.var_simulated.to_numpy()
     truth = _moderate(res.relative_var.to_numpy()[None], dof)[0]
     s2 = truth * rng.chisquare(dof, (n_boot, len(res))) / dof
@@ -223,7 +298,7 @@ def _samples(res, n_boot, seed):
 def _alike(fits, shapes):
     """``{first: (first, *twins)}``: the ``shapes`` grouped by the span they add to the
     intercept on these conditions (with two speeds, a linear and a quadratic speed trend are
-    one column); the first of each group, in the order of SHAPES, stands for the group."""
+    one column); the first of each group, in the order of the shapes, stands for it."""
     groups = {}
     for s in shapes:
         first = next((g for g in groups if not fits.full_rank(("scale", g, s))), None)
@@ -232,14 +307,19 @@ def _alike(fits, shapes):
 
 
 def _candidates(fits, shapes):
-    """Terms of every candidate model: none, scale, each shape and each pair of shapes."""
+    """Terms of every candidate model: none, scale, each shape and each pair of shapes (with
+    the intercept; a model with the offset also without it)."""
     terms = [(), ("scale",)] + [("scale", s) for s in shapes] \
         + [("scale",) + pair for pair in combinations(shapes, 2)]
+    terms += [t[1:] for t in terms if UNCENTRED in t]
     return [t for t in terms if fits.full_rank(t)]
 
 
 def _name(terms):
-    return "+".join(t for t in terms if t != "scale") or (terms[0] if terms else "none")
+    """A model's name: its shapes joined by "+" (the intercept of a model of centred shapes
+    is its mean bias, not named; beside the offset it is named "scale")."""
+    named = [t for t in terms if t != "scale" or UNCENTRED in terms]
+    return "+".join(named) or (terms[0] if terms else "none")
 
 
 def _score(fits, candidates):
@@ -262,27 +342,69 @@ def _score(fits, candidates):
     return out
 
 
-def _model(names, intercept=True):
-    """Terms of the model with the shapes among ``names``, in the order of SHAPES."""
-    return ("scale",) * intercept + tuple(s for s in SHAPES if s in names)
-
-
 def _additions(fits, shapes, kept, scale):
     """{term: (child, parent)} of the terms that may be added to the current model."""
-    out = {t: (_model(kept + (t,)), _model(kept)) for t in shapes
+    out = {t: (fits.model(kept + (t,)), fits.model(kept)) for t in shapes
            if t not in kept and len(kept) < 2}
     if not scale:
-        out["scale"] = (_model(kept), _model(kept, intercept=False))
+        out["scale"] = (fits.model(kept), fits.model(kept, intercept=False))
     return {t: cp for t, cp in out.items() if fits.full_rank(cp[0])}
 
 
 def _reference(fits, shapes):
-    """Terms of the largest model the data allow: the intercept and every independent shape."""
+    """Terms of the largest model the data allow: the intercept and each independent shape in
+    turn, while at least half the conditions are left as degrees of freedom of its variance
+    factor (on a small design the tool levels and the offset would leave it two or three)."""
     terms = ("scale",)
     for s in shapes:
-        if fits.full_rank(terms + (s,)):
+        if fits.full_rank(terms + (s,)) and fits.n - len(terms) - 1 >= fits.n / 2:
             terms += (s,)
     return terms
+
+
+def _best_of_size(fits, shapes, order, scored):
+    """The forward selection's model replaced by the candidate of the lowest BIC (plus the
+    prior penalties, :meth:`_Fits.penalty`) among those with as many shapes, when that is
+    another one: greedy steps can take one shape that stands in for two (an offset and an
+    intercept for a width trend plus a moisture offset of the same sign; the named intercept
+    beside the offset counts as a shape here). Returns ``(order, replaced)``, ``replaced`` =
+    ``{"forward": [...], "best": [...]}`` or None; "scale" stays in ``order`` for
+    :func:`_intercept_check` to keep or drop."""
+    kept = [t for t in order if t != "scale"]
+    slots = len(kept) + ("scale" in order and UNCENTRED in kept)
+    if slots < 2:
+        return order, None
+    bic = {tuple(c["parameters"]): c["bic"] for c in scored}
+    forward = fits.model(kept, intercept="scale" in order or UNCENTRED not in kept)
+
+    def score(terms):
+        return bic[terms] + sum(fits.penalty(t) for t in terms)
+
+    intercept = "scale" in order and slots == len(kept)  # beside an offset in a set
+    options = [m for m in (fits.model(c, intercept=intercept or UNCENTRED not in c)
+                           for c in combinations(shapes, slots)) if m in bic]
+    best = min(options + [forward], key=score)
+    named = [t for t in best if t != "scale"]
+    if set(named) == set(kept) or score(best) >= score(forward) - 1e-9:
+        return order, None
+    return ["scale"] * ("scale" in order) + named, dict(forward=kept + ["scale"] * (
+        slots > len(kept)), best=named)
+
+
+def _intercept_check(fits, order, reference, alpha):
+    """Whether the intercept that a step kept is still needed beside the shapes of the verdict
+    (a step may have taken it before the shapes that carry the mean: the offset, not centred,
+    has a mean of its own): its F-to-remove against the bootstrap at ``alpha``, with the
+    offset fitted exactly (:meth:`_Fits.exact_offset`) in the observed statistic. A dict
+    ``{"term": "scale", "f", "p_value", "dropped"}``, or None when the verdict has not both."""
+    kept = tuple(t for t in order if t != "scale")
+    if "scale" not in order or not kept:
+        return None
+    phi = fits(reference)[1] / (fits.n - len(reference))
+    without, full = fits.model(kept, intercept=False), fits.model(kept)
+    f = (fits(without)[1] - fits(full)[1]) / phi
+    p = float((1 + np.sum(f[1:] >= f[0])) / len(f))
+    return dict(term="scale", f=float(f[0]), p_value=p, dropped=p >= alpha)
 
 
 def _select(fits, shapes, reference, alpha):
@@ -290,7 +412,11 @@ def _select(fits, shapes, reference, alpha):
 
     A step's statistic is F = (RSS_parent - RSS_child) / phi_ref per addition (an F-to-enter),
     phi_ref = RSS_w / (N - p) of the ``reference`` model, so that an effect not yet in the
-    model does not mask another one by inflating the variance."""
+    model does not mask another one by inflating the variance. The step takes the addition of
+    the largest F minus its prior penalty (:meth:`_Fits.penalty`), and the bootstrap's maximum
+    is of the same score. Additions that fit exactly as
+    well as the best one (the same span beside the current terms: with three tools and one
+    tool's level kept, the width trend or another tool's level) are the step's ``alike``."""
     phi = fits(reference)[1] / (fits.n - len(reference))
     kept, scale, order, steps = (), False, [], []
     while True:
@@ -300,10 +426,13 @@ def _select(fits, shapes, reference, alpha):
         names = list(additions)
         f = np.array([fits(parent)[1] - fits(child)[1] for child, parent in
                       additions.values()]) / phi
-        best = int(np.argmax(f[:, 0]))
-        p = float((1 + np.sum(f[:, 1:].max(axis=0) >= f[best, 0])) / f.shape[1])
+        score = f - np.array([fits.penalty(t) for t in names])[:, None]
+        best = int(np.argmax(score[:, 0]))
+        p = float((1 + np.sum(score[:, 1:].max(axis=0) >= score[best, 0])) / f.shape[1])
+        alike = [t for t, x in zip(names, f[:, 0]) if t != names[best]
+                 and np.isclose(x, f[best, 0], rtol=1e-9, atol=0.0)]
         steps.append(dict(best=names[best], candidates=names, f=float(f[best, 0]), p_value=p,
-                          added=p < alpha, null_max=f[:, 1:].max(axis=0)))
+                          added=p < alpha, alike=alike, null_max=score[:, 1:].max(axis=0)))
         if p >= alpha:
             return order, steps
         order.append(names[best])
@@ -371,11 +500,16 @@ def _lack_of_fit(fits, terms, res, alpha):
     freedom) beats the bootstrap maximum of the step at ``alpha``, up to LOF_STEPS; each comes
     with its share of the model's RSS_w, and the terms that fit exactly as well (the same
     pattern on these conditions) in ``alike``. Returns the ``lack_of_fit`` dict of the
-    verdict."""
+    verdict; ``testable`` is False (and ``p_value`` None) when the stated variances hold no
+    level (``n`` counts samples): there is nothing to exceed."""
+    if not fits.floor:
+        return dict(detected=False, p_value=None, where=[], shares=[], alike={},
+                    testable=False)
     x = fits.design(terms)
     rss0 = _rss(fits, x)
     p_value = float((1 + np.sum(rss0[1:] >= rss0[0])) / len(rss0))
-    out = dict(detected=p_value < alpha, p_value=p_value, where=[], shares=[], alike={})
+    out = dict(detected=p_value < alpha, p_value=p_value, where=[], shares=[], alike={},
+               testable=True)
     if not out["detected"]:
         return out
     candidates = _where_terms(res)
@@ -428,19 +562,20 @@ def _power(fits, shapes, reference, steps, alpha):
     reference model (N - p degrees of freedom); with an effect b it is noncentral F with
     (1, N - p) degrees of freedom and noncentrality b^2 S_xx / phi, phi >= 1 the stated
     variances' factor (S_xx: the weighted sum of squares of the term's regressor about its
-    weighted mean, or the sum of the weights for ``scale``), and it must
-    beat the bootstrap's 1 - alpha quantile of the step's maximum (which holds the correction
-    for choosing among the candidates). An approximation: it ignores the scatter of the
-    stated variances themselves, and the verdict may name a correlated shape instead (a
-    quadratic for a linear speed trend)."""
-    phi = max(1.0, float(fits(reference)[1][0] / (fits.n - len(reference))))
+    weighted mean, or the sum of the weights for ``scale``), and it must beat the bootstrap's
+    1 - alpha quantile of the step's maximum score (which holds the correction for choosing
+    among the candidates) plus the term's prior penalty. An approximation: it ignores the
+    scatter of the stated variances themselves, and the verdict may name a correlated shape
+    instead (a quadratic for a linear speed trend)."""
+    phi = max(fits.floor, float(fits(reference)[1][0] / (fits.n - len(reference))))
     w = fits.w[0]
     null_max = np.sort(np.asarray(steps[0]["null_max"]))
     critical = float(np.quantile(null_max, 1 - alpha))
     dof = fits.n - len(reference)
-    target = optimize.brentq(lambda lam: stats.ncf.sf(critical, 1, dof, lam) - POWER, 1e-9, 1e4)
     out = {}
     for term in ("scale",) + shapes:
+        target = optimize.brentq(lambda lam: stats.ncf.sf(critical + fits.penalty(term), 1, dof,
+                                                          lam) - POWER, 1e-9, 1e4)
         x = fits.x[term]
         sxx = np.sum(w) if term == "scale" else np.sum(w * (x - np.sum(w * x) / np.sum(w)) ** 2)
         if sxx > 0:
@@ -449,25 +584,25 @@ def _power(fits, shapes, reference, steps, alpha):
     return out
 
 
-def _outliers(fits, terms, beta, res):
+def _outliers(fits, terms, fitted, res):
     """Conditions whose externally studentised residual under the verdict model exceeds the
     Bonferroni threshold of Student's t (family-wise OUTLIER_ALPHA over the N conditions).
 
     ``t_i = e_i / sqrt(max(1, s_(i)^2) (1 - h_i))`` with ``e_i`` the weighted residual, ``h_i``
     its leverage and ``s_(i)^2`` the variance factor without condition i: against the stated
-    variances, or the scatter of the others when that is larger. Returns ``(rows, threshold)``
-    with one dict per flagged condition (its factors and ``z`` = t_i)."""
+    variances, or the scatter of the others when that is larger; ``fitted`` (N,) is the
+    verdict model's r. Returns ``(rows, threshold)`` with one dict per flagged condition (its
+    factors and ``z`` = t_i)."""
     n, p = fits.n, len(terms)
     dof = n - p - 1
     if dof < 1:
         return [], None
     x = fits.design(terms)
     w = fits.w[0]
-    fitted = x @ np.asarray(beta, float) if terms else np.zeros(n)
     e = np.sqrt(w) * (fits.r[0] - fitted)
     h = w * np.einsum("ni,ij,nj->n", x, fits(terms)[2][0], x) if terms else np.zeros(n)
     s2 = (np.sum(e ** 2) - e ** 2 / (1 - h)) / dof
-    z = e / np.sqrt(np.maximum(1.0, s2) * (1 - h))
+    z = e / np.sqrt(np.maximum(fits.floor, s2) * (1 - h))
     threshold = float(stats.t.ppf(1 - OUTLIER_ALPHA / (2 * n), dof))
     rows = [dict(tool=res.tool[i], model=res.model[i], width_m=float(res.width_m[i]),
                  speed_m_s=float(res.speed_m_s[i]), moisture_pct=float(res.moisture_pct[i]),
@@ -487,7 +622,7 @@ def diagnose(data: pd.DataFrame, alpha: float = ALPHA, n_boot: int = N_BOOT,
         raise ValueError(f"alpha must be in (0, 1) and n_boot >= 1, got {alpha}, {n_boot}")
     res = _residuals(data)
     fits = _Fits(res, *_samples(res, n_boot, seed))
-    groups = _alike(fits, tuple(s for s in SHAPES if fits.full_rank(("scale", s))))
+    groups = _alike(fits, tuple(s for s in fits.shapes if fits.full_rank(("scale", s))))
     shapes = tuple(groups)
     reference = _reference(fits, shapes)
     if fits.n < len(reference) + 2:
@@ -496,13 +631,32 @@ def diagnose(data: pd.DataFrame, alpha: float = ALPHA, n_boot: int = N_BOOT,
     candidates = _candidates(fits, shapes)
     scored = _score(fits, candidates)
     order, steps = _select(fits, shapes, reference, alpha)
-    terms = _model(order) if order else ()
+    for step in steps:  # a tie at a step is a group of its own beside the terms before it
+        if step["added"] and step["alike"]:
+            group = groups.get(step["best"], (step["best"],))
+            groups[step["best"]] = group + tuple(t for t in step["alike"] if t not in group)
+    backward = _intercept_check(fits, order, reference, alpha)
+    if backward and backward["dropped"]:
+        order.remove("scale")
+    order, replaced = _best_of_size(fits, shapes, order, scored)
+    if replaced:  # the intercept again, beside the shapes of the better set
+        backward = _intercept_check(fits, order, reference, alpha) or backward
+        if backward["dropped"] and "scale" in order:
+            order.remove("scale")
+    terms = fits.model(order, intercept="scale" in order or UNCENTRED not in order) \
+        if order else ()
     beta, ci = fits.intervals(terms) if terms else ([], [])
     table = res[list(CONDITION_COLUMNS) + ["r"]].copy()
     table["sd_r"] = 1.0 / np.sqrt(fits.w[0])
     table["sd_r_stated"] = np.sqrt(res.relative_var / res.n + res.var_simulated)
-    table["fitted"] = fits.design(terms) @ np.asarray(beta, float) if terms else 0.0
-    verdict = _verdict(order, steps, terms, beta, ci, scored, groups)
+    if UNCENTRED in terms:
+        force = fits.exact_offset(terms)
+        fitted = force[3](force[0])
+    else:
+        fitted = fits.design(terms) @ np.asarray(beta, float) if terms else np.zeros(fits.n)
+    table["fitted"] = fitted
+    verdict = _verdict(fits, order, steps, terms, beta, ci, scored, groups, res)
+    verdict["intercept_check"], verdict["replaced"] = backward, replaced
     verdict["lack_of_fit"] = _lack_of_fit(fits, terms, res, alpha)
     verdict["power"] = _power(fits, shapes, reference, steps, alpha)
     for step in steps:
@@ -510,7 +664,7 @@ def diagnose(data: pd.DataFrame, alpha: float = ALPHA, n_boot: int = N_BOOT,
     verdict["outliers"], verdict["outlier_threshold"] = ([], None)
     verdict["without_outliers"] = None
     if check_outliers:
-        flagged, verdict["outlier_threshold"] = _outliers(fits, terms, beta, res)
+        flagged, verdict["outlier_threshold"] = _outliers(fits, terms, fitted, res)
         verdict["outliers"] = [{k: v for k, v in o.items() if k != "index"} for o in flagged]
         if flagged:
             rest = data.reset_index(drop=True).drop(index=[o["index"] for o in flagged])
@@ -525,35 +679,56 @@ def diagnose(data: pd.DataFrame, alpha: float = ALPHA, n_boot: int = N_BOOT,
                      method=_method(len(res), len(candidates), alpha, n_boot, seed))
 
 
+def _offset_domain(s):
+    """The forces F [N] searched for an offset on the simulated draughts ``s``: M = S - F must
+    stay positive (F < min S), and a negative F down to ten times the largest draught."""
+    return -10.0 * s.max(), 0.999 * s.min()
+
+
+def _offset_force(fits, terms, res):
+    """``[F, [lo, hi]]``: the additive force F [N] (M = S - F) of the verdict model ``terms``
+    by :meth:`_Fits.exact_offset`; the 95 % interval is the profile's ``{F: RSS_w(F) - RSS_min <=
+    t^2 phi}``, phi = max(1, RSS_min / (N - p)) (an end is None when the profile stays below
+    it over the whole domain)."""
+    best, _, rss, _ = fits.exact_offset(terms)
+    bottom, top = _offset_domain(res.simulated_N.to_numpy())
+    dof = fits.n - len(terms)
+    limit = rss(best) + stats.t.ppf(0.975, dof) ** 2 * max(fits.floor, rss(best) / dof)
+
+    def end(edge):
+        return (optimize.brentq(lambda f: rss(f) - limit, best, edge)
+                if rss(edge) > limit else None)
+
+    lo, hi = end(bottom), end(top)
+    return [float(best), [None if lo is None else float(lo), None if hi is None else float(hi)]]
+
+
 def _cause(effect, group):
     """The catalogue's cause of ``effect``, or of every shape of its ``group`` when the design
     cannot tell them apart."""
     if len(group) < 2:
-        return CAUSES[effect]["cause"]
+        return cause_of(effect)["cause"]
     return (f"one of {' or '.join(group)}, which these conditions cannot tell apart: "
-            + "; or ".join(CAUSES[e]["cause"] for e in group))
+            + "; or ".join(cause_of(e)["cause"] for e in group))
 
 
-def _verdict(order, steps, terms, beta, ci, scored, groups):
-    """The verdict dict (module docstring); scalars for one effect, lists for several."""
+def _verdict(fits, order, steps, terms, beta, ci, scored, groups, res):
+    """The verdict dict (module docstring): ``effect``, ``estimate``, ``interval`` and
+    ``support`` are lists, one item per effect kept (empty for none)."""
     model = next(c for c in scored if c["parameters"] == list(terms))
     rivals = [c for c in scored if len(c["parameters"]) == len(terms) and c is not model]
     runner = min(rivals, key=lambda c: c["bic"], default=None)
     at = [terms.index(t) for t in order]
-    values = dict(
+    return dict(
+        effect=list(order),
         estimate=[float(beta[i]) for i in at],
         interval=[[float(x) for x in ci[i]] for i in at],
         support=[None if e == "scale" else sum(c["weight"] for c in scored if e in c["effects"])
-                 for e in order])
-    if len(order) == 1:
-        values = {k: v[0] for k, v in values.items()}
-    elif not order:
-        values = dict.fromkeys(values)
-    return dict(
-        effect=order[0] if len(order) == 1 else (order or "none"), **values,
+                 for e in order],
+        offset_N=_offset_force(fits, terms, res) if UNCENTRED in order else None,
         cause="; and ".join(_cause(e, groups.get(e, (e,))) for e in order or ["none"]),
         extensions=list(dict.fromkeys(x for e in order for g in groups.get(e, (e,))
-                                      for x in CAUSES[g]["extensions"])),
+                                      for x in cause_of(g)["extensions"])),
         ambiguous=[list(g) for g in groups.values() if len(g) > 1],
         model=model["name"], weight=model["weight"], p_value=steps[0]["p_value"],
         weights={c["name"]: c["weight"] for c in scored},
@@ -588,13 +763,26 @@ def _levels(res, column):
     return f"{res[column].min():g}", f"{res[column].max():g}"
 
 
-def _change(effect, b, ci, res, alike=False):
+def _change(effect, b, ci, res, alike=False, force=None):
     """One clause [ln(S/M)]: what the simulation gets wrong, the size and its 95 % interval
-    (``alike``: the design cannot tell this shape from another one)."""
+    (``alike``: the design cannot tell this shape from another one; ``force``: the verdict's
+    ``offset_N``)."""
     if effect == "scale":
         return (f"the simulation {'over' if b > 0 else 'under'}-estimates draught by "
                 f"{abs(np.expm1(b)) * 100:.0f} % at every condition (ln(S/M) = {b:+.2f}, "
                 f"95 % CI {ci[0]:+.2f} to {ci[1]:+.2f})")
+    if effect == "offset":
+        (f, (lo, hi)) = force
+        ends = " to ".join("unbounded" if x is None else f"{x:+.0f}" for x in (lo, hi))
+        return (f"the simulated draught is {'above' if f > 0 else 'below'} the measured one by "
+                f"about the same force at every condition: {abs(f):.0f} N (M = S - F, "
+                f"F = {f:+.0f} N, 95 % CI {ends} N), a larger share of the smaller draughts")
+    if effect.startswith(TOOL_LEVEL):
+        tool = effect[len(TOOL_LEVEL):]
+        return (f"the simulated draught of the {tool} tool alone is too "
+                f"{'high' if b > 0 else 'low'}: ln(S/M) is {abs(b):.2f} "
+                f"{'higher' if b > 0 else 'lower'} there than at the other tools (95 % CI "
+                f"{ci[0]:+.2f} to {ci[1]:+.2f}), or {abs(np.expm1(b)) * 100:.0f} % of draught")
     v0, v1 = _levels(res, "speed_m_s")
     w0, w1 = _levels(res, "width_m")
     m0, m1 = _levels(res, "moisture_pct")
@@ -610,7 +798,10 @@ def _change(effect, b, ci, res, alike=False):
                    f"moisture soil relative to the {m0} % one"), f"from {m0} % to {m1} %"),
         width_x_moisture=((f"the simulated draught grows too {fast} with tool width in the "
                            f"{m1} % moisture soil relative to the {m0} % one"),
-                          "across the range of the width x moisture interaction"))[effect]
+                          "across the range of the width x moisture interaction"),
+        speed_x_moisture=((f"the simulated draught grows too {fast} with speed in the "
+                           f"{m1} % moisture soil relative to the {m0} % one"),
+                          "across the range of the speed x moisture interaction"))[effect]
     if alike:
         span = span.split(",")[0]  # not "linearly" or "with the square": the data cannot say
     lo, hi = (ci[0], ci[1]) if b > 0 else (-ci[1], -ci[0])
@@ -677,7 +868,7 @@ def _outliers_text(diagnosis):
     if w is None or w.get("effect") is None:
         return lead + (f" Without {'them' if count > 1 else 'it'} too few conditions are left "
                        f"to diagnose." if w else "")
-    effect = w["effect"] if isinstance(w["effect"], str) else " + ".join(w["effect"])
+    effect = " + ".join(w["effect"]) or "none"
     return lead + f" Without {'them' if count > 1 else 'it'} the verdict is {effect}."
 
 
@@ -685,11 +876,11 @@ def _explain_verdict(diagnosis):
     v, res = diagnosis.verdict, diagnosis.residuals
     first = v["steps"][0]
     among = f"corrected for choosing among {len(first['candidates'])}"
-    if v["effect"] == "none" and v.get("lack_of_fit", {}).get("detected"):
+    if not v["effect"] and v.get("lack_of_fit", {}).get("detected"):
         return (f"No effect of the catalogue explains the error (verdict: none; the best "
                 f"candidate, {first['best']}, is not significant, {_p(first['p_value'])}, "
                 f"{among}).")
-    if v["effect"] == "none":
+    if not v["effect"]:
         return (f"No systematic error found (verdict: none): ln(S/M) (mean "
                 f"{res.r.mean():+.2f} over {len(res)} conditions) is consistent with the "
                 f"measured and simulated scatter"
@@ -697,17 +888,18 @@ def _explain_verdict(diagnosis):
                 f"The best candidate, {first['best']}, is not "
                 f"significant against noise ({_p(first['p_value'])}, {among}), so no model "
                 "extension is indicated.")
-    several = isinstance(v["effect"], list)
-    names, est, ci, support = ((v[k] if several else [v[k]])
-                               for k in ("effect", "estimate", "interval", "support"))
+    names, est, ci, support = (v[k] for k in ("effect", "estimate", "interval", "support"))
     alike = [g for g in v.get("ambiguous", []) if g[0] in names]
-    changes = "; and ".join(_change(*x, res, any(x[0] == g[0] for g in alike))
+    changes = "; and ".join(_change(*x, res, any(x[0] == g[0] for g in alike), v["offset_N"])
                             for x in zip(names, est, ci))
-    what = " plus ".join(f"{_DESCRIPTION[e]} ({e})" for e in names)
+    what = " plus ".join(f"{_description(e)} ({e})" for e in names)
     weights = "".join(f"{s:.2f} for the models with {e}, " for e, s in zip(names, support)
                       if s is not None)
     later = "".join(f"; {_p(s['p_value'])} for adding {s['best']}" for s in v["steps"][1:]
                     if s["added"])
+    swap = v.get("replaced")
+    later += (f"; the best set of as many shapes, {' + '.join(swap['best'])}, fits better than "
+              f"the steps' {' + '.join(swap['forward'])} and replaces it" if swap else "")
     last = v["steps"][-1]
     rest = "" if last["added"] else (f"; no further term is significant (best {last['best']}, "
                                      f"{_p(last['p_value'])})")
@@ -725,4 +917,6 @@ def _explain_verdict(diagnosis):
     return (f"{changes[0].upper()}{changes[1:]}. {what[0].upper()}{what[1:]} is preferred "
             f"({_p(v['p_value'])} against noise, {among}{later}{rest}; BIC weight {weights}"
             f"{v['weight']:.2f} for the {v['model']} model{rival}{disagree}).{apart} Likely "
-            f"cause: {v['cause']}; candidate extension{plural}: {', '.join(v['extensions'])}.")
+            f"cause: {v['cause']}; " + (
+                f"candidate extension{plural}: {', '.join(v['extensions'])}."
+                if v["extensions"] else "no extension in the catalogue yet."))

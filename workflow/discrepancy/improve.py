@@ -11,8 +11,9 @@ angle pushed to its bound that fits the mean but leaves a speed trend, ranks aft
 
 Calibration subsets (DESIGN 6.2): the study calibrated on the medium sweep at 2 m/s; an effect
 is identifiable only if the subset spans its factor, so speed effects add the slowest speed
-and width effects the tool whose width differs most from the medium sweep's. Extensions of the
-bond strength act on the cohesive model only, so they calibrate on its conditions. Besides
+and width effects (and an additive offset, whose share falls with the draught) the tool whose
+width differs most from the medium sweep's; an effect of one tool adds that tool. Extensions
+of the bond strength act on the cohesive model only, so they calibrate on its conditions. Besides
 the extensions of the diagnosed effect, the uniform parameters (contact stiffness, friction
 angle: the extensions of ``scale``) are always tried: a wrong friction angle, for one, biases
 wide and narrow tools differently and so shows up as a width trend.
@@ -21,11 +22,12 @@ import numpy as np
 
 from .calibrate import Parameter, calibrate
 from ..campaign.executor import campaign_specs, execute_campaign
-from .causes import CAUSES, EXTENSIONS
+from .causes import CAUSES, EXTENSIONS, cause_of
 from ..campaign.config import get_path
 from ..analysis.conditions import diagnosis_input, matrix_conditions, simulated_from_campaign
 from ..campaign.dataset import campaign_dataset
 from .diagnose import diagnose
+from .effects import TOOL_LEVEL
 from ..analysis.relerror import unsigned_error
 
 CALIBRATION_TOOL, CALIBRATION_SPEED = "medium", 2.0
@@ -47,9 +49,12 @@ def calibration_conditions(effects, extension, exp, widths, chosen=None):
     points = {(tool, speed)}
     if any(e.startswith("speed") for e in effects):
         points.add((tool, min(c.speeds)))
-    if any(e.startswith("width") for e in effects):
+    if any(e.startswith("width") or e == "offset" for e in effects):
         other = max(c.tools, key=lambda t: abs(widths[t] - widths[tool]))
         points.add((other, speed))
+    for e in effects:  # an effect of one tool: that tool beside the reference
+        if e.startswith(TOOL_LEVEL) and e[len(TOOL_LEVEL):] in c.tools:
+            points.add((e[len(TOOL_LEVEL):], speed))
     return sorted((t, v, m) for t, v in points for m in c.models if applies(m))
 
 
@@ -59,7 +64,7 @@ def extensions_to_try(effects, chosen=None):
     for one, bends a shape too); none for ``["none"]``."""
     if chosen:
         return list(dict.fromkeys(chosen))
-    names = list(dict.fromkeys(x for e in effects for x in CAUSES[e]["extensions"]))
+    names = list(dict.fromkeys(x for e in effects for x in cause_of(e)["extensions"]))
     if effects != ["none"]:
         names += [x for x in CAUSES["scale"]["extensions"] if x not in names]
     return names
@@ -89,7 +94,7 @@ def _re(table, keys):
 def trial_rank(trial):
     """Sort key of an extension's trial: those that leave no effect behind first, then by the
     held-out relative error [%]."""
-    return trial["rediagnosis"]["effect"] != "none", trial["re_after"]
+    return bool(trial["rediagnosis"]["effect"]), trial["re_after"]
 
 
 def improve(exp, preset, measured, diagnosis, results, widths, config_dir=".", jobs=1,
@@ -99,8 +104,7 @@ def improve(exp, preset, measured, diagnosis, results, widths, config_dir=".", j
     dict (see the module docstring) with the best extension first in ``extension``.
     ``calibrate_on`` [(tool, speed, model)] replaces the default calibration subset,
     ``extensions`` (names of :data:`.catalogue.EXTENSIONS`) the catalogue's choice."""
-    effect = diagnosis.verdict["effect"]
-    effects = effect if isinstance(effect, list) else [effect]
+    effects = diagnosis.verdict["effect"] or ["none"]
     # an effect the design cannot tell from others stands for its whole group
     groups = {g[0]: g for g in diagnosis.verdict.get("ambiguous", [])}
     effects = [e for name in effects for e in groups.get(name, [name])]
@@ -140,7 +144,7 @@ def improve(exp, preset, measured, diagnosis, results, widths, config_dir=".", j
             residuals_after=after.assign(r=np.log(after.simulated_N / after.measured_N))
             .to_dict(orient="records")))
     if not trials:
-        why = (f"the verdict is {effect!r}: the catalogue has no implemented extension for it"
+        why = (f"the verdict is {' + '.join(effects)!r}: the catalogue has no implemented extension for it"
                if not names else "no extension could be calibrated (see skipped)")
         return dict(extension=None, parameter=None, value=None, calibration_conditions=[],
                     heldout_conditions=[], re_before=None, re_after=None,
@@ -149,4 +153,4 @@ def improve(exp, preset, measured, diagnosis, results, widths, config_dir=".", j
     return dict({k: best[k] for k in ("extension", "parameter", "value", "calibration_conditions",
                                       "heldout_conditions", "re_before", "re_after",
                                       "rediagnosis")},
-                diagnosed_effect=effect, trials=trials, skipped=skipped)
+                diagnosed_effect=diagnosis.verdict["effect"], trials=trials, skipped=skipped)

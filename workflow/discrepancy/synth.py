@@ -4,7 +4,8 @@ The project has no published measured draughts for the study, so example and tes
 made here and say so in their own header. From a *truth* (a campaign, a variant of it with an
 extension switched on, or the analytic model) the measured mean of every condition is::
 
-    true_N = truth_N * exp(a * x_effect)          (workflow/discrepancy/effects.py; a = 0: no effect)
+    true_N = truth_N * exp(a * x_effect)   (workflow/discrepancy/effects.py; a = 0: no effect;
+                                            for "offset", true_N = truth_N + a, a in N)
     replicate_i = true_N * (1 + cv * z_i),  z_i ~ N(0, 1),  i = 1..n
     draught_mean_N = mean(replicate), draught_std_N = std(replicate, ddof=1)
 
@@ -15,7 +16,7 @@ import time
 import numpy as np
 import pandas as pd
 
-from .effects import EFFECTS, apply_effect
+from .effects import EFFECTS, TOOL_LEVEL, apply_effect
 from ..analysis.measured import write_measured
 
 MEASURED_COLUMNS = ("tool", "width_m", "speed_m_s", "moisture_pct", "depth_m", "draught_mean_N",
@@ -30,9 +31,10 @@ def synthesize(truth: pd.DataFrame, effects=None, cv=0.10, n=5, seed=1):
     coefficient of variation, ``n`` >= 2 the replicates per condition.
     """
     effects = effects or {}
-    unknown = [e for e in effects if e not in EFFECTS]
+    levels = [f"{TOOL_LEVEL}{t}" for t in dict.fromkeys(truth["tool"])]
+    unknown = [e for e in effects if e not in EFFECTS + tuple(levels)]
     if unknown:
-        raise ValueError(f"effect: unknown {unknown}; allowed: {list(EFFECTS)}")
+        raise ValueError(f"effect: unknown {unknown}; allowed: {list(EFFECTS) + levels}")
     if not (cv >= 0 and n >= 2):
         raise ValueError(f"cv must be >= 0 and n >= 2 (got cv={cv}, n={n})")
     if truth["moisture_pct"].isna().any():

@@ -178,7 +178,8 @@ def _diagnosis_section(report, ctx):
         for t in result.get("trials", []):
             rows.append(f"| {t['extension']} | `{t['parameter']}` | {t['value']:.4g} | "
                         f"{len(t['calibration_conditions'])} | {t['re_before']:.1f} | "
-                        f"{t['re_after']:.1f} | {t['rediagnosis']['effect']} |")
+                        f"{t['re_after']:.1f} | "
+                        f"{' + '.join(t['rediagnosis']['effect']) or 'none'} |")
         report.text("### Model extensions: held-out relative error before and after",
                     f"Best: **{result.get('extension')}**. RE: unsigned eq. (1) over the "
                     f"conditions not used for calibration.", "", *rows)
