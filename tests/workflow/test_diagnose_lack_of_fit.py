@@ -70,3 +70,18 @@ def test_the_explanation_says_what_is_not_explained_and_where():
     assert "not explained by the catalogue" in text
     assert "tool x moisture (the tool-size pattern differs between the soils" in text
     assert "No systematic error found" not in text
+
+
+def test_the_report_shows_the_misfit_and_the_outliers_in_words():
+    from soilbin.workflow.report.document import _misfit_lines, _outlier_lines
+    data = _conditions(SPEEDS, np.random.default_rng(4),
+                       lambda w, v, m: 0.3 * (w == 0.23) * (m == WET))
+    v = diagnose(data, n_boot=199).verdict
+    text = "\n".join(_misfit_lines(v["lack_of_fit"]))
+    assert "**Lack of fit**" in text and "| `tool x moisture` | the tool-size pattern differs " \
+        "between the soils |" in text and "% |" in text
+    clean = diagnose(_conditions(SPEEDS, np.random.default_rng(5), lambda w, v, m: 0.0),
+                     n_boot=199).verdict
+    assert "Lack of fit: none" in "\n".join(_misfit_lines(clean["lack_of_fit"]))
+    rows = _outlier_lines([dict(tool="medium", speed_m_s=2.0, moisture_pct=15.0, z=4.2)])
+    assert rows[-1] == "| medium | 2 | 15 | +4.2 |"

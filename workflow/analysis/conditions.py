@@ -83,7 +83,7 @@ def diagnosis_input(simulated: pd.DataFrame, measured) -> pd.DataFrame:
         speed_m_s=joined.speed_m_s, moisture_pct=joined.moisture_pct,
         simulated_N=joined.draught_mean_N, simulated_se_N=joined.draught_se_N.fillna(0.0),
         measured_N=joined.measured_N, measured_std_N=joined.measured_std_N,
-        measured_n=joined.measured_n))
+        measured_n=joined.measured_n, measured_n_kind=joined.measured_n_kind))
 
 
 def _check_scatter(meas, path):

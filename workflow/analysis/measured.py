@@ -11,6 +11,9 @@ File format::
 * Metadata: the lines before the header that start with ``#``; each ``# key: value`` line gives
   ``metadata[key] = value`` (both stripped strings; a key may appear once). Other ``#`` lines
   are free comments and are not kept. Blank lines before the header are skipped.
+* ``# n_kind: replicates`` (the default) or ``# n_kind: samples`` says what ``n`` counts:
+  independent passes (replicates), or the points of one force series (samples, correlated in
+  time: they are never taken as independent replicates; see :mod:`..discrepancy.diagnose`).
 * Columns (SI; every column but ``series`` is required, no others are allowed):
 
   ================  ===============================================  =============  ==============
@@ -58,6 +61,7 @@ WIDTH_TOLERANCE_M = 1e-3  # a width within 1 mm of a named tool's width names th
 MOISTURE_TOLERANCE_PCT = 1e-6  # a moisture matches a mapping key within this
 KEY_DECIMALS = 6  # conditions are compared after rounding (SI) to this many decimals
 SERIES_AXES = ("travel_m", "time_s")
+N_KINDS = ("replicates", "samples")  # what the column n counts (metadata key n_kind)
 
 # unit -> (multiplier, divisor): SI value = value * multiplier / divisor (a divisor keeps
 # decimal inputs exact: 230 mm / 1000 is the same float as 0.23)
@@ -100,6 +104,11 @@ class MeasuredData:
     metadata: dict
     path: Path
     units: dict = field(default_factory=dict)
+
+    @property
+    def n_kind(self) -> str:
+        """What ``n`` counts: ``replicates`` (default) or ``samples`` (validated at load)."""
+        return self.metadata.get("n_kind", "replicates")
 
     @property
     def synthetic(self) -> bool:
@@ -152,6 +161,12 @@ def load_measured(path, tools=None, moisture_to_model=None) -> MeasuredData:
                                         f"given twice; allowed: each key once")
             metadata[key.strip()] = value.strip()
         skip += 1
+    kind = metadata.get("n_kind", "replicates")
+    if kind not in N_KINDS:
+        line = next(i + 1 for i in range(skip) if lines[i].lstrip("#").partition(":")[0].strip()
+                    == "n_kind")
+        raise MeasuredDataError(f"{path}: line {line}: metadata n_kind {kind!r}; allowed: "
+                                f"{', '.join(N_KINDS)} (what the column n counts)")
     reader = csv.reader(io.StringIO("".join(lines[skip:])))
     records = [(reader.line_num, rec) for rec in reader if any(c.strip() for c in rec)]
     if not records:

@@ -111,7 +111,8 @@ def _simulated(df, label):
 
 def measured_conditions(measured: MeasuredData) -> pd.DataFrame:
     """The measured conditions keyed for the comparison (``KEYS``), with ``measured_N``,
-    ``measured_std_N``, ``measured_n``, ``measured_depth_m`` and ``measured_row``; raises
+    ``measured_std_N``, ``measured_n``, ``measured_n_kind``, ``measured_depth_m`` and
+    ``measured_row``; raises
     ValueError when two rows are one condition (they differ in depth or moisture only)."""
     d = measured.data
     if d["model"].isna().any():
@@ -120,7 +121,8 @@ def measured_conditions(measured: MeasuredData) -> pd.DataFrame:
     out = pd.DataFrame({"tool": d.tool, "model": d.model,
                         "speed_m_s": d.speed_m_s.round(KEY_DECIMALS),
                         "measured_N": d.draught_mean_N, "measured_std_N": d.draught_std_N,
-                        "measured_n": d.n, "measured_depth_m": d.depth_m,
+                        "measured_n": d.n, "measured_n_kind": measured.n_kind,
+                        "measured_depth_m": d.depth_m,
                         "measured_row": d.row})
     dup = out[out.duplicated(list(KEYS), keep=False)]
     if len(dup):

@@ -7,9 +7,12 @@ The c_M are empirical-Bayes moderated (Smyth 2004, the limma method): with 2 to 
 freedom a sample variance is too noisy to weight by (weights 1 / s^2 then let a few conditions
 decide), so each is shrunk towards a common value as far as the spread of the c_M allows.
 
-Candidates (:data:`.effects.EFFECTS`, regressors ``x`` of :func:`.effects.regressor`): ``none``
-(r = 0), ``scale`` (r = a), each shape s (r = a + b x_s) and each pair of shapes
-(r = a + b1 x_s + b2 x_t). Shapes that add the same column to the intercept on the given
+Candidates (:func:`.effects.shapes`: the fixed shapes, the additive ``offset`` and one
+``tool=<name>`` per tool; regressors ``x`` of :func:`.effects.regressor`): ``none`` (r = 0),
+``scale`` (r = a), each shape s (r = a + b x_s) and each pair of shapes (r = a + b1 x_s +
+b2 x_t); a model with the offset (not centred) also without its intercept, and with the
+offset's bend fitted exactly in the observed statistics. The tool levels share one prior
+weight (:meth:`_Fits.penalty`). Shapes that add the same column to the intercept on the given
 conditions (a linear and a quadratic speed trend with two speeds) are one group, tested once
 under the first name and reported with every member's cause (``verdict["ambiguous"]``).
 All are fitted by weighted least squares, weights 1 / var_r, with ``var(r_i) = phi var_r_i``:
@@ -818,7 +821,7 @@ def explain(diagnosis: Diagnosis) -> str:
 _PLURAL = dict(tool="tools", speed="speeds", moisture="soils")
 
 
-def _where_words(term):
+def where_words(term):
     """A soil scientist's words for a term of :func:`_where_terms`."""
     if " x " in term:
         a, b = term.split(" x ")
@@ -838,7 +841,7 @@ def _lack_of_fit_text(diagnosis):
     if not lof or not lof["detected"]:
         return ""
     where = "; ".join(
-        f"{term} ({_where_words(term)}; {100 * share:.0f} % of what is left"
+        f"{term} ({where_words(term)}; {100 * share:.0f} % of what is left"
         + (f"; or equally {', '.join(lof['alike'][term])}: the same pattern on these "
            f"conditions" if term in lof.get("alike", {}) else "") + ")"
         for term, share in zip(lof["where"], lof["shares"]))

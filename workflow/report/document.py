@@ -21,6 +21,7 @@ from ..analysis.relerror import compare, signed_error, to_markdown
 from ..campaign.executor import DONE, run_state
 from ..campaign.run import run_path
 from ..campaign.storage import write_text_atomic
+from ..discrepancy.diagnose import where_words
 from . import figures
 
 CALIBRATION = ("medium", 2.0, "cohesion")  # the study calibrated on the medium sweep at 2 m/s
@@ -165,8 +166,10 @@ def _diagnosis_section(report, ctx):
     if not path.is_file():
         return
     data = json.loads(path.read_text())
+    v = data["verdict"]
     report.text("## Diagnosis: what the simulation gets wrong", data.get("explanation", ""),
-                f"Verdict: `{json.dumps(data['verdict'])}`")
+                *_misfit_lines(v.get("lack_of_fit")), *_outlier_lines(v.get("outliers")),
+                "", f"Verdict (JSON): `{json.dumps(v)}`")
     report.figure("residuals", "Residuals ln(S/M) against each factor (error bars: 1 sd)",
                   figures.residual_plots,
                   pd.DataFrame(data["residuals"]).rename(columns={"sd_r": "r_sd"}))
@@ -190,6 +193,36 @@ def _diagnosis_section(report, ctx):
                           f"({best['parameter']} = {best['value']:.4g})", figures.improvement,
                           pd.DataFrame(data["residuals"]), pd.DataFrame(best["residuals_after"]),
                           [tuple(c) for c in best["calibration_conditions"]], best["extension"])
+
+
+def _misfit_lines(lof):
+    """Markdown lines on the part of the error that no catalogue effect explains: the
+    decomposition of what is left over factor levels and interactions, in words."""
+    if not lof or not lof.get("detected"):
+        why = ("" if not lof or lof.get("testable", True) else
+               " (not testable here: the file's n counts samples of a force series, so the "
+               "measured scatter gives no absolute level to exceed)")
+        return ["", f"Lack of fit: none; what the verdict leaves is within the measured and "
+                    f"simulated scatter{why}."] if lof else []
+    rows = ["", f"**Lack of fit** (p = {lof['p_value']:.3g}): the verdict leaves more error than "
+                "the measured and simulated scatter allow. Where it lies:", "",
+            "| term | in words | share of what is left |", "|---|---|---|"]
+    rows += [f"| `{term}` | {where_words(term)} | {100 * share:.0f} % |"
+             for term, share in zip(lof["where"], lof["shares"])]
+    if not lof["where"]:
+        rows.append("| (none) | no single factor level or two-way interaction carries it | |")
+    return rows
+
+
+def _outlier_lines(outliers):
+    """Markdown lines listing the conditions the verdict does not explain."""
+    if not outliers:
+        return []
+    return ["", "**Conditions that do not fit** (studentised residual beyond the threshold "
+                "corrected for the number of conditions): check the measurement and the run.", "",
+            "| tool | speed [m/s] | moisture [%] | z |", "|---|---|---|---|"] + [
+        f"| {o['tool']} | {o['speed_m_s']:g} | {o['moisture_pct']:g} | {o['z']:+.1f} |"
+        for o in outliers]
 
 
 def _provenance_section(report, ctx, campaign):
