@@ -35,6 +35,8 @@ base:
   depth: 0.15
   timestep_factor: 0.1          # dt = 0.1 x P-wave time step
   seed: 1
+  replicates: 1                 # beds per condition (seeds seed, seed + 1, ...): one at the
+                                # paper's scale, where the scatter between beds is then unknown
 
 default_preset: paper            # what `soilbin run` runs
 presets:
@@ -44,6 +46,7 @@ presets:
     particles: {count: 1500}
     settling: {unbalanced_force: 0.01, max_steps: 60000}
     recording: {run_in: 0.12, end_margin: 0.04, sample_interval: 0.005}
+    replicates: 3               # three beds per condition: the scatter between beds is measured
 
 tools:
   small:  {type: sweep, width: 0.100, chord: 0.035}

@@ -30,11 +30,12 @@ def tool_widths(exp, config_dir=".") -> dict:
 
 
 def matrix_conditions(specs, widths) -> pd.DataFrame:
-    """The factors of the runs ``specs`` (the model's moisture is NaN when not declared)."""
+    """The factors of the conditions of the runs ``specs``, one row per condition (its first
+    replicate; the model's moisture is NaN when not declared)."""
     rows = [dict(tool=s.tool_name, model=s.model_name, width_m=widths[s.tool_name],
                  speed_m_s=s.speed,
                  moisture_pct=math.nan if s.model.moisture_pct is None else s.model.moisture_pct,
-                 depth_m=s.base.depth) for s in specs]
+                 depth_m=s.base.depth) for s in specs if s.replicate == 0]
     return pd.DataFrame(rows, columns=list(CONDITION_COLUMNS))
 
 
@@ -42,7 +43,7 @@ def simulated_from_campaign(ds, conditions: pd.DataFrame) -> pd.DataFrame:
     """``conditions`` with the campaign dataset's draught (rows of runs not done dropped)."""
     out = conditions.copy()
     for column, var in (("draught_mean_N", "draught_mean"), ("draught_std_N", "draught_std"),
-                        ("draught_se_N", "draught_se")):
+                        ("draught_se_N", "draught_se"), ("draught_se_dof", "draught_se_dof")):
         out[column] = [float(ds[var].sel(tool=r.tool, speed=r.speed_m_s, model=r.model))
                        for r in conditions.itertuples()]
     return out[np.isfinite(out.draught_mean_N)].reset_index(drop=True)
@@ -82,6 +83,7 @@ def diagnosis_input(simulated: pd.DataFrame, measured) -> pd.DataFrame:
         tool=joined.tool, model=joined.model, width_m=joined.width_m,
         speed_m_s=joined.speed_m_s, moisture_pct=joined.moisture_pct,
         simulated_N=joined.draught_mean_N, simulated_se_N=joined.draught_se_N.fillna(0.0),
+        simulated_se_dof=joined.get("draught_se_dof", np.inf),
         measured_N=joined.measured_N, measured_std_N=joined.measured_std_N,
         measured_n=joined.measured_n, measured_n_kind=joined.measured_n_kind))
 

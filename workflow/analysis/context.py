@@ -23,7 +23,8 @@ class Context:
         try:
             self.exp = load_experiments(args.config)
             self.preset = args.preset or self.exp.default_preset
-            self.overrides = parse_overrides(getattr(args, "set", None))
+            self.overrides = parse_overrides(getattr(args, "set", None),
+                                             getattr(args, "replicates", None))
             self.specs = campaign_specs(self.exp, self.preset, args.config, self.overrides)
         except ConfigError as e:
             raise CommandError(str(e)) from None

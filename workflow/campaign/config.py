@@ -135,6 +135,10 @@ class Base(Strict):
     # which the runner detects and reports (values up to 5 are accepted for such studies)
     timestep_factor: Annotated[float, Field(gt=0, le=5)] = 0.1
     seed: Annotated[int, Field(ge=0)] = 1
+    # replicate beds of a campaign: every condition runs on K beds settled from the seeds
+    # seed, seed + 1, ..., seed + K - 1; a campaign count, not a parameter of one run (it is
+    # left out of the run identity, so a run of replicate 0 is the run of K = 1)
+    replicates: Annotated[int, Field(ge=1, le=100)] = 1
 
 
 class SweepTool(Strict):
@@ -296,6 +300,15 @@ class RunSpec(Strict):
     model: SoilModel
     speed: PositiveFloat
     base: Base
+    replicate: Annotated[int, Field(ge=0)] = 0  # which bed: base.seed is the first seed + this
+
+
+def replicate_specs(spec: RunSpec) -> list[RunSpec]:
+    """The runs of ``spec`` on its ``base.replicates`` beds: replicate k has the seed
+    ``base.seed + k`` (``spec`` itself is replicate 0)."""
+    return [spec.model_copy(update=dict(
+        replicate=k, base=spec.base.model_copy(update=dict(seed=spec.base.seed + k))))
+        for k in range(spec.base.replicates)]
 
 
 # --- loading -----------------------------------------------------------------------------
@@ -497,9 +510,13 @@ def get_path(tree: dict, key: str):
     return node
 
 
-def parse_overrides(items) -> dict:
-    """``["base.contact.young=1e6", ...]`` -> ``{"base.contact.young": 1e6}`` (YAML values)."""
-    out = {}
+REPLICATES_KEY = "base.replicates"  # an override of the bed count makes no variant
+
+
+def parse_overrides(items, replicates=None) -> dict:
+    """``["base.contact.young=1e6", ...]`` -> ``{"base.contact.young": 1e6}`` (YAML values);
+    ``replicates`` (``--replicates K``) sets :data:`REPLICATES_KEY`."""
+    out = {} if replicates is None else {REPLICATES_KEY: replicates}
     for item in items or []:
         key, sep, value = item.partition("=")
         if not sep or not key:

@@ -1,7 +1,15 @@
-"""The campaign dataset: every run of a campaign in one netCDF with dimensions (tool, speed, model).
+"""The campaign dataset: every run of a campaign in one netCDF, by condition (tool, speed,
+model) and replicate bed.
 
-Scalars per run (draught statistics, forces, counts, costs, run id, status) are variables on
-(tool, speed, model); runs that are not done are NaN there with ``status`` saying why. The
+Scalars per condition (draught statistics, forces, counts, costs, run id, status) are
+variables on (tool, speed, model): the mean over the condition's replicate beds, NaN until
+every replicate is done, with ``status`` saying why. With K >= 2 replicates the standard
+error of the draught is the scatter of the K beds' steady means over sqrt(K) (K - 1 degrees
+of freedom: it holds the bed's realisation noise and the noise within the runs); with one it
+is the batch-means error of that run (BATCHES - 1 degrees of freedom), and the realisation
+noise is unknown (the ``realisation_noise`` attribute says so). ``draught_se_dof`` holds the
+degrees of freedom; ``*_replicate`` variables, ``replicate_status``, ``replicate_run_id`` and
+``replicate_seed`` are per run, on (tool, speed, model, replicate). The
 force series go on a common travel axis: sampling is fixed in time, so the travel between
 samples differs with speed; every series is averaged into travel bins of the coarsest
 spacing among the runs (each sample is itself an interval mean, so the bin mean is the mean
@@ -40,7 +48,10 @@ SCALARS = dict(
     steady_end=("m", "travel where the steady window ends"),
     run_wall_time=("s", "wall time of the run (settling included when it was not cached)"),
 )
-FORMAT = 4  # of the campaign file; a file of another format is rebuilt
+FORMAT = 5  # of the campaign file; a file of another format is rebuilt
+REALISATION_UNKNOWN = ("unknown: one bed per condition, so the standard errors are of the "
+                       "noise within each run only (set base.replicates, or --replicates, "
+                       ">= 2 to measure the scatter between beds)")
 BATCHES = 5  # batch means for the standard error of a steady-window mean
 SERIES = dict(draught=("N", "draught against travel (bin means)"),
               vertical_force=("N", "vertical force against travel (bin means)"),
@@ -72,22 +83,41 @@ def _axes(specs):
         return list(dict.fromkeys(values))
 
     return (unique(s.tool_name for s in specs), unique(s.speed for s in specs),
-            unique(s.model_name for s in specs))
+            unique(s.model_name for s in specs), sorted(unique(s.replicate for s in specs)))
+
+
+def _replicate_mean(per_run, done):
+    """The mean over the replicate axis (last) of ``per_run`` where every replicate of the
+    condition is done (``done``: bool, same shape), else NaN."""
+    return np.where(done.all(axis=-1), per_run.mean(axis=-1), np.nan)
+
+
+def _condition_status(states):
+    """One condition's status from its replicates' (list of str): done when all are, else the
+    first failure, else pending."""
+    if all(x == DONE for x in states):
+        return DONE
+    return next((x for x in states if x.startswith("failed")), "pending")
 
 
 def campaign_dataset(specs, results, experiments_text="") -> xr.Dataset:
-    """Gather the runs of ``specs`` under ``results`` into the campaign dataset."""
-    tools, speeds, models = _axes(specs)
-    shape = (len(tools), len(speeds), len(models))
-    scalars = {k: np.full(shape, np.nan) for k in SCALARS}
+    """Gather the runs of ``specs`` under ``results`` into the campaign dataset: per run on
+    (tool, speed, model, replicate), per condition on (tool, speed, model) (see the module
+    docstring for how the replicates combine)."""
+    tools, speeds, models, replicates = _axes(specs)
+    shape = (len(tools), len(speeds), len(models), len(replicates))
+    per_run = {k: np.full(shape, np.nan) for k in SCALARS}
     status = np.full(shape, "", dtype=object)
     ids = np.full(shape, "", dtype=object)
-    params = np.full(shape, "", dtype=object)
+    seeds = np.full(shape, -1, dtype=np.int64)
+    params = np.full(shape[:3], "", dtype=object)
     runs, spacing = {}, 0.0
     for s in specs:
-        at = (tools.index(s.tool_name), speeds.index(s.speed), models.index(s.model_name))
-        ids[at] = run_id(s)
-        params[at] = json.dumps(s.model_dump(mode="json"), sort_keys=True)
+        at = (tools.index(s.tool_name), speeds.index(s.speed), models.index(s.model_name),
+              replicates.index(s.replicate))
+        ids[at], seeds[at] = run_id(s), s.base.seed
+        if s.replicate == replicates[0]:
+            params[at[:3]] = json.dumps(s.model_dump(mode="json"), sort_keys=True)
         state = run_state(s, results)
         status[at] = state if state != "failed" else f"failed: {failure_reason(s, results)}"
         if state != DONE:
@@ -98,45 +128,76 @@ def campaign_dataset(specs, results, experiments_text="") -> xr.Dataset:
         a = ds.attrs
         for k in SCALARS:
             if k in a:
-                scalars[k][at] = a[k]
-        scalars["draught_se"][at] = batch_mean_se(ds.draught.values[steady])
-        scalars["steady_start"][at] = float(ds.travel.values[steady].min())
-        scalars["steady_end"][at] = float(ds.travel.values[steady].max())
-        scalars["vertical_mean"][at] = float(ds.vertical_force.values[steady].mean())
-        scalars["lateral_mean"][at] = float(ds.lateral_force.values[steady].mean())
+                per_run[k][at] = a[k]
+        per_run["draught_se"][at] = batch_mean_se(ds.draught.values[steady])
+        per_run["steady_start"][at] = float(ds.travel.values[steady].min())
+        per_run["steady_end"][at] = float(ds.travel.values[steady].max())
+        per_run["vertical_mean"][at] = float(ds.vertical_force.values[steady].mean())
+        per_run["lateral_mean"][at] = float(ds.lateral_force.values[steady].mean())
         runs[at] = ds
         spacing = max(spacing, float(np.median(np.diff(ds.travel.values))))
+    done = status == DONE
+    scalars = {k: _replicate_mean(v, done) for k, v in per_run.items()}
+    scalars["run_wall_time"] = np.where(done.all(axis=-1), np.nansum(
+        np.where(done, per_run["run_wall_time"], 0.0), axis=-1), np.nan)
+    k = len(replicates)
+    if k > 1:  # the scatter between beds: the realisation noise and the noise within runs
+        between = per_run["draught_mean"].std(axis=-1, ddof=1) / np.sqrt(k)
+        scalars["draught_se"] = np.where(done.all(axis=-1), between, np.nan)
+    dof = np.where(np.isfinite(scalars["draught_se"]), k - 1 if k > 1 else BATCHES - 1, 0)
     longest = max((float(ds.travel.values.max()) for ds in runs.values()), default=0.0)
     edges = np.arange(0.0, longest + 2 * spacing, spacing) if runs else np.zeros(1)
-    series = {k: np.full(shape + (len(edges) - 1,), np.nan) for k in SERIES}
+    series = {name: np.full(shape + (len(edges) - 1,), np.nan) for name in SERIES}
     for at, ds in runs.items():
-        for k in SERIES:
-            series[k][at] = _bin_means(ds.travel.values, ds[k].values, edges)
+        for name in SERIES:
+            series[name][at] = _bin_means(ds.travel.values, ds[name].values, edges)
     dims = ("tool", "speed", "model")
     out = xr.Dataset(
-        {k: (dims, v, dict(units=SCALARS[k][0], long_name=SCALARS[k][1]))
-         for k, v in scalars.items()},
+        {name: (dims, v, dict(units=SCALARS[name][0], long_name=SCALARS[name][1]))
+         for name, v in scalars.items()},
         coords=dict(tool=("tool", tools, dict(long_name="tool name")),
                     speed=("speed", np.array(speeds, float),
                            dict(units="m s-1", long_name="tool speed")),
                     model=("model", models, dict(long_name="soil model name")),
+                    replicate=("replicate", np.array(replicates, np.int64),
+                               dict(long_name="replicate bed (its seed: the first + this)")),
                     travel=("travel", 0.5 * (edges[1:] + edges[:-1]),
                             dict(units="m", long_name="tool travel (bin centre)"))),
     )
-    for k, v in series.items():
-        out[f"{k}_series"] = (dims + ("travel",), v,
-                              dict(units=SERIES[k][0], long_name=SERIES[k][1]))
-    out["status"] = (dims, status.astype(str), dict(long_name="done, pending or failed: reason"))
-    out["run_id"] = (dims, ids.astype(str), dict(long_name="run identity hash"))
+    out["draught_se_dof"] = (dims, dof.astype(np.int64), dict(
+        units="1", long_name="degrees of freedom of draught_se (replicates - 1, or batches - 1 "
+                             "with one replicate)"))
+    for name in ("draught_mean", "draught_se"):
+        out[f"{name}_replicate"] = (dims + ("replicate",), per_run[name], dict(
+            units="N", long_name=f"{SCALARS[name][1]}, per replicate bed"))
+    for name, v in series.items():  # bins a replicate did not reach are NaN
+        out[f"{name}_series"] = (dims + ("travel",), v.mean(axis=3), dict(
+            units=SERIES[name][0], long_name=f"{SERIES[name][1]}, mean of the replicates"))
+    cond_status = np.array([[[_condition_status(list(status[i, j, m]))
+                              for m in range(shape[2])] for j in range(shape[1])]
+                            for i in range(shape[0])], dtype=object)
+    out["status"] = (dims, cond_status.astype(str),
+                     dict(long_name="done (every replicate), pending or failed: reason"))
+    out["run_id"] = (dims, ids[..., 0].astype(str),
+                     dict(long_name="run identity hash (the first replicate)"))
+    out["replicate_status"] = (dims + ("replicate",), status.astype(str),
+                               dict(long_name="done, pending or failed: reason, per run"))
+    out["replicate_run_id"] = (dims + ("replicate",), ids.astype(str),
+                               dict(long_name="run identity hash, per run"))
+    out["replicate_seed"] = (dims + ("replicate",), seeds,
+                             dict(long_name="seed of the run's bed"))
     out["parameters"] = (dims, params.astype(str), dict(long_name="run parameters (JSON)"))
     first = specs[0]
     out.attrs.update(provenance())
     out.attrs.update(
-        Conventions="CF-1.8", campaign_format=FORMAT, title=f"soilbin campaign {first.campaign!r}, preset {first.preset!r}",
-        campaign=first.campaign, preset=first.preset, seed=first.base.seed,
+        Conventions="CF-1.8", campaign_format=FORMAT,
+        title=f"soilbin campaign {first.campaign!r}, preset {first.preset!r}",
+        campaign=first.campaign, preset=first.preset, seed=first.base.seed, replicates=k,
+        realisation_noise=("measured: the standard errors are from the scatter between "
+                           f"{k} beds" if k > 1 else REALISATION_UNKNOWN),
         runs_total=len(specs), runs_done=len(runs), travel_bin=spacing,
         run_ids=",".join(sorted(ids.ravel().astype(str))),
-        run_wall_time_total=float(np.nansum(scalars["run_wall_time"])),
+        run_wall_time_total=float(np.nansum(per_run["run_wall_time"])),
         experiments=experiments_text,
         history=f"{time.strftime('%Y-%m-%dT%H:%M:%SZ', time.gmtime())} soilbin run",
     )

@@ -28,7 +28,7 @@ from joblib import Parallel, delayed, parallel_config
 from soilbin.engine import SimulationDiverged
 
 from ..scenario.bed import bed_key, settled_bed
-from .config import Experiments, RunSpec, resolve_run
+from .config import REPLICATES_KEY, Experiments, RunSpec, replicate_specs, resolve_run
 from .run import bed_cache, execute_run, run_id, run_path
 from .storage import is_complete, write_text_atomic
 
@@ -37,16 +37,19 @@ DONE, FAILED, PENDING = "done", "failed", "pending"
 
 def campaign_specs(exp: Experiments, preset: str, where="experiments.yaml",
                    overrides=None) -> list[RunSpec]:
-    """The runs of the campaign matrix (tool x speed x model), in the file's order;
-    ``overrides`` (key path -> value) makes a variant of every run (see :func:`variant_name`)."""
+    """The runs of the campaign matrix (tool x speed x model, each on its ``base.replicates``
+    beds: :func:`.config.replicate_specs`), in the file's order; ``overrides`` (key path ->
+    value) makes a variant of every run (see :func:`variant_name`)."""
     c = exp.campaign
-    return [resolve_run(exp, preset, tool, speed, model, overrides, where=where)
-            for tool in c.tools for speed in c.speeds for model in c.models]
+    return [r for tool in c.tools for speed in c.speeds for model in c.models
+            for r in replicate_specs(resolve_run(exp, preset, tool, speed, model, overrides,
+                                                 where=where))]
 
 
 def variant_name(overrides) -> str:
     """The name of the campaign variant with ``overrides`` ('' for none): ``variant-<hash>``."""
-    if not overrides:
+    overrides = {k: v for k, v in (overrides or {}).items() if k != REPLICATES_KEY}
+    if not overrides:  # more or fewer replicate beds: the same campaign, its runs shared
         return ""
     text = json.dumps(overrides, sort_keys=True, default=str)
     return "variant-" + hashlib.sha256(text.encode()).hexdigest()[:10]

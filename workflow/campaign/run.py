@@ -16,8 +16,10 @@ RESULTS = Path("results")
 
 
 def physics_parameters(spec) -> dict:
-    """The normalised parameters a run's result depends on (labels excluded)."""
+    """The normalised parameters a run's result depends on (labels excluded, and the
+    campaign's count of replicate beds: the run's own bed is its seed)."""
     d = drop_none(spec.model_dump(mode="json"))
+    d["base"].pop("replicates", None)
     return {k: d[k] for k in ("tool", "model", "speed", "base")}
 
 

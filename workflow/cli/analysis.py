@@ -3,12 +3,16 @@ import json
 import sys
 from pathlib import Path
 
-from ..analysis.conditions import diagnosis_input, measured_without_simulation
+from ..analysis.conditions import (
+    diagnosis_input,
+    measured_without_simulation,
+    simulated_from_campaign,
+)
 from ..analysis.context import CommandError, Context
 from ..analysis.relerror import compare, to_markdown, write_csv, write_netcdf
 from ..analysis.study import study_dataset, study_specs
 from ..campaign.config import ConfigError, load_experiments
-from ..campaign.dataset import campaign_file
+from ..campaign.dataset import REALISATION_UNKNOWN, campaign_file
 from ..campaign.executor import execute_campaign
 from ..campaign.progress import Progress, job_count
 from ..campaign.storage import write_atomic, write_text_atomic
@@ -118,18 +122,24 @@ def _listed(missing):
 def diagnose(args):
     """Diagnose the campaign against measured data; print the verdict, write the JSON."""
     ctx = Context(args)
-    simulated, measured = ctx.simulated(), ctx.measured(args.measured)
+    campaign = ctx.campaign()
+    simulated = simulated_from_campaign(campaign, ctx.conditions)
+    measured = ctx.measured(args.measured)
+    noise = campaign.attrs.get("realisation_noise", REALISATION_UNKNOWN)
     try:
         result = run_diagnosis(diagnosis_input(simulated, measured))
         missing, missing_text = _listed(measured_without_simulation(simulated, measured))
     except ValueError as e:
         raise CommandError(str(e)) from None
     data = dict(result.to_json(), explanation=explain(result),
-                measured_without_simulation=missing)
+                measured_without_simulation=missing, realisation_noise=noise)
     out = Path(args.json) if args.json else ctx.folder / "diagnosis.json"
     write_text_atomic(out, json.dumps(data, indent=1))
     scores = sorted(result.effects, key=lambda e: e["bic"])[:5]
     print(explain(result))
+    if int(campaign.attrs.get("replicates", 1)) < 2:
+        print(f"\nwarning: the scatter between beds is {noise}; a common error of the one bed "
+              f"reads as a bias (scale) here")
     if missing:
         print(f"\nnot diagnosed, the campaign lacks them: {len(missing)} measured conditions of "
               f"{measured.path}: {missing_text}")

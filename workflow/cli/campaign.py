@@ -61,7 +61,8 @@ def simulate(args):
 def _campaign_specs(args, exp):
     """``(matrix, selected)``: every run of the campaign, and those the options select."""
     preset = args.preset or exp.default_preset
-    args.overrides = parse_overrides(getattr(args, "set", None))
+    args.overrides = parse_overrides(getattr(args, "set", None),
+                                     getattr(args, "replicates", None))
     matrix = specs = campaign_specs(exp, preset, args.config, args.overrides)
     for option, attr in (("tools", "tool_name"), ("speeds", "speed"), ("models", "model_name")):
         chosen = getattr(args, option)

@@ -24,6 +24,9 @@ def _campaign_arguments(p, matrix=False, measured=False, variant=False):
     if variant:
         p.add_argument("--set", action="append", metavar="KEY.PATH=VALUE",
                        help="a variant of the campaign with this override (repeatable)")
+        p.add_argument("--replicates", type=int, default=None, metavar="K",
+                       help="replicate beds per condition (sets base.replicates; the same "
+                            "campaign, not a variant)")
     if matrix:
         p.add_argument("--tools", nargs="+", default=None, help="only these tools of the matrix")
         p.add_argument("--speeds", nargs="+", type=float, default=None,

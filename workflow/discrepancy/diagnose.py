@@ -163,6 +163,9 @@ def _residuals(data: pd.DataFrame) -> pd.DataFrame:
     out["dof"] = num["measured_n"] - 1
     out.attrs["stated_level"] = not samples
     out["var_simulated"] = (se / num["simulated_N"]) ** 2
+    dof = (pd.to_numeric(data["simulated_se_dof"], errors="coerce").to_numpy(float)
+           if "simulated_se_dof" in data.columns else np.full(len(data), np.inf))
+    out["dof_simulated"] = np.where(np.isfinite(dof) & (dof >= 1), dof, np.inf)
     out["simulated_N"] = num["simulated_N"]
     return out
 
@@ -287,13 +290,18 @@ class _Fits:
 def _samples(res, n_boot, seed):
     """Residuals and weights 1 / var_r (1 + n_boot, N): the observed row, then zero-mean null
     samples with the observed (moderated) variances as the truth and redrawn replicate
-    variances, moderated again."""
+    variances, moderated again; a simulated variance with finite degrees of freedom (the
+    replicate beds, or the batch means of one run) is redrawn too (chi-square)."""
     rng = np.random.default_rng(seed)
     dof = res.dof.to_numpy()
     n, sim = res.n.to_numpy(), res.var_simulated.to_numpy()
     truth = _moderate(res.relative_var.to_numpy()[None], dof)[0]
     s2 = truth * rng.chisquare(dof, (n_boot, len(res))) / dof
-    var = np.vstack([truth, _moderate(s2, dof)]) / n + sim
+    sim_dof = res.dof_simulated.to_numpy()
+    finite = np.isfinite(sim_dof)
+    redrawn = np.broadcast_to(sim, (n_boot, len(res))).copy()
+    redrawn[:, finite] *= rng.chisquare(sim_dof[finite], (n_boot, finite.sum())) / sim_dof[finite]
+    var = np.vstack([truth / n + sim, _moderate(s2, dof) / n + redrawn])
     r = rng.standard_normal((n_boot, len(res))) * np.sqrt(var[0])
     return np.vstack([res.r.to_numpy(), r]), 1.0 / var
 

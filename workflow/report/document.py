@@ -169,6 +169,7 @@ def _diagnosis_section(report, ctx):
     v = data["verdict"]
     report.text("## Diagnosis: what the simulation gets wrong", data.get("explanation", ""),
                 *_misfit_lines(v.get("lack_of_fit")), *_outlier_lines(v.get("outliers")),
+                "", f"Scatter between beds: {data.get('realisation_noise', 'not recorded')}.",
                 "", f"Verdict (JSON): `{json.dumps(v)}`")
     report.figure("residuals", "Residuals ln(S/M) against each factor (error bars: 1 sd)",
                   figures.residual_plots,
