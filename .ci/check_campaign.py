@@ -24,7 +24,11 @@ with xr.open_dataset(args.path) as ds:
     others = ds.status.values[ds.status.values != "done"]
     if not np.all(others == "pending"):
         problems.append(f"runs outside the sweep are not pending: {set(others)}")
-    for v in ("draught_mean", "draught_series", "run_id", "parameters"):
+    k = int(ds.attrs.get("replicates", 1))
+    if not (np.all(run.draught_se.values > 0) and np.all(run.draught_se_dof.values ==
+                                                          (k - 1 if k > 1 else 4))):
+        problems.append(f"draught_se {run.draught_se.values} with {k} replicate beds")
+    for v in ("draught_mean", "draught_series", "run_id", "parameters", "draught_mean_replicate"):
         if v not in ds:
             problems.append(f"missing variable {v}")
     print(run.draught_mean.to_dataframe()[["draught_mean"]].to_string())
