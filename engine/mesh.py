@@ -98,7 +98,7 @@ def empty_mesh():
                 impulse=np.zeros(6), ref=np.zeros(4))
 
 
-@njit(inline="always", **JIT)
+@njit(**JIT)
 def _vertex_or_edge(p, a, e, f, v, d_a, o_a, vertex, edge):
     """Ericson's test of the point ``p`` against vertex ``v = a + e`` of a triangle and its
     edge ``(a, v)``; ``f`` is the triangle's other edge from ``a``, ``d_a``, ``o_a`` the dot

@@ -49,7 +49,7 @@ def shear_increment(n, v_rel, dt):
     return scale(dt, sub(v_rel, scale(dot(n, v_rel), n)))
 
 
-@njit(inline="always", **JIT)
+@njit(**JIT)
 def sphere_sphere(d, dist2, ri, rj, vi, vj, wi, wj):
     """Frame of spheres i (a) and j (b) [m] with ``d = xj - xi`` and ``dist2 = |d|^2``.
 
@@ -64,7 +64,7 @@ def sphere_sphere(d, dist2, ri, rj, vi, vj, wi, wj):
     return un, n, v_rel, (wi[0] + wj[0], wi[1] + wj[1], wi[2] + wj[2]), sub(wj, wi)
 
 
-@njit(inline="always", **JIT)
+@njit(**JIT)
 def sphere_sphere_contact_velocity(un, n, ri, rj, vi, vj, wi, wj):
     """``v_contact`` (3,) [m/s] of spheres i (a) and j (b): j's velocity against i's at the
     contact point, without the ratcheting correction."""
@@ -72,7 +72,7 @@ def sphere_sphere_contact_velocity(un, n, ri, rj, vi, vj, wi, wj):
                cross(wi, scale(ri - 0.5 * un, n)))
 
 
-@njit(inline="always", **JIT)
+@njit(**JIT)
 def sphere_on_feature(n, dist, r, v, w, v_feature):
     """Frame of a sphere (b) of radius ``r`` at distance ``dist`` [m] along ``n`` from a wall
     or triangle (a) moving at ``v_feature`` (3,) without spin; ``v``, ``w`` the sphere's

@@ -30,7 +30,7 @@ def trial_shear(hist, k, fresh, orth, twist, ks, shear_inc):
     return sub(fs, scale(ks, shear_inc))
 
 
-@njit(inline="always", **JIT)
+@njit(**JIT)
 def coulomb(fs, fn, tan_phi, ks):
     """CundallStrack's cap ``Fn tan(phi)`` on the trial force ``fs``; returns ``(fs, slip)``,
     ``slip`` the dissipated energy [J]."""

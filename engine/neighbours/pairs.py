@@ -38,7 +38,7 @@ def pack_cells(spheres, body_skin, n, work):
         packed_body[q] = body[i]
 
 
-@njit(inline="always", **JIT)
+@njit(**JIT)
 def _closer_than(dx, dy, dz, cut):
     """``|d| < cut``, as ``d.d < cut^2``: the search's test and its complement in
     :func:`keep_stretched` share this one expression, so that under fused multiply-adds
