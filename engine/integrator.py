@@ -22,6 +22,7 @@ import math
 
 from numba import njit, prange
 
+from .jit import INLINE
 from .state import ASPHERICAL, DYNAMIC, O_FORCE, O_PAIR_TORQUE_B
 from .vec import (
     JIT,
@@ -114,7 +115,7 @@ def _dot_q(w, q):
     )
 
 
-@njit(inline="always", **JIT)
+@njit(**INLINE)
 def leapfrog_aspherical(q, angmom, torque, inertia, dt):
     """Allen & Tildesley (1989) leapfrog for a free rigid body, as Yade implements it.
 

@@ -13,4 +13,12 @@ import os
 # the same kernel loaded from the cache. Not "nnan"/"ninf": the divergence check tests for NaN
 STRICT_MATH = os.environ.get("SOILBIN_STRICT_MATH", "") == "1"
 FASTMATH = set() if STRICT_MATH else {"contract", "arcp"}
-JIT = dict(cache=True, nogil=True, error_model="numpy", fastmath=FASTMATH)
+# INLINE: a kernel piece that must not be a call in its loop (a call passes its arrays' fields
+# through the stack) but is compiled once, as a function of its own, and inlined by LLVM
+# (``alwaysinline``) where it is called. Numba's inline="always" inlines and types the
+# callee's IR again at every call site, and inside a prange loop the parfor passes then work on
+# the whole body: far slower to compile. forceinline=False is explicit in JIT, since Numba
+# otherwise copies the flag from the caller to a callee compiled on the caller's behalf, so
+# that whether a helper is alwaysinline would depend on the order of compilation
+JIT = dict(cache=True, nogil=True, error_model="numpy", fastmath=FASTMATH, forceinline=False)
+INLINE = dict(JIT, forceinline=True)

@@ -14,6 +14,7 @@ from numba import njit, types
 from numba.core import cgutils
 from numba.extending import intrinsic
 
+from .jit import INLINE
 from .vec import JIT
 
 _READ, _KEEP_IN_ALL_CACHES, _DATA_CACHE = 0, 3, 1
@@ -69,7 +70,7 @@ def prefetch_elem(typingctx, array, i):
     return _prefetch_typer(1)(typingctx, array, i)
 
 
-@njit(inline="always", **JIT)
+@njit(**INLINE)
 def prefetch_row(array, i):
     """Prefetch every cache line of row ``i`` of the 2-D C-ordered ``array`` of 8-byte
     elements (its elements 0, 8, 16, ... and the last: rows of 48 bytes straddle two lines

@@ -30,7 +30,7 @@ from ..state import (
     H_VISCOUS_N,
     N_HIST,
 )
-from ..jit import JIT
+from ..jit import INLINE, JIT
 from ..vec import add, dot
 from .cohesion import bond_contact, tension
 from .damping import add_dashpots, dashpot_coefficients
@@ -75,7 +75,7 @@ def end_contact(hist, flags, out, out_k, lost, k):
     lost[k, E_FRICTION] += hist[k, H_DISSIPATED]
 
 
-@njit(inline="always", **JIT)
+@njit(**INLINE)
 def has_dashpots(models, ma, mb):
     """Whether contacts between materials ``ma`` and ``mb`` have dashpots."""
     return models.choice[ma, mb, S_DAMPING] == DASHPOT
@@ -237,7 +237,7 @@ def contact_law(mats, models, ma, ra, mb, rb, hist, flags, k, fresh, un, n, shea
     return keep, f, m, broken
 
 
-@njit(inline="always", **JIT)
+@njit(**INLINE)
 def resolve(mats, models, ma, ra, mb, rb, hist, flags, out, out_k, lost, k, fresh, bond_fresh,
             un, n, v_rel, w_sum, dw, v_contact, m_eff, settings):
     """Contact ``k`` between materials (ma, mb) with reference radii (ra, rb) [m], whose

@@ -12,7 +12,7 @@ import math
 import numpy as np
 from numba import njit, prange
 
-from ..jit import JIT
+from ..jit import INLINE, JIT
 from ..mesh import owns_contact, triangle_closest
 from ..prefetch import prefetch_elem, prefetch_row
 from ..state import ACTIVE, BONDED, E_ERASED, O_FORCE, O_PAIR_TORQUE_B, O_TORQUE_A, O_TORQUE_B
@@ -25,7 +25,7 @@ from .kernel import end_contact, has_dashpots, history_energy, reduced_mass, res
 PREFETCH_AHEAD = 16
 
 
-@njit(inline="always", **JIT)
+@njit(**INLINE)
 def prefetch_partner(spheres, angvel, pairs, slot, last):
     """Prefetch what the pair pass will read or write of slot ``min(slot, last)``: its
     history row, its row of ``out``, and its sphere b's position, velocity, radius, material

@@ -9,7 +9,7 @@ whatever the thread count.
 """
 from numba import njit, prange
 
-from ..jit import JIT
+from ..jit import INLINE, JIT
 from ..state import ACTIVE
 from .cells import cell_range
 from .skins import reach
@@ -46,7 +46,7 @@ def _closer_than(dx, dy, dz, cut):
     return dx * dx + dy * dy + dz * dz < cut * cut
 
 
-@njit(inline="always", **JIT)
+@njit(**INLINE)
 def _offer_range(q0, q1, i, xi, yi, zi, ri, bi, wide, i_wide, work, k):
     """Append to ``candidates[i]`` (up to its width) every sphere of the cell-ordered rows
     ``q0 .. q1-1`` (:func:`pack_cells`) that is a candidate partner of ``i``: another body,
