@@ -21,7 +21,7 @@ separation loses its shear (and moment) springs (``lost[k, E_ERASED]``).
 """
 from numba import njit
 
-from ..jit import JIT
+from ..jit import INLINE, JIT
 from ..state import BONDED, E_ERASED, E_RUPTURE, H_ADHESION_N, H_ADHESION_S, H_DISSIPATED, H_UNP
 from .springs import spring_energy, stored_energy, stored_moment_energy
 from .registry import C_BONDABLE, P_NORMAL_COHESION, P_SHEAR_COHESION
@@ -40,7 +40,7 @@ def bond_contact(models, ma, ra, mb, rb, hist, flags, k):
     return 1
 
 
-@njit(inline="always", **JIT)
+@njit(**INLINE)
 def tension(hist, k, un, kn, ks, kr, ktw, bonded, fragile, moments, always_moment, unp_max,
             lost):
     """Step 1 for contact ``k`` of overlap ``un`` [m]; ``moments``: its moment slots are on.

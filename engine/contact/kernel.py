@@ -94,7 +94,7 @@ def reduced_mass(bodies, ba, bb):
     return ma if da else (mb if db else 0.0)
 
 
-@njit(inline="always", **JIT)
+@njit(**INLINE)
 def moment_springs(mats, models, ma, ra, mb, rb, ks, rolling, twisting):
     """``(kr, max_roll, ktw, max_twist)`` of the pair's rolling and twisting models (ids;
     zero stiffness and no cap where a slot is ``none``)."""
@@ -106,7 +106,7 @@ def moment_springs(mats, models, ma, ra, mb, rb, ks, rolling, twisting):
     return kr, max_roll, ktw, max_twist
 
 
-@njit(inline="always", **JIT)
+@njit(**INLINE)
 def pair_choice(models, ma, mb):
     """The model ids of the pair's slots and its flags, read once per contact:
     ``(tangential, rolling, twisting, damping, cohesion, fragile)`` (the normal slot has one
@@ -116,7 +116,7 @@ def pair_choice(models, ma, mb):
             c[ma, mb, S_DAMPING], c[ma, mb, S_COHESION], c[ma, mb, C_FRAGILE])
 
 
-@njit(inline="always", **JIT)
+@njit(**INLINE)
 def _store_frame(hist, k, fs, n):
     """Keep the shear force and the normal of this step in contact ``k``'s history."""
     for c in range(3):
@@ -130,7 +130,7 @@ def _spring_force(fn, fs, n):
     return (-fn * n[0] - fs[0], -fn * n[1] - fs[1], -fn * n[2] - fs[2])
 
 
-@njit(inline="always", **JIT)
+@njit(**INLINE)
 def _frictional_shear(hist, k, fresh, kn, ks, tan_phi, un, n, shear_inc, orth, twist):
     """The shear of a pair whose slots are ``normal=hooke, tangential=coulomb`` and nothing
     else (Yade's Cundall-Strack law: a frict soil, and the walls and the tool against any
@@ -142,7 +142,7 @@ def _frictional_shear(hist, k, fresh, kn, ks, tan_phi, un, n, shear_inc, orth, t
     return fn, fs
 
 
-@njit(inline="always", **JIT)
+@njit(**INLINE)
 def _composed(mats, models, ma, ra, mb, rb, ids, hist, flags, k, fresh, kn, ks, tan_phi, un, n,
               shear_inc, orth, twist, dw, settings, lost):
     """Any other pair: the slots in turn (normal and cohesion in tension, tangential and a
@@ -198,7 +198,7 @@ def _composed(mats, models, ma, ra, mb, rb, ids, hist, flags, k, fresh, kn, ks, 
     return True, _spring_force(f_normal, fs, n), m, broken
 
 
-@njit(inline="always", **JIT)
+@njit(**INLINE)
 def contact_law(mats, models, ma, ra, mb, rb, hist, flags, k, fresh, un, n, shear_inc, orth,
                 twist, dw, v_contact, m_eff, settings, lost):
     """The slots of the pair (ma, mb) with reference radii (ra, rb) [m] on contact ``k``.

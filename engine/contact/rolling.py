@@ -8,7 +8,7 @@ receives ``-Mb``, body b ``+Mb``. The moment acts while the contact is bonded, o
 """
 from numba import njit
 
-from ..jit import JIT
+from ..jit import INLINE, JIT
 from ..materials import ETA_ROLL
 from ..state import H_ROLL
 from ..vec import dot, scale, sub
@@ -16,13 +16,13 @@ from .registry import P_ALPHA_KR
 from .springs import moment_step, moment_stiffness
 
 
-@njit(inline="always", **JIT)
+@njit(**INLINE)
 def bending_spring(mats, models, ma, ra, mb, rb, ks):
     """``(kr, max_roll)``: the stiffness [N m/rad] and the cap's lever arm [m] (< 0: none)."""
     return moment_stiffness(mats, ma, ra, mb, rb, ks, models.param[ma, mb, P_ALPHA_KR], ETA_ROLL)
 
 
-@njit(inline="always", **JIT)
+@njit(**INLINE)
 def bending_moment(hist, k, n, dw, orth, twist, kr, max_roll, f_normal, dt):
     """Contact ``k``'s new bending moment [N m] (stored in its history) and the energy [J]
     its cap dissipates."""

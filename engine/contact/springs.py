@@ -8,7 +8,7 @@ import math
 
 from numba import njit
 
-from ..jit import JIT
+from ..jit import INLINE, JIT
 from ..state import H_ROLL, H_SHEAR, H_TWIST
 from ..vec import dot, scale, sub
 from .geometry import rotate_shear
@@ -60,7 +60,7 @@ def capped(v, limit, k):
     return v, 0.0
 
 
-@njit(inline="always", **JIT)
+@njit(**INLINE)
 def moment_stiffness(mats, ma, ra, mb, rb, ks, alpha, eta_column):
     """``(k, lever)`` of a moment spring: stiffness ``alpha ks Ra Rb`` [N m/rad] and the lever
     arm of its cap ``min(eta_a Ra, eta_b Rb)`` [m] (< 0: no cap), ``eta`` the material-table
@@ -68,7 +68,7 @@ def moment_stiffness(mats, ma, ra, mb, rb, ks, alpha, eta_column):
     return ra * rb * ks * alpha, min(mats[ma, eta_column] * ra, mats[mb, eta_column] * rb)
 
 
-@njit(inline="always", **JIT)
+@njit(**INLINE)
 def moment_step(hist, k, column, orth, twist, increment, lever, f_normal, stiffness):
     """Contact ``k``'s moment in history columns ``column .. column+2`` carried into the new
     frame, minus ``increment`` (3,) [N m], capped at ``lever |f_normal|`` when ``lever >= 0``

@@ -12,14 +12,14 @@ import math
 
 from numba import njit
 
-from ..jit import JIT
+from ..jit import INLINE, JIT
 from ..state import H_ADHESION_S, H_SHEAR
 from ..vec import dot, scale, sub
 from .cohesion import break_in_shear
 from .geometry import ZERO, rotate_shear
 
 
-@njit(inline="always", **JIT)
+@njit(**INLINE)
 def trial_shear(hist, k, fresh, orth, twist, ks, shear_inc):
     """The last step's shear force [N] carried into the new frame, minus ``ks shear_inc``."""
     if fresh:
@@ -43,7 +43,7 @@ def coulomb(fs, fn, tan_phi, ks):
     return fs, 0.0
 
 
-@njit(inline="always", **JIT)
+@njit(**INLINE)
 def adhesive_coulomb(hist, flags, k, fs, fn, kn, ks, kr, ktw, tan_phi, bonded, fragile,
                      moments_stop, lost):
     """CohesionMoment's cap on the trial force ``fs`` with the contact's shear adhesion; a

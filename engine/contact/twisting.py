@@ -7,7 +7,7 @@ acts when the rolling moment does.
 """
 from numba import njit
 
-from ..jit import JIT
+from ..jit import INLINE, JIT
 from ..materials import ETA_TWIST
 from ..state import H_TWIST
 from ..vec import dot, scale
@@ -15,14 +15,14 @@ from .registry import P_ALPHA_KTW
 from .springs import moment_step, moment_stiffness
 
 
-@njit(inline="always", **JIT)
+@njit(**INLINE)
 def twisting_spring(mats, models, ma, ra, mb, rb, ks):
     """``(ktw, max_twist)``: the stiffness [N m/rad] and the cap's lever arm [m] (< 0: none)."""
     return moment_stiffness(mats, ma, ra, mb, rb, ks, models.param[ma, mb, P_ALPHA_KTW],
                             ETA_TWIST)
 
 
-@njit(inline="always", **JIT)
+@njit(**INLINE)
 def twisting_moment(hist, k, n, dw, orth, twist, ktw, max_twist, f_normal, dt):
     """Contact ``k``'s new twisting moment [N m] (stored in its history) and the energy [J]
     its cap dissipates."""
