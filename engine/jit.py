@@ -19,6 +19,10 @@ FASTMATH = set() if STRICT_MATH else {"contract", "arcp"}
 # callee's IR again at every call site, and inside a prange loop the parfor passes then work on
 # the whole body: far slower to compile. forceinline=False is explicit in JIT, since Numba
 # otherwise copies the flag from the caller to a callee compiled on the caller's behalf, so
-# that whether a helper is alwaysinline would depend on the order of compilation
-JIT = dict(cache=True, nogil=True, error_model="numpy", fastmath=FASTMATH, forceinline=False)
-INLINE = dict(JIT, forceinline=True)
+# that whether a helper is alwaysinline would depend on the order of compilation. INLINE
+# pieces run without NRT (they allocate no arrays): the reference counts they took of the
+# arrays in their arguments stayed in the inlined loop (atomic operations per contact: the
+# paper pass 1.36x slower); _nrt=True is explicit in JIT for the same reason as forceinline
+JIT = dict(cache=True, nogil=True, error_model="numpy", fastmath=FASTMATH, forceinline=False,
+           _nrt=True)
+INLINE = dict(JIT, forceinline=True, _nrt=False)
