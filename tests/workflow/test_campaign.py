@@ -47,7 +47,8 @@ def test_jobs_and_a_dask_cluster_give_the_same_results_to_the_bit(tmp_path):
                       dashboard_address=None) as cluster:
         assert _run(config, tmp_path / "r3", "--scheduler", cluster.scheduler_address) == 0
     a, b, c = (_campaign(tmp_path / r) for r in ("r1", "r2", "r3"))
-    assert a.sizes == {"tool": 2, "speed": 1, "model": 2, "travel": a.sizes["travel"]}
+    assert a.sizes == {"tool": 2, "speed": 1, "model": 2, "replicate": 1,
+                       "travel": a.sizes["travel"]}
     assert np.all(a.status.values == DONE)
     for other in (b, c):
         for name in PHYSICS:
