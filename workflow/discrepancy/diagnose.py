@@ -652,7 +652,7 @@ def diagnose(data: pd.DataFrame, alpha: float = ALPHA, n_boot: int = N_BOOT,
     order, replaced = _best_of_size(fits, shapes, order, scored)
     if replaced:  # the intercept again, beside the shapes of the better set
         backward = _intercept_check(fits, order, reference, alpha) or backward
-        if backward["dropped"] and "scale" in order:
+        if backward and backward["dropped"] and "scale" in order:
             order.remove("scale")
     terms = fits.model(order, intercept="scale" in order or UNCENTRED not in order) \
         if order else ()
