@@ -139,8 +139,12 @@ def test_json_has_the_verdict_effects_residuals_and_method(trials):
     assert names[:2 + len(shapes)] == ["none", "scale"] + [
         "scale+offset" if s == "offset" else s for s in shapes]
     assert "speed_linear+width" in names and "offset" in names and "width+offset" in names
-    pairs = len(shapes) * (len(shapes) - 1) // 2
-    assert len(names) == 2 + len(shapes) + pairs + len(shapes) == len(set(names))
+    from math import comb
+    # pairs and triples of shapes; three of the width trend and the tools' levels are no
+    # more than the three tools: not fitted
+    sets = comb(len(shapes), 2) + comb(len(shapes), 3) - comb(4, 3)
+    with_offset = 1 + comb(len(shapes) - 1, 1) + comb(len(shapes) - 1, 2)  # also without scale
+    assert len(names) == 2 + len(shapes) + sets + with_offset == len(set(names))
     for e in out["effects"]:
         assert {"name", "parameters", "estimates", "intervals", "log_likelihood", "bic",
                 "weight", "p_value"} <= set(e)

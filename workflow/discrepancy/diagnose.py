@@ -62,6 +62,7 @@ ALPHA = 0.01
 N_BOOT = 999
 OUTLIER_ALPHA = 0.05  # family-wise: Bonferroni over the conditions
 UNCENTRED = "offset"  # the one shape not centred: its models need no intercept
+MAX_SHAPES = 3  # a speed trend in one soil alone is three: speed, moisture, speed x moisture
 CONDITION_COLUMNS = ("tool", "model", "width_m", "speed_m_s", "moisture_pct")
 COLUMNS = CONDITION_COLUMNS + ("simulated_N", "simulated_se_N", "measured_N", "measured_std_N",
                                "measured_n")
@@ -234,15 +235,28 @@ class _Fits:
     def __call__(self, terms):
         """(coefficients (S, p), RSS_w (S,), inverse of X'WX (S, p, p)) over the S samples."""
         if terms not in self._cache:
-            x = self.design(terms)
-            a = np.einsum("sn,ni,nj->sij", self.w, x, x)
-            inv = np.linalg.inv(a) if terms else a
-            beta = np.einsum("sij,sj->si", inv, np.einsum("sn,ni->si", self.w * self.r, x))
-            rss = np.sum(self.w * (self.r - beta @ x.T) ** 2, axis=1)
-            if UNCENTRED in terms:  # the observed row with the offset's bend fitted too
-                rss[0] = self.exact_offset(terms)[1]
-            self._cache[terms] = (beta, rss, inv)
+            self._cache[terms] = self._fit(terms, self.w, self.r)
         return self._cache[terms]
+
+    def observed(self, terms):
+        """:meth:`__call__` on the observed row alone (S = 1): a candidate that no selection
+        step tests needs no null samples."""
+        if terms in self._cache:
+            return tuple(a[:1] for a in self._cache[terms])
+        key = ("observed",) + terms
+        if key not in self._cache:
+            self._cache[key] = self._fit(terms, self.w[:1], self.r[:1])
+        return self._cache[key]
+
+    def _fit(self, terms, w, r):
+        x = self.design(terms)
+        a = np.einsum("sn,ni,nj->sij", w, x, x)
+        inv = np.linalg.inv(a) if terms else a
+        beta = np.einsum("sij,sj->si", inv, np.einsum("sn,ni->si", w * r, x))
+        rss = np.sum(w * (r - beta @ x.T) ** 2, axis=1)
+        if UNCENTRED in terms:  # the observed row with the offset's bend fitted too
+            rss[0] = self.exact_offset(terms)[1]
+        return beta, rss, inv
 
     def exact_offset(self, terms):
         """The model ``terms`` with the offset fitted exactly, ``r = -ln(1 - F/S) + the other
@@ -252,14 +266,13 @@ class _Fits:
         offset: their linear fit stands."""
         w, r = self.w[0], self.r[0]
         x = self.design(tuple(t for t in terms if t != UNCENTRED))
+        # the WLS fit of the other terms as one matrix: fitted = hat @ (r - bend)
+        hat = (x @ np.linalg.pinv(x * np.sqrt(w)[:, None]) * np.sqrt(w)[None, :]
+               if x.shape[1] else np.zeros((self.n, self.n)))
 
         def fitted(force):
             bend = -np.log1p(-force / self.s)
-            if not x.shape[1]:
-                return bend
-            coef = np.linalg.lstsq(x * np.sqrt(w)[:, None], (r - bend) * np.sqrt(w),
-                                   rcond=None)[0]
-            return bend + x @ coef
+            return bend + hat @ (r - bend)
 
         def rss(force):
             return float(np.sum(w * (r - fitted(force)) ** 2))
@@ -269,10 +282,10 @@ class _Fits:
         return best, rss(best), rss, fitted
 
     def loglik(self, terms):
-        """Maximised Gaussian log-likelihood with phi = RSS_w / N, per sample."""
-        rss = self(terms)[1]
+        """Maximised Gaussian log-likelihood with phi = RSS_w / N, of the observed row."""
+        rss = self.observed(terms)[1][0]
         return -0.5 * self.n * (np.log(2 * np.pi * rss / self.n) + 1) \
-            + 0.5 * np.sum(np.log(self.w), axis=1)
+            + 0.5 * np.sum(np.log(self.w[0]))
 
     def lr(self, child, parent):
         """Likelihood ratio statistic 2 (ln L_child - ln L_parent), per sample."""
@@ -280,7 +293,7 @@ class _Fits:
 
     def intervals(self, terms):
         """Observed coefficients and 95 % intervals [(lo, hi)] of the model ``terms``."""
-        beta, rss, inv = (a[0] for a in self(terms))
+        beta, rss, inv = (a[0] for a in self.observed(terms))
         dof = self.n - len(terms)
         phi = max(self.floor, rss / dof)
         half = stats.t.ppf(0.975, dof) * np.sqrt(phi * np.diag(inv))
@@ -320,8 +333,8 @@ def _alike(fits, shapes):
 def _candidates(fits, shapes):
     """Terms of every candidate model: none, scale, each shape and each pair of shapes (with
     the intercept; a model with the offset also without it)."""
-    terms = [(), ("scale",)] + [("scale", s) for s in shapes] \
-        + [("scale",) + pair for pair in combinations(shapes, 2)]
+    terms = [(), ("scale",)] + [("scale", s) for s in shapes] + [
+        ("scale",) + c for k in range(2, MAX_SHAPES + 1) for c in combinations(shapes, k)]
     terms += [t[1:] for t in terms if UNCENTRED in t]
     return [t for t in terms if fits.full_rank(t)]
 
@@ -336,19 +349,21 @@ def _name(terms):
 def _score(fits, candidates):
     """One dict per candidate: coefficients, intervals, ln L, BIC, weight, p against none."""
     n = fits.n
-    bic = np.array([-2 * fits.loglik(t)[0] + (len(t) + 1) * np.log(n) for t in candidates])
+    bic = np.array([-2 * fits.loglik(t) + (len(t) + 1) * np.log(n) for t in candidates])
     weight = np.exp(-0.5 * (bic - bic.min()))
     weight /= weight.sum()
     out = []
     for terms, b, wt in zip(candidates, bic, weight):
         beta, ci = fits.intervals(terms) if terms else ([], [])
-        lr = fits.lr(terms, ())
-        p = float((1 + np.sum(lr[1:] >= lr[0])) / len(lr)) if terms else None
+        p = None  # the bootstrap p-value against none, of the candidates of up to two shapes
+        if terms and len([t for t in terms if t != "scale"]) <= 2:
+            lr = fits.lr(terms, ())
+            p = float((1 + np.sum(lr[1:] >= lr[0])) / len(lr))
         out.append(dict(name=_name(terms), effects=[t for t in terms if t != "scale"] or
                         list(terms), parameters=list(terms), estimates=[float(x) for x in beta],
                         intervals=[[float(lo), float(hi)] for lo, hi in ci],
-                        variance_factor=float(fits(terms)[1][0] / (n - len(terms))),
-                        log_likelihood=float(fits.loglik(terms)[0]), bic=float(b),
+                        variance_factor=float(fits.observed(terms)[1][0] / (n - len(terms))),
+                        log_likelihood=float(fits.loglik(terms)), bic=float(b),
                         delta_bic=float(b - bic.min()), weight=float(wt), p_value=p))
     return out
 
@@ -356,7 +371,7 @@ def _score(fits, candidates):
 def _additions(fits, shapes, kept, scale):
     """{term: (child, parent)} of the terms that may be added to the current model."""
     out = {t: (fits.model(kept + (t,)), fits.model(kept)) for t in shapes
-           if t not in kept and len(kept) < 2}
+           if t not in kept and len(kept) < MAX_SHAPES}
     if not scale:
         out["scale"] = (fits.model(kept), fits.model(kept, intercept=False))
     return {t: cp for t, cp in out.items() if fits.full_rank(cp[0])}
@@ -652,7 +667,7 @@ def diagnose(data: pd.DataFrame, alpha: float = ALPHA, n_boot: int = N_BOOT,
     order, replaced = _best_of_size(fits, shapes, order, scored)
     if replaced:  # the intercept again, beside the shapes of the better set
         backward = _intercept_check(fits, order, reference, alpha) or backward
-        if backward["dropped"] and "scale" in order:
+        if backward and backward["dropped"] and "scale" in order:
             order.remove("scale")
     terms = fits.model(order, intercept="scale" in order or UNCENTRED not in order) \
         if order else ()
