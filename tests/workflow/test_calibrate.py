@@ -62,3 +62,20 @@ def test_calibrate_recovers_a_hidden_tool_friction(tiny_campaign, tmp_path, caps
     assert result["values"][0] == pytest.approx(18.0, rel=0.25)
     assert 5 <= len(result["surface"]) <= 5 + REFINEMENTS  # the grid and its refinements
     assert "objective" in capsys.readouterr().out
+
+
+def test_evaluate_averages_the_replicate_beds(tiny_campaign):
+    """With ``base.replicates: 2`` a point's draught is the mean of its runs on the beds of
+    seeds 1 and 2, each of which is also the run of that seed alone."""
+    from soilbin.workflow.campaign.config import load_experiments
+    from soilbin.workflow.discrepancy.calibrate import evaluate
+
+    config, results = tiny_campaign
+    exp = load_experiments(config)
+    on = [("small", 2.0, "friction")]
+    args = dict(config_dir=config.parent, jobs=2, threads=1)
+    both = evaluate(exp, "tiny", [{}], on, results, base_overrides={"base.replicates": 2}, **args)
+    alone = [evaluate(exp, "tiny", [{}], on, results, base_overrides={"base.seed": s}, **args)
+             for s in (1, 2)]
+    assert alone[0][0, 0] != alone[1][0, 0]  # two beds, two draughts
+    assert both[0, 0] == np.mean([a[0, 0] for a in alone])

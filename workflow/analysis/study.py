@@ -87,7 +87,10 @@ def study_points(study: Study) -> list[Point]:
 
 
 def study_specs(exp, study: Study, preset, where="experiments.yaml"):
-    """``[(point index, RunSpec)]`` of every point on every condition of the study."""
+    """``[(point index, RunSpec)]`` of every point on every condition of the study, on the
+    first bed only (``base.replicates`` does not apply): every point meets the same bed
+    (common random numbers), so the bed's realisation error cancels from the differences
+    between points that the study measures."""
     return [(i, resolve_run(exp, preset, tool, speed, model, p.overrides, where=where))
             for i, p in enumerate(study_points(study))
             for tool in study.tools for speed in study.speeds for model in study.models]

@@ -32,7 +32,7 @@ import pandas as pd
 import xarray as xr
 
 from ..campaign.executor import DONE, execute_campaign, run_state
-from ..campaign.config import resolve_run
+from ..campaign.config import replicate_specs, resolve_run
 from ..campaign.run import run_path
 
 GRID_1D, GRID_2D = 5, 3
@@ -100,20 +100,24 @@ def measured_lookup(measured):
 def evaluate(exp, preset, points, conditions, results, config_dir=".", jobs=1, threads=None,
              base_overrides=None, on_outcome=None, on_phase=None):
     """Simulated mean draught [N] (points, conditions) of every point (a dict of overrides)
-    on every condition; NaN where a run failed."""
+    on every condition, the mean over its ``base.replicates`` beds; NaN where a run failed."""
     specs = {}
     for i, point in enumerate(points):
         for j, (tool, speed, model) in enumerate(conditions):
-            specs[i, j] = resolve_run(exp, preset, tool, speed, model,
-                                      {**(base_overrides or {}), **point})
-    execute_campaign(list(specs.values()), results, config_dir, jobs, threads, None,
-                     on_outcome, on_phase)
+            specs[i, j] = replicate_specs(resolve_run(exp, preset, tool, speed, model,
+                                                      {**(base_overrides or {}), **point}))
+    execute_campaign([s for beds in specs.values() for s in beds], results, config_dir, jobs,
+                     threads, None, on_outcome, on_phase)
     out = np.full((len(points), len(conditions)), np.nan)
-    for (i, j), spec in specs.items():
-        if run_state(spec, results) == DONE:
-            with xr.open_dataset(run_path(spec, results), engine="netcdf4") as ds:
-                out[i, j] = ds.attrs["draught_mean"]
+    for (i, j), beds in specs.items():
+        if all(run_state(s, results) == DONE for s in beds):
+            out[i, j] = np.mean([_draught_mean(s, results) for s in beds])
     return out
+
+
+def _draught_mean(spec, results):
+    with xr.open_dataset(run_path(spec, results), engine="netcdf4") as ds:
+        return ds.attrs["draught_mean"]
 
 
 def _objective(simulated, measured):
