@@ -103,13 +103,14 @@ def test_three_tools_and_one_tool_level_make_a_group_of_the_other_tool_shapes():
 
 
 def test_a_width_trend_beside_an_offset_is_diagnosed():
-    """The forward steps took two shapes without the intercept and a better pair replaced
-    them: the intercept check has nothing to check there (this crashed once). The pair is
-    width + moisture (with an intercept), not the width + offset of the truth: on these
+    """The forward steps took two shapes without the intercept and a better set replaced
+    them: the intercept check has nothing to check there (this crashed once). The set is the
+    width trend alone (with its intercept), not the width + offset of the truth: on these
     conditions 1/S is nearly a mix of the intercept, the width trend and the soils' contrast,
-    and BIC prefers that pair; the measured case for the closing note."""
+    so the offset adds too little beside the intercept to pay for itself; the measured case
+    for the closing note."""
     data = _conditions(SPEEDS, np.random.default_rng(1), lambda w, v, m: 0.2 * (w - 0.1) / 0.2)
     data["measured_N"] -= 60.0
     v = diagnose(data).verdict
-    assert v["replaced"] == dict(forward=["width", "offset"], best=["width", "moisture"])
-    assert v["effect"][:2] == ["width", "moisture"]
+    assert v["replaced"] == dict(forward=["width", "offset"], best=["width"])
+    assert v["effect"] == ["width"] and v["estimate"][0] < 0  # M grows with the width

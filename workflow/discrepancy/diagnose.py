@@ -9,16 +9,16 @@ decide), so each is shrunk towards a common value as far as the spread of the c_
 
 Candidates (:func:`.effects.shapes`: the fixed shapes, the additive ``offset`` and one
 ``tool=<name>`` per tool; regressors ``x`` of :func:`.effects.regressor`): ``none`` (r = 0),
-``scale`` (r = a), each shape s (r = a + b x_s) and each pair of shapes (r = a + b1 x_s +
-b2 x_t); a model with the offset (not centred) also without its intercept, and with the
-offset's bend fitted exactly in the observed statistics. The tool levels share one prior
+``scale`` (r = a), each shape s (r = a + b x_s) and each set of two or three shapes (r = a + b1
+x_s + b2 x_t ...); a model with the offset (not centred) also without its intercept, and with
+the offset's bend fitted exactly in the observed statistics. The tool levels share one prior
 weight (:meth:`_Fits.penalty`). Shapes that add the same column to the intercept on the given
 conditions (a linear and a quadratic speed trend with two speeds) are one group, tested once
-under the first name and reported with every member's cause (``verdict["ambiguous"]``).
-All are fitted by weighted least squares, weights 1 / var_r, with ``var(r_i) = phi var_r_i``:
-phi, a common factor on the stated variances (model misfit, under-stated uncertainties), is
-estimated by maximum likelihood (RSS_w / N), so the likelihood ratios do not depend on the
-overall level of the stated uncertainties.
+under the first name and reported with every member's cause (``verdict["ambiguous"]``). All are
+fitted by weighted least squares, weights 1 / var_r, with ``var(r_i) = phi var_r_i``: phi, a
+common factor on the stated variances (model misfit, under-stated uncertainties), is estimated
+by maximum likelihood (RSS_w / N), so the likelihood ratios do not depend on the overall level
+of the stated uncertainties.
 
 Criterion: BIC = -2 ln L + k ln N (k coefficients plus phi, N conditions), weights
 exp(-dBIC / 2) normalised. The question is which effect is present, not which model predicts
@@ -26,21 +26,24 @@ best: BIC is consistent (it finds a true candidate with probability -> 1 as cond
 added), AICc is not, and at N = 18 it lets the larger models in more often.
 
 Verdict: forward selection. From ``none``, each step tries every term that may be added
-(``scale``, the intercept; or a shape, at most two), takes the one that gains most in BIC (all
-additions have one parameter: the largest drop of RSS_w) and keeps it only if that drop is
-significant at ``alpha`` against the null that the current model is true. The statistic is
-an F-to-enter, the drop over the variance factor of the largest model (intercept and every
-shape), so that an effect not yet in the model cannot mask another one. The p-value is a
-parametric bootstrap of the step's maximum, so it allows for picking the best of the step's
-candidates: null residuals r* ~ N(0, var_r), replicate variances redrawn as
-c_M chi2(n_M - 1) / (n_M - 1) and moderated again, every candidate refitted. These statistics
-do not depend on the null model's coefficients (nested linear models), so the same
-zero-mean samples serve every step. The first step is the test against noise: pure noise
-gives ``none`` with probability 1 - alpha. The verdict names the terms kept, in the order
-they were added: one name, or a list (two shapes, and ``scale`` beside shapes only when the
-mean bias, the intercept of the shape model, is kept by its own step; a shape model keeps
-its intercept either way). ``alpha`` = 0.01 by default: a verdict sends the project to
-calibrate model extensions in DEM campaigns, so a false alarm is expensive.
+(``scale``, the intercept; or a shape, at most MAX_SHAPES), takes the one that gains most in
+BIC (all additions have one parameter: the largest drop of RSS_w) and keeps it only if that
+drop is significant at ``alpha`` against the null that the current model is true. The
+statistic is an F-to-enter, the drop over the variance factor of a large reference model
+(floored at 1: misfit can widen the stated variances, not narrow them), so that an effect not
+yet in the model cannot mask another one. The p-value is a parametric bootstrap of the step's
+maximum, so it allows for picking the best of the step's candidates: null residuals
+r* ~ N(0, var_r), replicate variances redrawn as c_M chi2(n_M - 1) / (n_M - 1) and moderated
+again, every candidate refitted. These statistics do not depend on the null model's
+coefficients (nested linear models), so the same zero-mean samples serve every step. The
+first step is the test against noise: pure noise gives ``none`` with probability 1 - alpha.
+The greedy path is then checked
+against every set of at most as many shapes at the selection's own price of a shape
+(:func:`_best_set`), and an intercept kept before an offset is tested again. The verdict
+names the terms kept: a list of shapes, with ``scale`` beside shapes only when the mean
+bias, the intercept of the shape model, is kept by its own step (a shape model keeps its
+intercept either way). ``alpha`` = 0.01 by default: a verdict sends the project to calibrate
+model extensions in DEM campaigns, so a false alarm is expensive.
 
 Estimates: coefficients of the verdict model, ln(S/M) per unit range of the factor (see
 :mod:`.effects`: data made with ``apply_effect(S, conditions, e, a)`` give about -a). 95 %
@@ -377,6 +380,13 @@ def _additions(fits, shapes, kept, scale):
     return {t: cp for t, cp in out.items() if fits.full_rank(cp[0])}
 
 
+def _phi_ref(fits, reference):
+    """The variance factor RSS_w / (N - p) of the ``reference`` model per sample (S,), floored
+    at 1 when the stated variances are a level (as in the intervals: misfit widens the stated
+    uncertainties, never narrows them), in the observed row and every null sample alike."""
+    return np.maximum(fits.floor, fits(reference)[1] / (fits.n - len(reference)))
+
+
 def _reference(fits, shapes):
     """Terms of the largest model the data allow: the intercept and each independent shape in
     turn, while at least half the conditions are left as degrees of freedom of its variance
@@ -388,33 +398,39 @@ def _reference(fits, shapes):
     return terms
 
 
-def _best_of_size(fits, shapes, order, scored):
-    """The forward selection's model replaced by the candidate of the lowest BIC (plus the
-    prior penalties, :meth:`_Fits.penalty`) among those with as many shapes, when that is
-    another one: greedy steps can take one shape that stands in for two (an offset and an
-    intercept for a width trend plus a moisture offset of the same sign; the named intercept
-    beside the offset counts as a shape here). Returns ``(order, replaced)``, ``replaced`` =
-    ``{"forward": [...], "best": [...]}`` or None; "scale" stays in ``order`` for
-    :func:`_intercept_check` to keep or drop."""
+def _best_set(fits, order, candidates, reference, critical):
+    """The forward selection's model replaced by the best set of at most as many shapes, when
+    that is another one: greedy steps can take one shape that stands in for two (an offset and
+    an intercept for a width trend plus a moisture offset of the same sign) and then further
+    shapes that patch what it misses. A set's score is RSS_w / phi_ref plus ``critical`` (the
+    bootstrap's 1 - alpha quantile of the first step's maximum F) per shape, plus the prior
+    penalties: the selection's own price of a shape, so that a set wins only by fitting as
+    well with fewer shapes or better with as many. The named intercept beside the offset
+    counts as a shape here. Returns ``(order, replaced)``, ``replaced`` = ``{"forward": [...],
+    "best": [...]}`` or None; "scale" stays in ``order`` for :func:`_intercept_check` to keep
+    or drop."""
     kept = [t for t in order if t != "scale"]
-    slots = len(kept) + ("scale" in order and UNCENTRED in kept)
-    if slots < 2:
-        return order, None
-    bic = {tuple(c["parameters"]): c["bic"] for c in scored}
+
+    def slots(terms):
+        named = [t for t in terms if t != "scale"]
+        return len(named) + ("scale" in terms and UNCENTRED in named)
+
     forward = fits.model(kept, intercept="scale" in order or UNCENTRED not in kept)
+    if slots(forward) < 2:
+        return order, None
+    phi = float(_phi_ref(fits, reference)[0])
 
     def score(terms):
-        return bic[terms] + sum(fits.penalty(t) for t in terms)
+        return (fits.observed(terms)[1][0] / phi + critical * slots(terms)
+                + sum(fits.penalty(t) for t in terms))
 
-    intercept = "scale" in order and slots == len(kept)  # beside an offset in a set
-    options = [m for m in (fits.model(c, intercept=intercept or UNCENTRED not in c)
-                           for c in combinations(shapes, slots)) if m in bic]
+    options = [t for t in candidates if 1 <= slots(t) <= slots(forward)]
     best = min(options + [forward], key=score)
     named = [t for t in best if t != "scale"]
-    if set(named) == set(kept) or score(best) >= score(forward) - 1e-9:
+    if set(best) == set(forward) or score(best) >= score(forward) - 1e-9:
         return order, None
-    return ["scale"] * ("scale" in order) + named, dict(forward=kept + ["scale"] * (
-        slots > len(kept)), best=named)
+    return ["scale"] * ("scale" in best) + named, dict(
+        forward=kept + ["scale"] * (slots(forward) > len(kept)), best=named)
 
 
 def _intercept_check(fits, order, reference, alpha):
@@ -426,7 +442,7 @@ def _intercept_check(fits, order, reference, alpha):
     kept = tuple(t for t in order if t != "scale")
     if "scale" not in order or not kept:
         return None
-    phi = fits(reference)[1] / (fits.n - len(reference))
+    phi = _phi_ref(fits, reference)
     without, full = fits.model(kept, intercept=False), fits.model(kept)
     f = (fits(without)[1] - fits(full)[1]) / phi
     p = float((1 + np.sum(f[1:] >= f[0])) / len(f))
@@ -442,30 +458,41 @@ def _select(fits, shapes, reference, alpha):
     the largest F minus its prior penalty (:meth:`_Fits.penalty`), and the bootstrap's maximum
     is of the same score. Additions that fit exactly as
     well as the best one (the same span beside the current terms: with three tools and one
-    tool's level kept, the width trend or another tool's level) are the step's ``alike``."""
-    phi = fits(reference)[1] / (fits.n - len(reference))
+    tool's level kept, the width trend or another tool's level) are the step's ``alike``.
+
+    phi_ref is floored (:func:`_phi_ref`): with N - p = 9 degrees of freedom an unfloored
+    phi_ref makes the F-to-enter heavy-tailed and the bootstrap's maximum of a dozen of them a
+    high bar."""
+    phi = _phi_ref(fits, reference)
     kept, scale, order, steps = (), False, [], []
     while True:
         additions = _additions(fits, shapes, kept, scale)
         if not additions:
             return order, steps
-        names = list(additions)
-        f = np.array([fits(parent)[1] - fits(child)[1] for child, parent in
-                      additions.values()]) / phi
-        score = f - np.array([fits.penalty(t) for t in names])[:, None]
-        best = int(np.argmax(score[:, 0]))
-        p = float((1 + np.sum(score[:, 1:].max(axis=0) >= score[best, 0])) / f.shape[1])
-        alike = [t for t, x in zip(names, f[:, 0]) if t != names[best]
-                 and np.isclose(x, f[best, 0], rtol=1e-9, atol=0.0)]
-        steps.append(dict(best=names[best], candidates=names, f=float(f[best, 0]), p_value=p,
-                          added=p < alpha, alike=alike, null_max=score[:, 1:].max(axis=0)))
-        if p >= alpha:
+        step = _step(fits, additions, phi, alpha)
+        steps.append(step)
+        if not step["added"]:
             return order, steps
-        order.append(names[best])
-        if names[best] == "scale":
+        order.append(step["best"])
+        if step["best"] == "scale":
             scale = True
         else:
-            kept += (names[best],)
+            kept += (step["best"],)
+
+
+def _step(fits, additions, phi, alpha):
+    """One selection step over ``additions`` {term: (child, parent)}: the addition of the
+    largest F minus its prior penalty, its bootstrap p-value, and its ties."""
+    names = list(additions)
+    f = np.array([fits(parent)[1] - fits(child)[1] for child, parent in
+                  additions.values()]) / phi
+    score = f - np.array([fits.penalty(t) for t in names])[:, None]
+    best = int(np.argmax(score[:, 0]))
+    p = float((1 + np.sum(score[:, 1:].max(axis=0) >= score[best, 0])) / f.shape[1])
+    alike = [t for t, x in zip(names, f[:, 0]) if t != names[best]
+             and np.isclose(x, f[best, 0], rtol=1e-9, atol=0.0)]
+    return dict(best=names[best], candidates=names, f=float(f[best, 0]), p_value=p,
+                added=p < alpha, alike=alike, null_max=score[:, 1:].max(axis=0))
 
 
 LOF_FACTORS = (("tool", "tool"), ("speed", "speed_m_s"), ("moisture", "moisture_pct"))
@@ -579,7 +606,7 @@ def _lack_of_fit(fits, terms, res, alpha):
 POWER = 0.8
 
 
-def _power(fits, shapes, reference, steps, alpha):
+def _power(fits, shapes, reference, null_max, alpha):
     """``{effect: {"magnitude": b, "percent": p}}``: the smallest effect (ln(S/M) across the
     factor's range; ``percent`` the same as a change of draught) that the first selection step
     detects with probability POWER on these conditions and these stated variances.
@@ -593,9 +620,8 @@ def _power(fits, shapes, reference, steps, alpha):
     among the candidates) plus the term's prior penalty. An approximation: it ignores the
     scatter of the stated variances themselves, and the verdict may name a correlated shape
     instead (a quadratic for a linear speed trend)."""
-    phi = max(fits.floor, float(fits(reference)[1][0] / (fits.n - len(reference))))
+    phi = float(_phi_ref(fits, reference)[0])
     w = fits.w[0]
-    null_max = np.sort(np.asarray(steps[0]["null_max"]))
     critical = float(np.quantile(null_max, 1 - alpha))
     dof = fits.n - len(reference)
     out = {}
@@ -664,7 +690,8 @@ def diagnose(data: pd.DataFrame, alpha: float = ALPHA, n_boot: int = N_BOOT,
     backward = _intercept_check(fits, order, reference, alpha)
     if backward and backward["dropped"]:
         order.remove("scale")
-    order, replaced = _best_of_size(fits, shapes, order, scored)
+    order, replaced = _best_set(fits, order, candidates, reference,
+                                float(np.quantile(steps[0]["null_max"], 1 - alpha)))
     if replaced:  # the intercept again, beside the shapes of the better set
         backward = _intercept_check(fits, order, reference, alpha) or backward
         if backward and backward["dropped"] and "scale" in order:
@@ -684,7 +711,7 @@ def diagnose(data: pd.DataFrame, alpha: float = ALPHA, n_boot: int = N_BOOT,
     verdict = _verdict(fits, order, steps, terms, beta, ci, scored, groups, res)
     verdict["intercept_check"], verdict["replaced"] = backward, replaced
     verdict["lack_of_fit"] = _lack_of_fit(fits, terms, res, alpha)
-    verdict["power"] = _power(fits, shapes, reference, steps, alpha)
+    verdict["power"] = _power(fits, shapes, reference, steps[0]["null_max"], alpha)
     for step in steps:
         del step["null_max"]  # (the bootstrap's maxima: not part of the result)
     verdict["outliers"], verdict["outlier_threshold"] = ([], None)
