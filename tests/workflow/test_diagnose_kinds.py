@@ -36,7 +36,7 @@ CASES = {
     # a speed trend in the wet soil only: half of it is the interaction, half a speed trend
     "speed_trend_in_the_wet_soil": (
         lambda a, b: lambda w, v, m: (b if m == WET else 0.0) * (v - 0.5) / 1.5,
-        "speed_x_moisture", "speed x moisture", 6),
+        "speed_x_moisture", "speed x moisture", 9),
     # the medium sweep alone is off
     "medium_sweep_only": (lambda a, b: lambda w, v, m: b * (w == 0.23), "tool=medium",
                           "tool=medium", 9),
@@ -72,9 +72,9 @@ def test_an_additive_offset_is_named_with_its_force():
             named += 1
             lo, hi = v["offset_N"][1]
             covered += lo <= force <= hi
-    # measured: 6 of 10 at 15-50 % of the smallest draught (35-115 N); the misses are the
-    # smallest, under a quarter of it, and read as a uniform bias
-    assert named >= 6 and covered >= named - 1
+    # at 15-50 % of the smallest draught (35-115 N) the misses are the smallest offsets, which
+    # read as a uniform bias (the closing note has the rates)
+    assert named >= 7 and covered >= named - 1
 
 
 def test_an_offset_is_not_blamed_on_particle_size():

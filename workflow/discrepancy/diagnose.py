@@ -334,8 +334,8 @@ def _alike(fits, shapes):
 
 
 def _candidates(fits, shapes):
-    """Terms of every candidate model: none, scale, each shape and each pair of shapes (with
-    the intercept; a model with the offset also without it)."""
+    """Terms of every candidate model: none, scale, each shape and each set of two up to
+    MAX_SHAPES shapes (with the intercept; a model with the offset also without it)."""
     terms = [(), ("scale",)] + [("scale", s) for s in shapes] + [
         ("scale",) + c for k in range(2, MAX_SHAPES + 1) for c in combinations(shapes, k)]
     terms += [t[1:] for t in terms if UNCENTRED in t]
@@ -708,7 +708,7 @@ def diagnose(data: pd.DataFrame, alpha: float = ALPHA, n_boot: int = N_BOOT,
     else:
         fitted = fits.design(terms) @ np.asarray(beta, float) if terms else np.zeros(fits.n)
     table["fitted"] = fitted
-    verdict = _verdict(fits, order, steps, terms, beta, ci, scored, groups, res)
+    verdict = _verdict(fits, order, steps, terms, beta, ci, scored, groups)
     verdict["intercept_check"], verdict["replaced"] = backward, replaced
     verdict["lack_of_fit"] = _lack_of_fit(fits, terms, res, alpha)
     verdict["power"] = _power(fits, shapes, reference, steps[0]["null_max"], alpha)
@@ -738,13 +738,13 @@ def _offset_domain(s):
     return -10.0 * s.max(), 0.999 * s.min()
 
 
-def _offset_force(fits, terms, res):
+def _offset_force(fits, terms):
     """``[F, [lo, hi]]``: the additive force F [N] (M = S - F) of the verdict model ``terms``
     by :meth:`_Fits.exact_offset`; the 95 % interval is the profile's ``{F: RSS_w(F) - RSS_min <=
     t^2 phi}``, phi = max(1, RSS_min / (N - p)) (an end is None when the profile stays below
     it over the whole domain)."""
     best, _, rss, _ = fits.exact_offset(terms)
-    bottom, top = _offset_domain(res.simulated_N.to_numpy())
+    bottom, top = _offset_domain(fits.s)
     dof = fits.n - len(terms)
     limit = rss(best) + stats.t.ppf(0.975, dof) ** 2 * max(fits.floor, rss(best) / dof)
 
@@ -765,7 +765,7 @@ def _cause(effect, group):
             + "; or ".join(cause_of(e)["cause"] for e in group))
 
 
-def _verdict(fits, order, steps, terms, beta, ci, scored, groups, res):
+def _verdict(fits, order, steps, terms, beta, ci, scored, groups):
     """The verdict dict (module docstring): ``effect``, ``estimate``, ``interval`` and
     ``support`` are lists, one item per effect kept (empty for none)."""
     model = next(c for c in scored if c["parameters"] == list(terms))
@@ -778,7 +778,7 @@ def _verdict(fits, order, steps, terms, beta, ci, scored, groups, res):
         interval=[[float(x) for x in ci[i]] for i in at],
         support=[None if e == "scale" else sum(c["weight"] for c in scored if e in c["effects"])
                  for e in order],
-        offset_N=_offset_force(fits, terms, res) if UNCENTRED in order else None,
+        offset_N=_offset_force(fits, terms) if UNCENTRED in order else None,
         cause="; and ".join(_cause(e, groups.get(e, (e,))) for e in order or ["none"]),
         extensions=list(dict.fromkeys(x for e in order for g in groups.get(e, (e,))
                                       for x in cause_of(g)["extensions"])),
@@ -794,18 +794,20 @@ def _method(n, m, alpha, n_boot, seed):
     return (
         f"Residuals r = ln(S/M) for {n} conditions, variance c_M/n_M + (se_S/S)^2 with the "
         "replicates' relative variances c_M moderated by empirical Bayes (Smyth 2004). "
-        f"{m} candidate models (none, scale, each shape with an intercept, each pair of "
-        "shapes; regressors of soilbin.workflow.discrepancy.effects, unit range) fitted by "
+        f"{m} candidate models (none, scale, each shape with an intercept, each set of two or "
+        "three shapes; regressors of soilbin.workflow.discrepancy.effects, unit range) fitted by "
         "weighted least squares with a common variance factor estimated by maximum "
         "likelihood; scored by BIC, with BIC weights. Verdict by forward selection: each step "
         "adds the term with the largest BIC gain if its F-to-enter (drop of RSS_w over the "
-        "variance factor of the model with every shape) is significant at "
+        "variance factor of a large reference model, at least 1) is significant at "
         f"alpha = {alpha:g} against a parametric bootstrap of the step's maximum ({n_boot} null "
         f"samples, seed {seed}; residuals and replicate variances redrawn), which corrects "
         "for choosing the best of the step's candidates; the first step is the test against "
-        "noise. 'scale' is named beside a shape only when the shape model's intercept is "
-        "kept by its own step. Estimates in ln(S/M) per unit range of the factor; 95 % "
-        "intervals from Student's t with the variance factor max(1, RSS_w/(N-p)).")
+        "noise; the greedy path is then checked against every set of as many shapes or fewer "
+        "at the selection's own price of a shape. 'scale' is named beside a shape only when "
+        "the shape model's intercept is kept by its own step. Estimates in ln(S/M) per unit "
+        "range of the factor; 95 % intervals from Student's t with the variance factor "
+        "max(1, RSS_w/(N-p)).")
 
 
 def _p(p):
