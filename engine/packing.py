@@ -1,8 +1,9 @@
 """Initial packings: a loose, overlap-free cloud of spheres and its replacement by clumps.
 
-The cloud is a jittered cubic lattice: cell side ``a = 2 r_max (1 + gap)``; a sphere of radius
-``r`` is displaced at random by at most ``a/2 - r`` per axis, so it never leaves its cell and
-no two spheres overlap, whatever the seed. Cells fill the box layer by layer from the floor;
+The cloud is a jittered cubic lattice: cell side ``a = 2 r_max (1 + gap)``, with ``r_max`` the
+upper bound of the size distribution (:mod:`.sizes`); a sphere of radius ``r`` is displaced
+at random by at most ``a/2 - r`` per axis, so it never leaves its cell and no two spheres
+overlap, whatever the seed. Cells fill the box layer by layer from the floor;
 the cloud grows upwards beyond the box top when it needs more room (it settles down).
 
 Clump templates are made of equal spheres (relative radius 1):
@@ -17,6 +18,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from .massprops import clump_mass_properties, matrix_from_quaternion, principal_frame
+from .sizes import UniformRadii
 from .vec import qmul
 
 _S = 1.6  # centre distance between touching-neighbour members, in member radii
@@ -46,7 +48,8 @@ def default_templates():
     return (
         ClumpTemplate("pair", (1.0, 1.0), ((-h, 0, 0), (h, 0, 0))),
         ClumpTemplate("triangle", (1.0, 1.0, 1.0), tuple(
-            (tri_r * np.cos(a), tri_r * np.sin(a), 0.0) for a in (0.0, 2 * np.pi / 3, 4 * np.pi / 3))),
+            (tri_r * np.cos(a), tri_r * np.sin(a), 0.0)
+            for a in (0.0, 2 * np.pi / 3, 4 * np.pi / 3))),
         ClumpTemplate("tetrahedron", (1.0,) * 4, (
             (tet, tet, tet), (tet, -tet, -tet), (-tet, tet, -tet), (-tet, -tet, tet))),
     )
@@ -56,23 +59,27 @@ SPHERE = ClumpTemplate("sphere", (1.0,), ((0.0, 0.0, 0.0),))
 
 
 def sphere_cloud(n, r_min, r_max, lo, hi, rng, gap=0.05):
+    """:func:`sized_cloud` of ``n`` spheres with radii uniform in ``[r_min, r_max]`` [m]."""
+    return sized_cloud(n, UniformRadii(r_min, r_max), lo, hi, rng, gap)
+
+
+def sized_cloud(n, sizes, lo, hi, rng, gap=0.05):
     """Centres (n, 3) [m] and radii (n,) [m] of ``n`` non-overlapping spheres.
 
-    Radii are uniform in ``[r_min, r_max]``; the lattice covers the footprint of the box
-    ``lo``-``hi`` [m] and rises from ``lo[2]`` as high as needed.
+    Radii are drawn from ``sizes`` (:mod:`.sizes`); the lattice cell is set by its upper
+    bound and covers the footprint of the box ``lo``-``hi`` [m], rising from ``lo[2]`` as
+    high as needed.
     """
-    if not 0 < r_min <= r_max:
-        raise ValueError(f"need 0 < r_min <= r_max, got {r_min}, {r_max}")
     lo = np.asarray(lo, float)
     hi = np.asarray(hi, float)
-    a = 2.0 * r_max * (1.0 + gap)
+    a = 2.0 * sizes.upper * (1.0 + gap)
     nx = int((hi[0] - lo[0]) // a)
     ny = int((hi[1] - lo[1]) // a)
     if nx < 1 or ny < 1:
         raise ValueError(f"box footprint {hi[:2] - lo[:2]} m is smaller than one sphere cell {a} m")
     idx = np.arange(n)
     ix, iy, iz = idx % nx, (idx // nx) % ny, idx // (nx * ny)
-    radii = rng.uniform(r_min, r_max, n)
+    radii = sizes.sample(n, rng)
     slack = (a / 2.0 - radii)[:, None]
     jitter = rng.uniform(-1.0, 1.0, (n, 3)) * slack
     # centre the lattice in the footprint

@@ -25,6 +25,13 @@ def _delete(tree, path):
     del tree[last]
 
 
+SIZES = "base.particles.size_distribution"
+
+
+def _sieve(radii, passing):
+    return {"kind": "sieve", "radii": radii, "passing": passing}
+
+
 # (id, edit of the parsed file, text the message must contain: file-relative key path + why)
 CASES = [
     ("unknown key", lambda r: _set(r, "base.contact.youngs_modulus", 1e5),
@@ -65,6 +72,27 @@ CASES = [
      "default_preset: unknown preset 'fast'; allowed: ['paper', 'smoke']"),
     ("radius bounds", lambda r: _set(r, "base.particles.radius_min", 0.03),
      "radius_min 0.03 > radius_max 0.024"),
+    ("unknown size distribution", lambda r: _set(r, SIZES, {"kind": "gamma"}),
+     f"{SIZES}: Input tag 'gamma' found using 'kind' does not match any of the expected "
+     "tags: 'uniform', 'lognormal', 'sieve'"),
+    ("sieve fraction above 1", lambda r: _set(r, SIZES, _sieve([0.01, 0.02, 0.03], [0, 1.2, 1])),
+     f"{SIZES}.passing.1: Input should be less than or equal to 1 (got 1.2)"),
+    ("sieve fractions decreasing", lambda r: _set(r, SIZES, _sieve([0.01, 0.015, 0.02, 0.03],
+                                                                   [0, 0.6, 0.5, 1])),
+     f"{SIZES}.passing: Value error, passing fractions must not decrease"),
+    ("sieve not reaching 1", lambda r: _set(r, SIZES, _sieve([0.01, 0.02, 0.03], [0, 0.5, 0.9])),
+     f"{SIZES}.passing: Value error, passing fractions must start at 0 (the smallest radius) "
+     "and reach 1 (the largest)"),
+    ("sieve radii not increasing", lambda r: _set(r, SIZES, _sieve([0.01, 0.03, 0.02],
+                                                                   [0, 0.5, 1])),
+     f"{SIZES}.radii: Value error, radii must be strictly increasing"),
+    ("sieve lengths", lambda r: _set(r, SIZES, _sieve([0.01, 0.02, 0.03], [0, 1])),
+     f"{SIZES}: Value error, need one passing fraction per radius: 3 radii, 2 fractions"),
+    ("lognormal without sigma", lambda r: _set(r, SIZES, {"kind": "lognormal", "median": 0.02}),
+     f"{SIZES}.sigma: Field required"),
+    ("lognormal bounds", lambda r: _set(r, SIZES, {"kind": "lognormal", "median": 0.02,
+                                                   "sigma": 0.1, "radius_max": 0.015}),
+     f"{SIZES}: Value error, the truncation bounds must bracket the median"),
 ]
 
 

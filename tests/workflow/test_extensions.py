@@ -1,14 +1,18 @@
 """Model extensions of the cause catalogue that live in the scenario: each changes what it
 claims, and leaves run identities alone when it is off."""
+import hashlib
+import json
+
 import numpy as np
 import pytest
 
-from soilbin.workflow.scenario.bed import bed_key, build_loose_bed, settled_bed
+from soilbin.engine.sizes import UniformRadii
+from soilbin.workflow.scenario.bed import bed_key, build_loose_bed, radius_distribution, settled_bed
 from soilbin.workflow.discrepancy.causes import CAUSES, EXTENSIONS
 from soilbin.workflow.campaign.config import get_path, load_experiments, resolve_run
-from soilbin.workflow.campaign.run import run_id
+from soilbin.workflow.campaign.run import physics_parameters, run_id
 
-from tiny import tiny_config
+from tiny import ROOT, tiny_config
 
 
 @pytest.fixture(scope="module")
@@ -33,7 +37,8 @@ def test_every_catalogue_extension_is_a_parameter_of_a_run(exp):
 
 def test_options_that_are_off_do_not_change_run_or_bed_identity(exp):
     spec = _spec(exp)
-    assert spec.base.particles.size_scale is None and spec.base.settling.deposition_friction_deg is None
+    assert spec.base.particles.size_scale is None
+    assert spec.base.settling.deposition_friction_deg is None
     same = _spec(exp, **{"base.particles.size_scale": None})
     assert run_id(same) == run_id(spec) and bed_key(same.base) == bed_key(spec.base)
     finer = _spec(exp, **{"base.particles.size_scale": 0.8})
@@ -76,3 +81,74 @@ def test_contact_damping_reaches_the_pass_material_and_keeps_the_bed(exp):
     assert soil_model_material(damped.base, damped.model).viscous_damping == 0.3
     assert run_id(damped) != run_id(spec)
     assert bed_key(damped.base) == bed_key(spec.base)  # dashpots act in the pass only
+
+
+# physics_parameters of every run of the shipped experiments.yaml (both presets, the whole
+# matrix), recorded before the size distributions existed: options
+# that are off must leave them, and so the run ids, unchanged
+SHIPPED_PHYSICS_DIGEST = "068c0ddf5963220e91295f3c2c762f2c8e15288f04fcdd10b9dc5bd0d1be118f"
+
+
+def test_physics_parameters_of_the_shipped_campaign_are_unchanged():
+    shipped = load_experiments(ROOT / "experiments.yaml")
+    params = [physics_parameters(resolve_run(shipped, p, t, v, m))
+              for p in sorted(shipped.presets) for t in shipped.campaign.tools
+              for v in shipped.campaign.speeds for m in shipped.campaign.models]
+    text = json.dumps(params, sort_keys=True)
+    assert hashlib.sha256(text.encode()).hexdigest() == SHIPPED_PHYSICS_DIGEST
+
+
+SIZE_KEYS_OFF = {"base.particles.size_distribution": None}
+LOGNORMAL = {"kind": "lognormal", "median": 0.012, "sigma": 0.2, "basis": "number"}
+
+
+def test_size_distribution_off_keeps_run_and_bed_identity(exp):
+    spec = _spec(exp)
+    same = _spec(exp, **SIZE_KEYS_OFF)
+    assert physics_parameters(same) == physics_parameters(spec)
+    assert run_id(same) == run_id(spec) and bed_key(same.base) == bed_key(spec.base)
+    graded = _spec(exp, **{"base.particles.size_distribution": LOGNORMAL})
+    assert run_id(graded) != run_id(spec) and bed_key(graded.base) != bed_key(spec.base)
+
+
+def test_default_size_distribution_is_the_uniform_one_of_radius_min_and_max(exp):
+    p = _spec(exp).base.particles
+    assert radius_distribution(p) == UniformRadii(p.radius_min, p.radius_max)
+
+
+def _equivalent_radii(scene, density):
+    """Radius [m] of the sphere of each clump's volume (the clump volume rule), sorted."""
+    return np.sort(np.cbrt(3.0 * scene.bodies.mass / (4.0 * np.pi * density)))
+
+
+SIEVE = {"kind": "sieve", "radii": [0.008, 0.012, 0.02], "passing": [0.0, 0.4, 1.0]}
+GRADED = pytest.mark.parametrize("sizes", [LOGNORMAL, SIEVE], ids=["lognormal", "sieve"])
+
+
+@GRADED
+@pytest.mark.parametrize("scale", [None, 0.8])
+def test_the_bed_draws_its_clumps_from_the_size_distribution(exp, sizes, scale):
+    spec = _spec(exp, **{"base.particles.size_distribution": sizes,
+                         "base.particles.size_scale": scale})
+    p = spec.base.particles
+    scene = build_loose_bed(spec.base)
+    assert scene.n_bodies == p.scaled()[0]
+    # the clumps keep the volume of the spheres drawn first from the bed's seed (rtol: the
+    # mass is density x volume, recomputed from the scaled template)
+    drawn = np.sort(radius_distribution(p).sample(scene.n_bodies,
+                                                  np.random.default_rng(spec.base.seed)))
+    np.testing.assert_allclose(_equivalent_radii(scene, p.density), drawn, rtol=1e-9)
+
+
+@GRADED
+def test_size_scale_multiplies_the_radii_of_every_distribution(exp, sizes):
+    plain = _spec(exp, **{"base.particles.size_distribution": sizes}).base.particles
+    finer = _spec(exp, **{"base.particles.size_distribution": sizes,
+                          "base.particles.size_scale": 0.8}).base.particles
+    a, b = radius_distribution(plain), radius_distribution(finer)
+    assert (b.lower, b.upper) == pytest.approx((0.8 * a.lower, 0.8 * a.upper), rel=1e-12)
+    assert finer.scaled()[1:] == pytest.approx((b.lower, b.upper), rel=1e-12)
+    np.testing.assert_allclose(b.sample(1000, np.random.default_rng(1)),
+                               0.8 * a.sample(1000, np.random.default_rng(1)), rtol=1e-12)
+    if sizes["kind"] == "lognormal":  # default truncation: median exp(-+3 sigma)
+        assert (a.lower, a.upper) == pytest.approx((0.012 * np.exp(-0.6), 0.012 * np.exp(0.6)))

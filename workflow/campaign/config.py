@@ -51,8 +51,84 @@ class Template(Strict):
         return self
 
 
+class UniformSizes(Strict):
+    """Radii uniform by number in [``radius_min``, ``radius_max``] of the particles (the
+    default when ``size_distribution`` is absent)."""
+
+    kind: Literal["uniform"]
+
+
+class LogNormalSizes(Strict):
+    """ln r normal: ``median`` radius [m] of the ``basis`` distribution (by mass, as a soil's
+    grading is measured, or by number), ``sigma`` the standard deviation of ln r [-] (the
+    geometric standard deviation is exp(sigma)), truncated to [``radius_min``,
+    ``radius_max``] [m], by default ``median exp(-+3 sigma)`` (the 0.13 % tails cut)."""
+
+    kind: Literal["lognormal"]
+    median: PositiveFloat
+    sigma: Annotated[float, Field(gt=0, le=1.5)]
+    basis: Literal["mass", "number"] = "mass"
+    radius_min: Optional[PositiveFloat] = None
+    radius_max: Optional[PositiveFloat] = None
+
+    def bounds(self):
+        """``(radius_min, radius_max)`` [m], the defaults filled in."""
+        spread = math.exp(3.0 * self.sigma)
+        lo = self.median / spread if self.radius_min is None else self.radius_min
+        hi = self.median * spread if self.radius_max is None else self.radius_max
+        return lo, hi
+
+    @model_validator(mode="after")
+    def _bounds_around_median(self):
+        lo, hi = self.bounds()
+        if not lo < self.median < hi:
+            raise ValueError(f"the truncation bounds must bracket the median: need radius_min "
+                             f"{lo:g} < median {self.median:g} < radius_max {hi:g}")
+        return self
+
+
+class SieveSizes(Strict):
+    """A grading curve: ``passing[i]``, the fraction (by ``basis``: mass, as sieves weigh it,
+    or number) of particles of radius <= ``radii[i]`` [m]; interpolated linearly in ln r."""
+
+    kind: Literal["sieve"]
+    radii: Annotated[list[PositiveFloat], Field(min_length=2)]
+    passing: list[Annotated[float, Field(ge=0, le=1)]]
+    basis: Literal["mass", "number"] = "mass"
+
+    @field_validator("radii")
+    @classmethod
+    def _increasing_radii(cls, v):
+        if any(b <= a for a, b in zip(v, v[1:])):
+            raise ValueError(f"radii must be strictly increasing, got {v}")
+        return v
+
+    @field_validator("passing")
+    @classmethod
+    def _rising_to_one(cls, v):
+        if any(b < a for a, b in zip(v, v[1:])):
+            raise ValueError(f"passing fractions must not decrease, got {v}")
+        if not v or v[0] != 0.0 or v[-1] != 1.0:
+            raise ValueError(f"passing fractions must start at 0 (the smallest radius) and "
+                             f"reach 1 (the largest), got {v}")
+        return v
+
+    @model_validator(mode="after")
+    def _one_fraction_per_radius(self):
+        if len(self.passing) != len(self.radii):
+            raise ValueError(f"need one passing fraction per radius: {len(self.radii)} radii, "
+                             f"{len(self.passing)} fractions")
+        return self
+
+
+SizeDistribution = Annotated[Union[UniformSizes, LogNormalSizes, SieveSizes],
+                             Field(discriminator="kind")]
+
+
 class Particles(Strict):
     count: Annotated[int, Field(ge=1)] = 20000
+    # the bounds of the uniform distribution; the other kinds of size_distribution carry
+    # their own (a radius is that of the sphere of equal volume a clump replaces)
     radius_min: PositiveFloat = 0.020
     radius_max: PositiveFloat = 0.024
     density: PositiveFloat = 2600.0
@@ -62,11 +138,24 @@ class Particles(Strict):
     # particle_size extension: radii x size_scale and count / size_scale^3 (the same solid
     # volume in finer or coarser clumps); None: the radii as given
     size_scale: Optional[Annotated[float, Field(gt=0.2, le=2.0)]] = None
+    # the radius distribution (uniform, lognormal, sieve); None: uniform in [radius_min,
+    # radius_max], the draws of the study's generator
+    size_distribution: Optional[SizeDistribution] = None
+
+    def radius_bounds(self):
+        """``(smallest, largest)`` radius [m] of the size distribution, before ``size_scale``."""
+        d = self.size_distribution
+        if isinstance(d, LogNormalSizes):
+            return d.bounds()
+        if isinstance(d, SieveSizes):
+            return d.radii[0], d.radii[-1]
+        return self.radius_min, self.radius_max
 
     def scaled(self):
-        """``(count, radius_min, radius_max)`` after ``size_scale``."""
+        """``(count, smallest radius, largest radius)`` after ``size_scale``."""
         s = self.size_scale or 1.0
-        return max(1, int(round(self.count / s**3))), s * self.radius_min, s * self.radius_max
+        r_min, r_max = self.radius_bounds()
+        return max(1, int(round(self.count / s**3))), s * r_min, s * r_max
 
     @model_validator(mode="after")
     def _check(self):
@@ -313,7 +402,15 @@ def replicate_specs(spec: RunSpec) -> list[RunSpec]:
 
 # --- loading -----------------------------------------------------------------------------
 
-_UNION_TAGS = {"sweep", "stl"}  # discriminator values pydantic inserts into error locations
+# discriminator values pydantic inserts into error locations, after the key two or one
+# levels up: tools.<name>.<type>, size_distribution.<kind>
+_UNION_TAGS = {("tools", 2): {"sweep", "stl"},
+               ("size_distribution", 1): {"uniform", "lognormal", "sieve"}}
+
+
+def _is_union_tag(parts, i):
+    return any(i >= up and parts[i - up] == key and parts[i] in tags
+               for (key, up), tags in _UNION_TAGS.items())
 
 
 def _format_error(path, err: ValidationError, prefix=()):
@@ -321,8 +418,7 @@ def _format_error(path, err: ValidationError, prefix=()):
     for e in err.errors():
         parts = [str(p) for p in (*prefix, *e["loc"])]
         parts = [p for i, p in enumerate(parts)
-                 if not p.startswith("function-")
-                 and not (p in _UNION_TAGS and i >= 2 and parts[i - 2] == "tools")]
+                 if not p.startswith("function-") and not _is_union_tag(parts, i)]
         loc = ".".join(parts)
         value = e.get("input")
         shown = repr(value) if not isinstance(value, dict) else "{...}"
@@ -367,13 +463,15 @@ def _check_semantics(path, exp: Experiments):
             problems.append(f"{path}: {key}: {msg}")
 
     for i, t in enumerate(exp.campaign.tools):
-        need(t in exp.tools, f"campaign.tools.{i}", f"unknown tool {t!r}; allowed: {sorted(exp.tools)}")
+        need(t in exp.tools, f"campaign.tools.{i}",
+             f"unknown tool {t!r}; allowed: {sorted(exp.tools)}")
     for i, m in enumerate(exp.campaign.models):
         need(m in exp.models, f"campaign.models.{i}",
              f"unknown model {m!r}; allowed: {sorted(exp.models)}")
     for name, study in exp.studies.items():
         for t in study.tools:
-            need(t in exp.tools, f"studies.{name}.tools", f"unknown tool {t!r}; allowed: {sorted(exp.tools)}")
+            need(t in exp.tools, f"studies.{name}.tools",
+                 f"unknown tool {t!r}; allowed: {sorted(exp.tools)}")
         for m in study.models:
             need(m in exp.models, f"studies.{name}.models",
                  f"unknown model {m!r}; allowed: {sorted(exp.models)}")

@@ -20,7 +20,14 @@ import numpy as np
 from scipy.spatial import cKDTree
 
 from soilbin.engine import ENGINE_VERSION, Material, SceneBuilder, Simulation
-from soilbin.engine.packing import SPHERE, ClumpTemplate, add_clumps_for_spheres, default_templates, sphere_cloud
+from soilbin.engine.packing import (
+    SPHERE,
+    ClumpTemplate,
+    add_clumps_for_spheres,
+    default_templates,
+    sized_cloud,
+)
+from soilbin.engine.sizes import LogNormalRadii, SieveRadii, UniformRadii
 from soilbin.engine.snapshot import FORMAT as SNAPSHOT_FORMAT
 from soilbin.engine.snapshot import load_scene, save_scene
 
@@ -44,6 +51,21 @@ def templates_of(particles):
     return out, ratios
 
 
+def radius_distribution(particles):
+    """The engine's size distribution (:mod:`soilbin.engine.sizes`) of a ``Particles`` config,
+    after ``size_scale``: uniform in [radius_min, radius_max] when ``size_distribution`` is
+    absent."""
+    d = particles.size_distribution
+    r_min, r_max = particles.radius_bounds()
+    if d is None or d.kind == "uniform":
+        law = UniformRadii(r_min, r_max)
+    elif d.kind == "lognormal":
+        law = LogNormalRadii(d.median, d.sigma, r_min, r_max, d.basis)
+    else:
+        law = SieveRadii(tuple(d.radii), tuple(d.passing), d.basis)
+    return law.scaled(particles.size_scale or 1.0)
+
+
 def soil_material(base, friction_angle_deg=None):
     """The frictional soil material of ``base`` (friction angle overridable) [SI]."""
     c = base.contact
@@ -53,14 +75,15 @@ def soil_material(base, friction_angle_deg=None):
 
 
 def wall_material(m, density):
-    return Material(young=m.young, poisson=m.poisson, friction_angle=np.radians(m.friction_angle_deg),
-                    density=density)
+    return Material(young=m.young, poisson=m.poisson,
+                    friction_angle=np.radians(m.friction_angle_deg), density=density)
 
 
 def bed_key(base) -> str:
     """Hash of everything the settled bed depends on."""
     c = base.contact
-    relevant = dict(bin=base.bin.model_dump(), particles=base.particles.model_dump(exclude_none=True),
+    relevant = dict(bin=base.bin.model_dump(),
+                    particles=base.particles.model_dump(exclude_none=True),
                     contact=dict(young=c.young, poisson=c.poisson, phi=c.friction_angle_deg),
                     walls=base.walls.model_dump(),
                     settling=base.settling.model_dump(exclude_none=True),
@@ -83,8 +106,7 @@ def build_loose_bed(base):
     b.add_box(lo, hi, walls)
     rng = np.random.default_rng(base.seed)
     p = base.particles
-    count, r_min, r_max = p.scaled()
-    centers, radii = sphere_cloud(count, r_min, r_max, lo, hi, rng)
+    centers, radii = sized_cloud(p.scaled()[0], radius_distribution(p), lo, hi, rng)
     templates, ratios = templates_of(p)
     add_clumps_for_spheres(b, centers, radii, soil, p.density, templates, ratios, rng, p.mass_rule)
     return b.build()

@@ -45,7 +45,7 @@ def check_health(scene, base, force, kinetic_energy, tool_work):
     if not (np.all(np.isfinite(force)) and np.isfinite(kinetic_energy)):
         raise RunDiverged(f"diverged: non-finite tool force {force} or kinetic energy "
                           f"{kinetic_energy} J")
-    pos, margin = scene.bodies.pos, 4.0 * base.particles.radius_max
+    pos, margin = scene.bodies.pos, 4.0 * base.particles.scaled()[2]
     box = np.array([base.bin.length, base.bin.width, 2.0 * base.bin.height])
     escaped = int(np.count_nonzero(np.any((pos < -margin) | (pos > box + margin), axis=1)))
     if escaped:
@@ -180,7 +180,7 @@ def run_pass(scene, base, model, vertices, triangles, speed, progress=None):
     sim.reset_energy()
     e0 = sim.energy()
     width = tool_width(vertices)
-    half = base.particles.radius_max
+    half = base.particles.scaled()[2]
     y_edges = np.arange(0.0, base.bin.width + 1e-12, 2.0 * half)
     xs = np.asarray(rec.sections) * base.bin.length
     before = _profiles(scene, xs, y_edges, half)
