@@ -19,8 +19,9 @@ MATERIAL_KINDS = ("frict", "cohfrict")
 
 # material table columns
 (YOUNG, POISSON, FRICTION_ANGLE, DENSITY, KIND, IS_COHESIVE, NORMAL_COHESION, SHEAR_COHESION,
- FRAGILE, ETA_ROLL, ETA_TWIST, ALPHA_KR, ALPHA_KTW, MOMENT_LAW, VISCOUS_DAMPING) = range(15)
-N_MAT_COLUMNS = 15
+ FRAGILE, ETA_ROLL, ETA_TWIST, ALPHA_KR, ALPHA_KTW, MOMENT_LAW, VISCOUS_DAMPING,
+ COHESION_SIZE_EXPONENT, COHESION_REFERENCE_RADIUS) = range(17)
+N_MAT_COLUMNS = 17
 
 
 @dataclass(frozen=True)
@@ -37,6 +38,10 @@ class Material:
         normal_cohesion, shear_cohesion: (cohfrict) bond strengths Cn, Cs [Pa]; a bond holds
             ``Cn min(R1, R2)^2`` [N] in tension and ``Cs min(R1, R2)^2 + Fn tan(phi)`` in shear.
             Must be >= 0 (Yade's negative defaults are not accepted).
+        cohesion_size_exponent, cohesion_reference_radius: (cohfrict) size-dependent bonds
+            (an extension, see :mod:`.contact.cohesion`): the bond strengths become
+            ``C (r / R_ref)^k r^2`` with ``r = min(R1, R2)``, ``k`` the exponent [-] and
+            ``R_ref`` the reference radius [m] (needed when k != 0); k = 0: Yade's ``C r^2``.
         fragile: (cohfrict) a bond breaks at its strength (else shear is perfectly plastic).
         eta_roll, eta_twist: (cohfrict) rolling / twisting friction [-]: the moment is capped
             at ``eta R |Fn|``; a negative value means no cap (elastic moment, Yade's default).
@@ -62,6 +67,8 @@ class Material:
     alpha_ktw: float = 2.0
     moment_law: bool = False
     viscous_damping: float = 0.0
+    cohesion_size_exponent: float = 0.0
+    cohesion_reference_radius: float = 0.0
 
     def __post_init__(self):
         def fail(name, allowed):
@@ -77,12 +84,14 @@ class Material:
         if self.kind not in MATERIAL_KINDS:
             fail("kind", f"one of {MATERIAL_KINDS}")
         for name in ("normal_cohesion", "shear_cohesion", "alpha_kr", "alpha_ktw",
-                     "viscous_damping"):
+                     "viscous_damping", "cohesion_reference_radius"):
             if not getattr(self, name) >= 0:
                 fail(name, ">= 0")
-        for name in ("eta_roll", "eta_twist"):
+        for name in ("eta_roll", "eta_twist", "cohesion_size_exponent"):
             if not math.isfinite(getattr(self, name)):
-                fail(name, "finite (negative = no cap)")
+                fail(name, "finite (negative = no cap)" if name.startswith("eta") else "finite")
+        if self.cohesion_size_exponent != 0 and not self.cohesion_reference_radius > 0:
+            fail("cohesion_reference_radius", "> 0 [m] when cohesion_size_exponent != 0")
 
     def row(self):
         """This material as one row of the material table."""
@@ -97,6 +106,8 @@ class Material:
         r[ALPHA_KR], r[ALPHA_KTW] = self.alpha_kr, self.alpha_ktw
         r[MOMENT_LAW] = float(self.moment_law)
         r[VISCOUS_DAMPING] = self.viscous_damping
+        r[COHESION_SIZE_EXPONENT] = self.cohesion_size_exponent
+        r[COHESION_REFERENCE_RADIUS] = self.cohesion_reference_radius
         return r
 
 

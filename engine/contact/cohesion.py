@@ -1,7 +1,8 @@
 """Cohesion slot: ``bond``, the bonds of Yade's CohFrictPhys (Law2 ... CohesionMoment).
 
 A bond (flag BONDED, set by :func:`bond_contact`) holds ``Cn min(Ra, Rb)^2`` [N] in tension and
-adds ``Cs min(Ra, Rb)^2`` to the shear cap (:func:`.tangential.adhesive_coulomb`). Per step:
+adds ``Cs min(Ra, Rb)^2`` to the shear cap (:func:`.tangential.adhesive_coulomb`), times the
+size factor below. Per step:
 
 1. ``Fn = kn (un - unp)`` (:func:`tension`). A fragile contact in tension beyond its normal
    adhesion is erased (an unbonded contact is fragile with zero adhesion, so it is erased on
@@ -11,6 +12,19 @@ adds ``Cs min(Ra, Rb)^2`` to the shear cap (:func:`.tangential.adhesive_coulomb`
 2. A fragile bond whose shear force exceeds its cap breaks (:func:`break_in_shear`): the
    adhesions become 0, the cap ``max(0, Fn tan(phi))``; if ``Fn < 0`` the normal force is not
    applied in that step.
+
+Size-dependent bonds (an extension; Yade has none): the strengths become
+``C (r / R_ref)^k r^2``, r = min(Ra, Rb), with the pair's exponent k [-] and reference
+radius R_ref [m] (the radius at which the bond holds ``C r^2``). The coarse-graining
+argument: in a geometrically similar packing (the same porosity and coordination) a
+cross-section cuts a number of bonds per unit area proportional to 1/r^2, so the macroscopic
+tensile strength and cohesion scale as the bond force over r^2 (Rumpf's sigma_t ~ Z (1 - n)
+F / d^2). With k = 0 (Yade's law, F = C r^2) they do not depend on the particle size: a finer
+or coarser model of the same soil keeps its strength (the scale-invariant choice of Thakur
+et al. and Feng & Owen). k is the exponent of the macroscopic strength in the particle size,
+sigma ~ r^k: k = -1 is a bond force proportional to r, like a capillary bridge's
+2 pi gamma r cos(theta), so that finer grains make a stronger soil, as in moist sand; k = 1 a
+force proportional to r^3. k = 0 leaves the strengths bit for bit as Yade's.
 
 Energy [J]: a yielding bond dissipates ``adhesion (|F_trial| - adhesion) / kn`` (to
 ``hist[k, H_DISSIPATED]``); a bond breaking in tension releases ``Fn^2/(2 kn)`` at the breaking
@@ -24,19 +38,33 @@ from numba import njit
 from ..jit import INLINE, JIT
 from ..state import BONDED, E_ERASED, E_RUPTURE, H_ADHESION_N, H_ADHESION_S, H_DISSIPATED, H_UNP
 from .springs import spring_energy, stored_energy, stored_moment_energy
-from .registry import C_BONDABLE, P_NORMAL_COHESION, P_SHEAR_COHESION
+from .registry import (
+    C_BONDABLE,
+    P_COHESION_REFERENCE_RADIUS,
+    P_COHESION_SIZE_EXPONENT,
+    P_NORMAL_COHESION,
+    P_SHEAR_COHESION,
+)
 
 
 @njit(**JIT)
 def bond_contact(models, ma, ra, mb, rb, hist, flags, k):
-    """Bond contact ``k`` if its materials are bondable: adhesions ``C min(Ra, Rb)^2`` with the
-    smaller cohesions (Yade's setCohesionNow). Returns 1 if a bond was set."""
+    """Bond contact ``k`` if its materials are bondable: adhesions ``C (r/R_ref)^k r^2``,
+    r = min(Ra, Rb), with the smaller cohesions (Yade's setCohesionNow; k = 0: ``C r^2``).
+    Returns 1 if a bond was set."""
     if models.choice[ma, mb, C_BONDABLE] == 0:
         return 0
     r = min(ra, rb)
+    cn = models.param[ma, mb, P_NORMAL_COHESION]
+    cs = models.param[ma, mb, P_SHEAR_COHESION]
+    exponent = models.param[ma, mb, P_COHESION_SIZE_EXPONENT]
+    if exponent != 0.0:
+        size_factor = (r / models.param[ma, mb, P_COHESION_REFERENCE_RADIUS]) ** exponent
+        cn *= size_factor
+        cs *= size_factor
     flags[k] |= BONDED
-    hist[k, H_ADHESION_N] = models.param[ma, mb, P_NORMAL_COHESION] * r * r
-    hist[k, H_ADHESION_S] = models.param[ma, mb, P_SHEAR_COHESION] * r * r
+    hist[k, H_ADHESION_N] = cn * r * r
+    hist[k, H_ADHESION_S] = cs * r * r
     return 1
 
 

@@ -24,6 +24,8 @@ import numpy as np
 from ..materials import (
     ALPHA_KR,
     ALPHA_KTW,
+    COHESION_REFERENCE_RADIUS,
+    COHESION_SIZE_EXPONENT,
     FRAGILE,
     FRICTION_ANGLE,
     IS_COHESIVE,
@@ -53,8 +55,8 @@ BOND = 1
 
 # float parameters of a pair
 (P_TAN_PHI, P_NORMAL_COHESION, P_SHEAR_COHESION, P_ALPHA_KR, P_ALPHA_KTW,
- P_DAMPING_RATIO) = range(6)
-N_PARAMS = 6
+ P_DAMPING_RATIO, P_COHESION_SIZE_EXPONENT, P_COHESION_REFERENCE_RADIUS) = range(8)
+N_PARAMS = 8
 
 
 class PairModels(NamedTuple):
@@ -108,12 +110,24 @@ def model_names(slot):
     return {"none": NONE, **{m.name: m.ident for m in MODELS if m.slot == slot}}
 
 
+def _bond_size_law(i, a, j, b):
+    """``(k, R_ref)`` of the bonds between the bondable materials ``i`` and ``j`` (rows ``a``,
+    ``b``); both must have the same (there is no mixing rule for size laws)."""
+    laws = [(float(row[COHESION_SIZE_EXPONENT]), float(row[COHESION_REFERENCE_RADIUS]))
+            if row[COHESION_SIZE_EXPONENT] != 0 else (0.0, 0.0) for row in (a, b)]
+    if laws[0] != laws[1]:
+        raise ValueError(f"materials {i} and {j} bond with different size laws (exponent, "
+                         f"reference radius) {laws[0]} and {laws[1]}: give both the same")
+    return laws[0]
+
+
 def pair_models(table):
     """:class:`PairModels` of a material table ``(n, N_MAT_COLUMNS)``: per slot, the first
     registered model whose rule holds (else ``none``); the pair flags (bondable when both are
     cohesive, fragile if either is); the parameters: tan of the smaller friction angle, the
     smaller cohesions, harmonic means of the stiffness factors, the larger damping ratio (a
-    dashpot is the soil's response: a steel tool with none still meets it)."""
+    dashpot is the soil's response: a steel tool with none still meets it), the size law of
+    the bonds (:func:`_bond_size_law`; (0, 0) where the pair cannot bond)."""
     n = table.shape[0]
     choice = np.zeros((n, n, N_CHOICES), np.int64)
     param = np.zeros((n, n, N_PARAMS))
@@ -131,4 +145,7 @@ def pair_models(table):
             param[i, j, P_ALPHA_KR] = harmonic_springs(a[ALPHA_KR], b[ALPHA_KR])
             param[i, j, P_ALPHA_KTW] = harmonic_springs(a[ALPHA_KTW], b[ALPHA_KTW])
             param[i, j, P_DAMPING_RATIO] = max(a[VISCOUS_DAMPING], b[VISCOUS_DAMPING])
+            if choice[i, j, C_BONDABLE]:
+                (param[i, j, P_COHESION_SIZE_EXPONENT],
+                 param[i, j, P_COHESION_REFERENCE_RADIUS]) = _bond_size_law(i, a, j, b)
     return PairModels(choice, param)

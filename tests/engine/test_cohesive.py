@@ -13,6 +13,8 @@ from soilbin.engine import Material, SceneBuilder, Simulation
 from soilbin.engine.contact.registry import (
     C_FRAGILE,
     P_ALPHA_KR,
+    P_COHESION_REFERENCE_RADIUS,
+    P_COHESION_SIZE_EXPONENT,
     P_NORMAL_COHESION,
     P_SHEAR_COHESION,
     P_TAN_PHI,
@@ -54,13 +56,34 @@ def force_on_b(sim):
     return sim.scene.bodies.force[1].copy()
 
 
-def test_bonded_pair_breaks_in_tension_at_normal_adhesion():
-    v = 1e-3  # m/s: 1e-8 m per step, a force increment of kn * 1e-8 = 1e-3 N per step
-    sim = kinematic_pair(coh(), gap=1e-4, vel_b=(v, 0, 0))
+R_REF = 0.008  # m: reference radius of the size-dependent bonds below (factors above and below 1)
+# (size exponent k, radius of sphere b): k = 0 is Yade's C r^2; b smaller than a (radius R)
+# makes r = min(Ra, Rb) the other radius
+SIZE_LAWS = [(k, r_b) for k in (0.0, 1.0, -1.0) for r_b in (R, 0.5 * R)]
+
+
+def sized(k, **kw):
+    """``coh`` with bond strengths C (r / R_REF)^k r^2."""
+    return coh(cohesion_size_exponent=k, cohesion_reference_radius=R_REF if k else 0.0, **kw)
+
+
+def pair_springs(r_b):
+    """(kn, ks) [N/m] of sphere a (radius R) and sphere b (radius r_b), one material."""
+    kn = 2 * E * R * E * r_b / (E * R + E * r_b)
+    return kn, NU * kn
+
+
+@pytest.mark.parametrize("k, r_b", SIZE_LAWS)
+def test_bonded_pair_breaks_in_tension_at_normal_adhesion(k, r_b):
+    v = 1e-3  # m/s: 1e-8 m per step, a force increment of kn * 1e-8 <= 1e-3 N per step
+    sim = kinematic_pair(sized(k), gap=1e-6, vel_b=(v, 0, 0), r_b=r_b)
     assert sim.set_cohesion_now() == 1
-    kn = E * R  # equal spheres
-    adhesion = 1e5 * R * R  # Cn min(R)^2, no pi
+    kn, _ = pair_springs(r_b)
+    r = min(R, r_b)
+    adhesion = 1e5 * (r / R_REF) ** k * r * r  # Cn (r/R_ref)^k min(R)^2, no pi
     assert sim.scene.pairs.hist[0, H_ADHESION_N] == pytest.approx(adhesion, rel=1e-12)
+    if k == 0:  # Yade's strength, bit for bit
+        assert sim.scene.pairs.hist[0, H_ADHESION_N] == 1e5 * r * r
     step_increment = kn * v * DT
     tension = []
     while sim.bonds_broken == 0 and sim.iteration < 40_000:
@@ -80,19 +103,22 @@ def test_unbonded_cohesive_contact_has_no_tension():
     assert sim.bonds_broken == 0
 
 
-def test_bonded_pair_in_shear_breaks_at_adhesion_plus_friction():
+@pytest.mark.parametrize("k, r_b", SIZE_LAWS)
+def test_bonded_pair_in_shear_breaks_at_adhesion_plus_friction(k, r_b):
     gap = 1e-4
-    v = 1e-2  # shear increment ks v dt = 3e-3 N per step; strength 2 N + 5.8 N friction
-    sim = kinematic_pair(coh(shear_cohesion=2e4), gap=gap, vel_b=(0, v, 0))
+    v = 1e-2  # shear increment ks v dt <= 3e-3 N per step; strength 0.3-2.5 N + friction
+    sim = kinematic_pair(sized(k, shear_cohesion=2e4), gap=gap, vel_b=(0, v, 0), r_b=r_b)
     sim.set_cohesion_now()
-    kn, ks = E * R, NU * E * R
-    strength = 2e4 * R * R
+    kn, ks = pair_springs(r_b)
+    r = min(R, r_b)
+    strength = 2e4 * (r / R_REF) ** k * r * r
+    assert sim.scene.pairs.hist[0, H_ADHESION_S] == pytest.approx(strength, rel=1e-12)
     pos = sim.scene.bodies.pos
     shear = []
     broke_at = None
     for step in range(20_000):
         # normal force from the geometry the step sees (b slides, so the overlap shrinks a bit)
-        fn = kn * (2 * R - np.linalg.norm(pos[1] - pos[0]))
+        fn = kn * (R + r_b - np.linalg.norm(pos[1] - pos[0]))
         sim.run(1)
         shear.append(np.linalg.norm(sim.scene.pairs.hist[0, H_SHEAR:H_SHEAR + 3]))
         if sim.bonds_broken and broke_at is None:
@@ -112,6 +138,23 @@ def test_bonded_pair_in_shear_breaks_at_adhesion_plus_friction():
     sim.scene.bodies.vel[1] = (1e-2, 0, 0)
     sim.run(2_000)
     assert sum(sim.n_contacts()) == 0
+
+
+def test_size_laws_of_bonds_do_not_mix_and_need_a_reference_radius():
+    with pytest.raises(ValueError, match="cohesion_reference_radius"):
+        coh(cohesion_size_exponent=1.0)
+    # the same law on both sides, or k = 0 on both whatever the reference radius: accepted
+    same = pair_models(material_table([sized(1.0), sized(1.0)]))
+    assert same.param[0, 1, P_COHESION_SIZE_EXPONENT] == 1.0
+    assert same.param[0, 1, P_COHESION_REFERENCE_RADIUS] == R_REF
+    plain = pair_models(material_table([coh(), coh(cohesion_reference_radius=0.5)]))
+    assert plain.param[0, 1, P_COHESION_SIZE_EXPONENT] == 0.0
+    with pytest.raises(ValueError, match="materials 0 and 1 bond with different size laws"):
+        pair_models(material_table([sized(1.0), sized(-1.0)]))
+    # a pair that cannot bond (a frictional partner) has no size law and no conflict
+    frict = Material(young=E, poisson=NU, friction_angle=PHI, density=RHO)
+    mixed = pair_models(material_table([sized(1.0), frict]))
+    assert mixed.param[0, 1, P_COHESION_SIZE_EXPONENT] == 0.0
 
 
 def test_rolling_moment_grows_with_kr_then_caps_at_eta_r_fn():
@@ -156,8 +199,9 @@ def test_moment_law_off_for_unbonded_contacts_unless_always():
 
 
 # Yade's two laws as the registry's slot choices (the other slots "none")
-COHESION_MOMENT = {"normal": "hooke", "tangential": "adhesive_coulomb", "rolling": "elastic_plastic",
-                   "twisting": "elastic_plastic", "damping": "none", "cohesion": "bond"}
+COHESION_MOMENT = {"normal": "hooke", "tangential": "adhesive_coulomb",
+                   "rolling": "elastic_plastic", "twisting": "elastic_plastic", "damping": "none",
+                   "cohesion": "bond"}
 CUNDALL_STRACK = {"normal": "hooke", "tangential": "coulomb", "rolling": "none",
                   "twisting": "none", "damping": "none", "cohesion": "none"}
 

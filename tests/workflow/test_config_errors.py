@@ -93,6 +93,17 @@ CASES = [
     ("lognormal bounds", lambda r: _set(r, SIZES, {"kind": "lognormal", "median": 0.02,
                                                    "sigma": 0.1, "radius_max": 0.015}),
      f"{SIZES}: Value error, the truncation bounds must bracket the median"),
+    ("bond size exponent alone", lambda r: _set(r, "models.cohesion.cohesion_size_exponent", 1),
+     "models.cohesion: Value error, cohesion_size_exponent 1 needs cohesion_reference_radius"),
+    ("bond reference radius alone",
+     lambda r: _set(r, "models.cohesion.cohesion_reference_radius", 0.01),
+     "models.cohesion: Value error, cohesion_reference_radius needs cohesion_size_exponent"),
+    ("bond size on the frictional law",
+     lambda r: _set(r, "models.friction.cohesion_size_exponent", 0.5),
+     "models.friction: Value error, cohesion_size_exponent and cohesion_reference_radius need "
+     "law: cohfrict"),
+    ("bond size exponent range", lambda r: _set(r, "models.cohesion.cohesion_size_exponent", 5),
+     "models.cohesion.cohesion_size_exponent: Input should be less than or equal to 3"),
 ]
 
 

@@ -84,7 +84,7 @@ def test_contact_damping_reaches_the_pass_material_and_keeps_the_bed(exp):
 
 
 # physics_parameters of every run of the shipped experiments.yaml (both presets, the whole
-# matrix), recorded before the size distributions existed: options
+# matrix), recorded before the size distributions and size-dependent bonds existed: options
 # that are off must leave them, and so the run ids, unchanged
 SHIPPED_PHYSICS_DIGEST = "068c0ddf5963220e91295f3c2c762f2c8e15288f04fcdd10b9dc5bd0d1be118f"
 
@@ -98,17 +98,22 @@ def test_physics_parameters_of_the_shipped_campaign_are_unchanged():
     assert hashlib.sha256(text.encode()).hexdigest() == SHIPPED_PHYSICS_DIGEST
 
 
-SIZE_KEYS_OFF = {"base.particles.size_distribution": None}
+SIZE_KEYS_OFF = {"base.particles.size_distribution": None,
+                 "model.cohesion_size_exponent": None, "model.cohesion_reference_radius": None}
 LOGNORMAL = {"kind": "lognormal", "median": 0.012, "sigma": 0.2, "basis": "number"}
 
 
-def test_size_distribution_off_keeps_run_and_bed_identity(exp):
+def test_size_distribution_and_bond_size_keys_off_keep_run_and_bed_identity(exp):
     spec = _spec(exp)
     same = _spec(exp, **SIZE_KEYS_OFF)
     assert physics_parameters(same) == physics_parameters(spec)
     assert run_id(same) == run_id(spec) and bed_key(same.base) == bed_key(spec.base)
     graded = _spec(exp, **{"base.particles.size_distribution": LOGNORMAL})
     assert run_id(graded) != run_id(spec) and bed_key(graded.base) != bed_key(spec.base)
+    sized = _spec(exp, **{"model.cohesion_size_exponent": -1.0,
+                          "model.cohesion_reference_radius": 0.01})
+    assert run_id(sized) != run_id(spec)
+    assert bed_key(sized.base) == bed_key(spec.base)  # bonds are set after settling
 
 
 def test_default_size_distribution_is_the_uniform_one_of_radius_min_and_max(exp):
@@ -152,3 +157,15 @@ def test_size_scale_multiplies_the_radii_of_every_distribution(exp, sizes):
                                0.8 * a.sample(1000, np.random.default_rng(1)), rtol=1e-12)
     if sizes["kind"] == "lognormal":  # default truncation: median exp(-+3 sigma)
         assert (a.lower, a.upper) == pytest.approx((0.012 * np.exp(-0.6), 0.012 * np.exp(0.6)))
+
+
+def test_bond_size_keys_reach_the_soil_material(exp):
+    from soilbin.workflow.scenario.tool_pass import soil_model_material
+
+    spec = _spec(exp)
+    off = soil_model_material(spec.base, spec.model)
+    assert (off.cohesion_size_exponent, off.cohesion_reference_radius) == (0.0, 0.0)
+    sized = _spec(exp, **{"model.cohesion_size_exponent": -1.0,
+                          "model.cohesion_reference_radius": 0.01})
+    m = soil_model_material(sized.base, sized.model)
+    assert (m.cohesion_size_exponent, m.cohesion_reference_radius) == (-1.0, 0.01)

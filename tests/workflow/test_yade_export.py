@@ -93,3 +93,13 @@ def test_bonded_contacts_are_refused_with_what_to_do(tmp_path):
     drop_contact_history(sim.scene)  # the other way out: both codes start without contacts
     contacts, _ = script_tables(export_script(sim.scene, sim, tmp_path, [Phase(1)]))
     assert contacts.shape == (0, 9)
+
+
+def test_size_dependent_bonds_are_refused_as_yade_has_none(tmp_path):
+    b = SceneBuilder()
+    m = b.add_material(Material(**SOIL, kind="cohfrict", normal_cohesion=1e3,
+                                cohesion_size_exponent=-1.0, cohesion_reference_radius=0.01))
+    b.add_sphere((0, 0, 1), 0.01, m)
+    sim = Simulation(b.build(), damping=0.0)
+    with pytest.raises(ValueError, match="size-dependent bonds"):
+        export_script(sim.scene, sim, tmp_path, [Phase(1)])

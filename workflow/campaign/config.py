@@ -267,12 +267,28 @@ class SoilModel(Strict):
     shear_cohesion: NonNegFloat = 0.0  # Pa
     moisture_pct: Optional[NonNegFloat] = None
     cohesion_scale: PositiveFloat = 1.0  # factor on both cohesions (bond strength extension)
+    # size-dependent bonds: a bond between member spheres of radii Ra, Rb holds
+    # C (r / cohesion_reference_radius)^cohesion_size_exponent r^2 [N], r = min(Ra, Rb)
+    # (engine/contact/cohesion.py says what the exponent means); None: exponent 0, C r^2
+    cohesion_size_exponent: Optional[Annotated[float, Field(ge=-3, le=3)]] = None
+    cohesion_reference_radius: Optional[PositiveFloat] = None  # m
     base_overrides: dict[str, Any] = {}
 
     @model_validator(mode="after")
     def _cohesion_needs_law(self):
         if self.law == "frict" and (self.normal_cohesion or self.shear_cohesion):
             raise ValueError("cohesion values need law: cohfrict")
+        sized = (self.cohesion_size_exponent, self.cohesion_reference_radius)
+        if self.law == "frict" and sized != (None, None):
+            raise ValueError("cohesion_size_exponent and cohesion_reference_radius need law: "
+                             "cohfrict")
+        if self.cohesion_size_exponent and self.cohesion_reference_radius is None:
+            raise ValueError(f"cohesion_size_exponent {self.cohesion_size_exponent:g} needs "
+                             f"cohesion_reference_radius [m] (the radius at which the bond "
+                             f"strength is C r^2)")
+        if self.cohesion_reference_radius is not None and self.cohesion_size_exponent is None:
+            raise ValueError("cohesion_reference_radius needs cohesion_size_exponent (allowed: "
+                             "-3 to 3; 0: no size dependence)")
         return self
 
 

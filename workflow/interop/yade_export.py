@@ -58,6 +58,7 @@ from soilbin.engine.massprops import matrix_from_quaternion
 from soilbin.engine.materials import (
     ALPHA_KR,
     ALPHA_KTW,
+    COHESION_SIZE_EXPONENT,
     DENSITY,
     ETA_ROLL,
     ETA_TWIST,
@@ -291,6 +292,9 @@ def export_script(scene, sim, out_dir, phases, recording=Recording(), clump_mass
     if np.any(mats[:, VISCOUS_DAMPING] > 0):
         raise ValueError("contact dashpots (Material.viscous_damping > 0) have no Yade "
                          "counterpart in FrictPhys/CohFrictPhys")
+    if np.any(mats[:, COHESION_SIZE_EXPONENT] != 0):
+        raise ValueError("size-dependent bonds (Material.cohesion_size_exponent != 0) have no "
+                         "Yade counterpart: CohFrictPhys bonds hold C min(R1, R2)^2")
     cohesive = bool(np.any(mats[:, KIND] == 1))
     if cohesive and sim.unp_max != 0.0 and np.any((mats[:, KIND] == 1) & (mats[:, FRAGILE] == 0)):
         raise ValueError("unp_max != 0 is a per-interaction attribute in Yade (CohFrictPhys."
@@ -310,8 +314,8 @@ def export_script(scene, sim, out_dir, phases, recording=Recording(), clump_mass
     settings = dict(dt=sim.dt, gravity=tuple(sim.gravity), damping=sim.damping,
                     damp_gravity=sim.damp_gravity, always_moment=sim.always_use_moment_law,
                     bond_new=sim.bond_new_contacts, cohesive=cohesive, clump_mass=clump_mass)
-    data = dict(OUT=str(Path(out_dir).resolve()), MATERIALS=[_material(r) for r in mats], WALLS=walls,
-                TOOL=tool, BODIES=bodies, SETTINGS=settings,
+    data = dict(OUT=str(Path(out_dir).resolve()), MATERIALS=[_material(r) for r in mats],
+                WALLS=walls, TOOL=tool, BODIES=bodies, SETTINGS=settings,
                 PHASES=[asdict(p) for p in phases], RECORD=asdict(recording))
     head = "\n".join(f"{k} = {_literal(v)}" for k, v in data.items())
     head += f"\nCONTACTS = {_exact_table(contacts)}\nMOMENTS = {_exact_table(moments)}"

@@ -79,6 +79,8 @@ def soil_model_material(base, model):
         return Material(**common, kind="cohfrict", is_cohesive=model.law == "cohfrict",
                         normal_cohesion=model.cohesion_scale * model.normal_cohesion,
                         shear_cohesion=model.cohesion_scale * model.shear_cohesion,
+                        cohesion_size_exponent=model.cohesion_size_exponent or 0.0,
+                        cohesion_reference_radius=model.cohesion_reference_radius or 0.0,
                         eta_roll=c.eta_roll, eta_twist=c.eta_twist, moment_law=True)
     return Material(**common)
 
