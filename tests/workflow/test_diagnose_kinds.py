@@ -114,3 +114,33 @@ def test_a_width_trend_beside_an_offset_is_diagnosed():
     v = diagnose(data).verdict
     assert v["replaced"] == dict(forward=["width", "offset"], best=["width"])
     assert v["effect"] == ["width"] and v["estimate"][0] < 0  # M grows with the width
+
+
+@pytest.mark.parametrize("case", ["speed_trend_in_the_wet_soil", "outlier", "offset"])
+def test_fifteen_percent_is_named_when_the_scatter_allows_it(case):
+    """The smallest size of the range, 15 %, with a replicate scatter of 4 % (n = 5): at 8 %
+    the best possible test of one bad condition among 18 (z about 3.9 against a Bonferroni
+    bound of 3.2 with known variances) already has only about 75 % power, so the shortfall
+    there is the data's, not the detector's (the closing note has the rates at both)."""
+    rng = np.random.default_rng(["speed_trend_in_the_wet_soil", "outlier", "offset"].index(case))
+    named = 0
+    for trial in range(10):
+        sign = rng.choice([-1.0, 1.0])
+        truth = (lambda w, v, m: sign * np.log(1.15) * (m == WET) * (v - 0.5) / 1.5) \
+            if case == "speed_trend_in_the_wet_soil" else (lambda w, v, m: 0.0)
+        data = _conditions(SPEEDS, rng, truth, cv=0.04)
+        if case == "outlier":
+            bad = int(rng.integers(len(data)))
+            data.loc[bad, ["measured_N", "measured_std_N"]] *= 1 + 0.15 * sign
+        if case == "offset":
+            data["measured_N"] -= sign * 0.15 * 2000.0 * 0.10 * (1 + 0.15 * SPEEDS[0])
+        v = diagnose(data, n_boot=199, seed=trial).verdict
+        if case == "outlier":
+            named += [(o["tool"], o["speed_m_s"]) for o in v["outliers"]] == [
+                (data.tool[bad], data.speed_m_s[bad])] and v["outliers"][0]["model"] == \
+                data.model[bad]
+        else:
+            named += _named(v, *dict(speed_trend_in_the_wet_soil=("speed_x_moisture",
+                                                                  "speed x moisture"),
+                                     offset=("offset", "offset"))[case])
+    assert named >= 9
