@@ -2,7 +2,8 @@
 
 Two kinds, as in Yade: ``"frict"`` (``FrictMat``) and ``"cohfrict"`` (``CohFrictMat``); a
 contact between two ``cohfrict`` materials follows Yade's cohesive law with moments, any other
-the Cundall-Strack law (:mod:`.contact.registry`).
+the Cundall-Strack law (:mod:`.contact.registry`), or, when one of the two materials has an
+adhesion (a wall or tool surface), the adhesion law (:mod:`.contact.adhesion`).
 
 All quantities are SI. ``poisson`` follows Yade: it is the ratio ``ks/kn`` of one particle,
 not an elastic Poisson ratio.
@@ -19,8 +20,9 @@ MATERIAL_KINDS = ("frict", "cohfrict")
 
 # material table columns
 (YOUNG, POISSON, FRICTION_ANGLE, DENSITY, KIND, IS_COHESIVE, NORMAL_COHESION, SHEAR_COHESION,
- FRAGILE, ETA_ROLL, ETA_TWIST, ALPHA_KR, ALPHA_KTW, MOMENT_LAW, VISCOUS_DAMPING) = range(15)
-N_MAT_COLUMNS = 15
+ FRAGILE, ETA_ROLL, ETA_TWIST, ALPHA_KR, ALPHA_KTW, MOMENT_LAW, VISCOUS_DAMPING, ADHESION_NORMAL,
+ ADHESION_SHEAR) = range(17)
+N_MAT_COLUMNS = 17
 
 
 @dataclass(frozen=True)
@@ -44,7 +46,14 @@ class Material:
             ``kr = alpha ks R1 R2`` [N m/rad].
         moment_law: (cohfrict) carry rolling and twisting moments.
         viscous_damping: critical damping ratio beta of the contact dashpots [-] (an
-            extension, see :mod:`.viscous`; 0: none, as in Yade's FrictPhys and CohFrictPhys).
+            extension, see :mod:`.contact.damping`; 0: none, as in Yade's FrictPhys and
+            CohFrictPhys).
+        adhesion_normal, adhesion_shear: adhesion c_n, c_s [Pa] of a wall or tool surface to
+            particles (an extension, see :mod:`.contact.adhesion`; 0: none): a sphere of
+            radius R that touches it is bonded with ``c_n R^2`` [N] in tension and
+            ``c_s R^2 + Fn tan(phi)`` in shear, the bond fragile. Set on the materials of
+            walls and the tool; bonds of adhesion form at sphere-wall and sphere-tool
+            contacts only.
     """
 
     young: float
@@ -62,6 +71,8 @@ class Material:
     alpha_ktw: float = 2.0
     moment_law: bool = False
     viscous_damping: float = 0.0
+    adhesion_normal: float = 0.0
+    adhesion_shear: float = 0.0
 
     def __post_init__(self):
         def fail(name, allowed):
@@ -77,7 +88,7 @@ class Material:
         if self.kind not in MATERIAL_KINDS:
             fail("kind", f"one of {MATERIAL_KINDS}")
         for name in ("normal_cohesion", "shear_cohesion", "alpha_kr", "alpha_ktw",
-                     "viscous_damping"):
+                     "viscous_damping", "adhesion_normal", "adhesion_shear"):
             if not getattr(self, name) >= 0:
                 fail(name, ">= 0")
         for name in ("eta_roll", "eta_twist"):
@@ -97,6 +108,7 @@ class Material:
         r[ALPHA_KR], r[ALPHA_KTW] = self.alpha_kr, self.alpha_ktw
         r[MOMENT_LAW] = float(self.moment_law)
         r[VISCOUS_DAMPING] = self.viscous_damping
+        r[ADHESION_NORMAL], r[ADHESION_SHEAR] = self.adhesion_normal, self.adhesion_shear
         return r
 
 

@@ -5,9 +5,17 @@ import numba
 import numpy as np
 
 from . import core_budget, diagnostics
-from .contact.passes import PARTNER_FEATURE, PARTNER_SPHERE, bond_existing_contacts, count_bonds
+from .contact.passes import (
+    PARTNER_FEATURE,
+    PARTNER_SPHERE,
+    adhere_existing_contacts,
+    bond_existing_contacts,
+    count_bonds,
+)
 from .stepper import run_steps
 from .state import (
+    C_ADHESIONS_BROKEN,
+    C_ADHESIONS_FORMED,
     C_BONDS_BROKEN,
     C_BONDS_CREATED,
     C_ITER,
@@ -15,6 +23,7 @@ from .state import (
     C_REBUILDS,
     C_REQUIRED,
     ACTIVE,
+    E_ADHESION,
     E_DAMPING,
     E_ERASED,
     E_FRICTION,
@@ -249,6 +258,20 @@ class Simulation:
         sc.counters[C_BONDS_CREATED] += n
         return n
 
+    def set_adhesion_now(self):
+        """Bond every existing, unbonded sphere-wall and sphere-tool contact whose materials
+        adhere (``adhesion_normal`` or ``adhesion_shear`` of a wall or tool material; see
+        :mod:`.contact.adhesion`): contacts that form later bond as they form, these were
+        there before the adhesion was switched on (the settled bed on adhesive walls).
+        Returns the bonds set."""
+        sc = self.scene
+        n = int(adhere_existing_contacts(sc.spheres, sc.models, sc.wall_contacts,
+                                         sc.walls.material))
+        n += int(adhere_existing_contacts(sc.spheres, sc.models, sc.tool_contacts,
+                                          np.full(len(sc.mesh.triangles), sc.mesh.material[0])))
+        sc.counters[C_ADHESIONS_FORMED] += n
+        return n
+
     def request_rebuild(self):
         """Force a neighbour-list rebuild before the next step."""
         self.scene.counters[C_NEED_REBUILD] = 1
@@ -293,16 +316,20 @@ class Simulation:
             rolling and twisting caps, tensile yield of non-fragile bonds), Yade's
             ``|F_capped| (|F_trial| - |F_capped|) / k``;
             ``bond_rupture``: elastic energy released by breaking bonds;
+            ``adhesion_rupture``: the same for the bonds of adhesion to walls and the tool
+            (:mod:`.contact.adhesion`), including those that end when a sphere slides from
+            one triangle of the tool to the next;
             ``erased_elastic``: shear and moment spring energy of contacts erased on
             separation (Yade drops it silently);
-            ``viscous_dissipated``: work taken by the contact dashpots (:mod:`.viscous`);
+            ``viscous_dissipated``: work taken by the contact dashpots (:mod:`.contact.damping`);
             ``damping_dissipated``: work taken by local damping;
             ``tool_work``: work of the tool on the soil, ``-sum dt F_tool . v_tool``.
         Balance: ``tool_work = delta(kinetic + gravity_potential + elastic) +
-        friction_dissipated + bond_rupture + erased_elastic + viscous_dissipated +
-        damping_dissipated``; bodies moved with a prescribed velocity (``dynamic=False``) do
-        work that is not counted. ``elastic`` is moved back half a step with the power of
-        all contact forces, dashpots included: an O(dt) error that does not accumulate.
+        friction_dissipated + bond_rupture + adhesion_rupture + erased_elastic +
+        viscous_dissipated + damping_dissipated``; bodies moved with a prescribed velocity
+        (``dynamic=False``) do work that is not counted. ``elastic`` is moved back half a step
+        with the power of all contact forces, dashpots included: an O(dt) error that does not
+        accumulate.
         """
         sc = self.scene
         g = self.gravity
@@ -315,6 +342,7 @@ class Simulation:
         return dict(kinetic=float(kinetic), gravity_potential=float(gravity),
                     elastic=float(springs - 0.5 * self.dt * power),
                     friction_dissipated=float(t[E_FRICTION]), bond_rupture=float(t[E_RUPTURE]),
+                    adhesion_rupture=float(t[E_ADHESION]),
                     erased_elastic=float(t[E_ERASED]), viscous_dissipated=float(t[E_VISCOUS]),
                     damping_dissipated=float(t[E_DAMPING]), tool_work=float(t[E_TOOL_WORK]))
 
@@ -330,8 +358,18 @@ class Simulation:
     def bonds_broken(self):
         return int(self.scene.counters[C_BONDS_BROKEN])
 
+    @property
+    def adhesions_formed(self):
+        """Bonds of adhesion set on sphere-wall and sphere-tool contacts so far."""
+        return int(self.scene.counters[C_ADHESIONS_FORMED])
+
+    @property
+    def adhesions_broken(self):
+        """Bonds of adhesion broken so far (or ended by a handover between triangles)."""
+        return int(self.scene.counters[C_ADHESIONS_BROKEN])
+
     def n_bonds(self):
-        """Intact bonds (sphere-sphere, sphere-wall, sphere-tool)."""
+        """Intact bonds (sphere-sphere, sphere-wall, sphere-tool; of adhesion or not)."""
         sc = self.scene
         return (int(count_bonds(sc.pairs)), int(count_bonds(sc.wall_contacts)),
                 int(count_bonds(sc.tool_contacts)))

@@ -27,7 +27,7 @@ _GROUPS = {
     "models": PairModels,
 }
 _PLAIN = ("materials", "counters", "clock")
-FORMAT = 8  # bump when the scene layout changes; caches key on it
+FORMAT = 9  # bump when the scene layout changes; caches key on it
 
 
 class SnapshotFormatError(ValueError):

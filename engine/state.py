@@ -54,6 +54,8 @@ C_BONDS_CREATED = 5  # cohesive bonds set
 C_BONDS_BROKEN = 6  # cohesive bonds broken (in tension or shear)
 C_TOOL_REBUILDS = 7  # rebuilds of the sphere-tool list
 C_NEED_TOOL_REBUILD = 8  # 1 when the next step must rebuild the sphere-tool list
+C_ADHESIONS_FORMED = 9  # adhesion bonds set on sphere-wall and sphere-tool contacts
+C_ADHESIONS_BROKEN = 10  # adhesion bonds broken (or ended by a handover between triangles)
 N_COUNTERS = 12
 
 # energy terms [J]: columns of Energy.totals; the first N_SLOT_ENERGY are also the columns of
@@ -62,10 +64,11 @@ E_FRICTION = 0  # plastic dissipation: Coulomb sliding, rolling/twisting caps, t
 E_RUPTURE = 1  # elastic energy released by bonds breaking
 E_ERASED = 2  # elastic energy of the shear and moment springs of contacts erased on separation
 E_VISCOUS = 3  # contact dashpots (the viscous extension)
-N_SLOT_ENERGY = 4
-E_DAMPING = 4  # local damping
-E_TOOL_WORK = 5  # work of the tool on the soil
-N_ENERGY = 6
+E_ADHESION = 4  # elastic energy released by adhesion bonds (sphere-wall, sphere-tool) ending
+N_SLOT_ENERGY = 5
+E_DAMPING = 5  # local damping
+E_TOOL_WORK = 6  # work of the tool on the soil
+N_ENERGY = 7
 
 RADIX = 1 << 16  # digit range of the spatial radix sort
 
@@ -168,7 +171,8 @@ class Workspace(NamedTuple):
     """Scratch arrays of the rebuild, allocated once.
 
     cell_start (max_cells + 1,), cell_items (ns,), sphere_cell (ns,), counts (ns + 1,),
-    key, key2, perm, perm2, inv (max(nb, ns),), ibuf (max(nb, ns) + 1,) int64; fbuf (max(nb, ns), 4) float64;
+    key, key2, perm, perm2, inv (max(nb, ns),), ibuf (max(nb, ns) + 1,) int64;
+    fbuf (max(nb, ns), 4) float64;
     (fbuf and ibuf are scratch: of the spatial sort, then the spheres' centres, radii and bodies
     in cell order for the pair search, then the counts of the history carry-over);
     radix (RADIX + 1,) int64 digit counts of the radix sort; grid (4,) origin and cell size
@@ -246,7 +250,7 @@ class Energy(NamedTuple):
     with the rest of the row, and carried with the contact through rebuilds); pairs, walls,
     tool (capacity of the list, N_SLOT_ENERGY) what the slot's contacts released by ruptures
     and erasures, with the dissipation of the contacts that ended (columns E_FRICTION,
-    E_RUPTURE, E_ERASED); bodies (nb,) the local damping of each body.
+    E_RUPTURE, E_ERASED, E_VISCOUS, E_ADHESION); bodies (nb,) the local damping of each body.
     """
 
     totals: np.ndarray

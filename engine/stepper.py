@@ -24,6 +24,8 @@ from .integrator import integrate
 from .neighbours.rebuild import rebuild
 from .state import (
     ACTIVE,
+    C_ADHESIONS_BROKEN,
+    C_ADHESIONS_FORMED,
     C_BONDS_BROKEN,
     C_BONDS_CREATED,
     C_ITER,
@@ -133,16 +135,20 @@ def run_steps(bodies, spheres, walls, mesh, mats, models, pairs, wall_contacts, 
             reach = (reach[0], reach[1], max(reach[2], tool_contacts.n[0]))
         broken, created = sphere_pair_forces(bodies, spheres, mats, models, pairs, settings,
                                              energy.pairs)
-        broken_walls, _ = sphere_wall_forces(bodies, spheres, walls, mats, models, wall_contacts,
-                                             settings, energy.walls)
+        broken_walls, adhesions_broken, adhesions_formed = sphere_wall_forces(
+            bodies, spheres, walls, mats, models, wall_contacts, settings, energy.walls)
         add_row_loads(wall_contacts, spheres.pair_load)
         broken_tool = 0
         if has_tool:
-            broken_tool = sphere_tool_forces(bodies, spheres, mats, models, mesh, tool_contacts,
-                                             settings, energy.tool)
+            broken_tool, tool_adhesions_broken, tool_adhesions_formed = sphere_tool_forces(
+                bodies, spheres, mats, models, mesh, tool_contacts, settings, energy.tool)
             add_row_loads(tool_contacts, spheres.pair_load)
+            adhesions_broken += tool_adhesions_broken
+            adhesions_formed += tool_adhesions_formed
         counters[C_BONDS_BROKEN] += broken + broken_walls + broken_tool
         counters[C_BONDS_CREATED] += created
+        counters[C_ADHESIONS_BROKEN] += adhesions_broken
+        counters[C_ADHESIONS_FORMED] += adhesions_formed
         integrate(bodies, spheres, pairs, settings, energy.bodies)
         if has_tool:
             energy.totals[E_TOOL_WORK] += sum_tool_load(mesh, tool_contacts, settings.dt)

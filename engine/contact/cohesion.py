@@ -14,7 +14,8 @@ adds ``Cs min(Ra, Rb)^2`` to the shear cap (:func:`.tangential.adhesive_coulomb`
 
 Energy [J]: a yielding bond dissipates ``adhesion (|F_trial| - adhesion) / kn`` (to
 ``hist[k, H_DISSIPATED]``); a bond breaking in tension releases ``Fn^2/(2 kn)`` at the breaking
-step plus its shear and moment springs (``lost[k, E_RUPTURE]``); a bond breaking in shear
+step plus its shear and moment springs (to the column ``rupture`` of ``lost``: E_RUPTURE, or
+E_ADHESION for a bond of adhesion, :mod:`.adhesion`); a bond breaking in shear
 releases the shear spring's energy above the frictional cap, the normal spring if in tension
 and the moment springs if the moments stop with the bond; an unbonded contact erased on
 separation loses its shear (and moment) springs (``lost[k, E_ERASED]``).
@@ -22,7 +23,7 @@ separation loses its shear (and moment) springs (``lost[k, E_ERASED]``).
 from numba import njit
 
 from ..jit import INLINE, JIT
-from ..state import BONDED, E_ERASED, E_RUPTURE, H_ADHESION_N, H_ADHESION_S, H_DISSIPATED, H_UNP
+from ..state import BONDED, E_ERASED, H_ADHESION_N, H_ADHESION_S, H_DISSIPATED, H_UNP
 from .springs import spring_energy, stored_energy, stored_moment_energy
 from .registry import C_BONDABLE, P_NORMAL_COHESION, P_SHEAR_COHESION
 
@@ -42,8 +43,9 @@ def bond_contact(models, ma, ra, mb, rb, hist, flags, k):
 
 @njit(**INLINE)
 def tension(hist, k, un, kn, ks, kr, ktw, bonded, fragile, moments, always_moment, unp_max,
-            lost):
-    """Step 1 for contact ``k`` of overlap ``un`` [m]; ``moments``: its moment slots are on.
+            lost, rupture):
+    """Step 1 for contact ``k`` of overlap ``un`` [m]; ``moments``: its moment slots are on;
+    ``rupture``: the column of ``lost`` for the energy of a breaking bond.
 
     Returns ``(keep, fn, broken)``: survival, the normal force [N] and 1 if a bond broke."""
     adh_n = hist[k, H_ADHESION_N]
@@ -53,7 +55,7 @@ def tension(hist, k, un, kn, ks, kr, ktw, bonded, fragile, moments, always_momen
         if fragile:
             released = stored_energy(hist, k, ks, kr, ktw, moments and (bonded or always_moment))
             if bonded:
-                lost[k, E_RUPTURE] += spring_energy(fn * fn, kn) + released
+                lost[k, rupture] += spring_energy(fn * fn, kn) + released
                 return False, fn, 1
             lost[k, E_ERASED] += released
             return False, fn, 0
@@ -62,17 +64,18 @@ def tension(hist, k, un, kn, ks, kr, ktw, bonded, fragile, moments, always_momen
         unp = un + adh_n / kn
         hist[k, H_UNP] = unp
         if unp_max >= 0.0 and -unp > unp_max:
-            lost[k, E_RUPTURE] += spring_energy(fn * fn, kn) + stored_energy(hist, k, ks, kr,
-                                                                             ktw, moments)
+            lost[k, rupture] += spring_energy(fn * fn, kn) + stored_energy(hist, k, ks, kr, ktw,
+                                                                           moments)
             return False, fn, 1
     return True, fn, 0
 
 
 @njit(**JIT)
-def break_in_shear(hist, flags, k, fs_mag, fn, kn, ks, kr, ktw, tan_phi, moments_stop, lost):
+def break_in_shear(hist, flags, k, fs_mag, fn, kn, ks, kr, ktw, tan_phi, moments_stop, lost,
+                   rupture):
     """Step 2: break contact ``k``'s bond, whose trial shear force is ``fs_mag`` [N] under the
-    normal force ``fn`` [N]; ``moments_stop``: its moment springs stop with the bond. Returns
-    the frictional cap [N]."""
+    normal force ``fn`` [N]; ``moments_stop``: its moment springs stop with the bond; the
+    released energy goes to column ``rupture`` of ``lost``. Returns the frictional cap [N]."""
     flags[k] &= ~BONDED
     hist[k, H_ADHESION_N] = 0.0
     hist[k, H_ADHESION_S] = 0.0
@@ -82,5 +85,5 @@ def break_in_shear(hist, flags, k, fs_mag, fn, kn, ks, kr, ktw, tan_phi, moments
         released += spring_energy(fn * fn, kn)
     if moments_stop:
         released += stored_moment_energy(hist, k, kr, ktw)
-    lost[k, E_RUPTURE] += released
+    lost[k, rupture] += released
     return max_fs

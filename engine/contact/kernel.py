@@ -10,8 +10,8 @@ the law decides when it ends (without cohesion: as soon as ``un < 0``; with a bo
 Energy: the slots add what a contact dissipates by sliding and capped moments to its history
 row (H_DISSIPATED, moved to the slot's row of a per-slot array ``lost`` when the contact ends)
 and what ruptures, erasures and dashpots release to that row of ``lost`` (columns E_RUPTURE,
-E_ERASED, E_VISCOUS); the elastic energy is not tracked per step but recomputed on demand
-(:func:`contact_elastic_energy`).
+E_ERASED, E_VISCOUS, E_ADHESION); the elastic energy is not tracked per step but recomputed on
+demand (:func:`contact_elastic_energy`).
 """
 from numba import njit
 
@@ -32,12 +32,12 @@ from ..state import (
 )
 from ..jit import INLINE, JIT
 from ..vec import add, dot
+from .adhesion import adhere_contact, rupture_column
 from .cohesion import bond_contact, tension
 from .damping import add_dashpots, dashpot_coefficients
 from .geometry import ZERO, frame_motion, shear_increment
 from .normal import contact_stiffness, hooke_force
 from .registry import (
-    BOND,
     C_FRAGILE,
     COULOMB,
     DASHPOT,
@@ -146,19 +146,21 @@ def _frictional_shear(hist, k, fresh, kn, ks, tan_phi, un, n, shear_inc, orth, t
 def _composed(mats, models, ma, ra, mb, rb, ids, hist, flags, k, fresh, kn, ks, tan_phi, un, n,
               shear_inc, orth, twist, dw, settings, lost):
     """Any other pair: the slots in turn (normal and cohesion in tension, tangential and a
-    bond breaking in shear, rolling, twisting); ``ids`` from :func:`pair_choice`. Returns
-    ``(keep, f, m, broken)``."""
+    bond breaking in shear, rolling, twisting); ``ids`` from :func:`pair_choice`. Bonds of
+    either cohesion model (``bond``, ``adhesion``) follow one law; what they release goes to
+    the model's column of ``lost``. Returns ``(keep, f, m, broken)``."""
     tangential, rolling, twisting, _, cohesion, fragile_pair = ids
     kr, max_roll, ktw, max_twist = moment_springs(mats, models, ma, ra, mb, rb, ks, rolling,
                                                   twisting)
     moments = rolling != NONE or twisting != NONE
     always_moment = settings.always_moment
     bonded = (flags[k] & BONDED) != 0
+    rupture = rupture_column(cohesion)
     # normal, and cohesion in tension
-    if cohesion == BOND:
+    if cohesion != NONE:
         fragile = (not bonded) or fragile_pair != 0
         keep, fn, broken = tension(hist, k, un, kn, ks, kr, ktw, bonded, fragile, moments,
-                                   always_moment, settings.unp_max, lost)
+                                   always_moment, settings.unp_max, lost, rupture)
         if not keep:
             return False, ZERO, ZERO, broken
     else:
@@ -176,7 +178,8 @@ def _composed(mats, models, ma, ra, mb, rb, ids, hist, flags, k, fresh, kn, ks, 
     else:
         fs, slip, f_normal, broke = adhesive_coulomb(hist, flags, k, fs, fn, kn, ks, kr, ktw,
                                                      tan_phi, bonded, fragile,
-                                                     moments and not always_moment, lost)
+                                                     moments and not always_moment, lost,
+                                                     rupture)
         if broke:
             bonded = False
             broken = 1
@@ -239,11 +242,11 @@ def contact_law(mats, models, ma, ra, mb, rb, hist, flags, k, fresh, un, n, shea
 
 @njit(**INLINE)
 def resolve(mats, models, ma, ra, mb, rb, hist, flags, out, out_k, lost, k, fresh, bond_fresh,
-            un, n, v_rel, w_sum, dw, v_contact, m_eff, settings):
+            adhere_fresh, un, n, v_rel, w_sum, dw, v_contact, m_eff, settings):
     """Contact ``k`` between materials (ma, mb) with reference radii (ra, rb) [m], whose
     frame (:mod:`.geometry`) is ``un, n, v_rel, w_sum, dw, v_contact``; its output row is
-    ``out_k``. A fresh contact is opened, and bonded if ``bond_fresh`` and bondable; a contact
-    the law ends is erased.
+    ``out_k``. A fresh contact is opened, and bonded if ``bond_fresh`` and bondable or if
+    ``adhere_fresh`` and the pair adheres (:mod:`.adhesion`); a contact the law ends is erased.
 
     Returns ``(keep, f, m, broken, created)``: as :func:`contact_law`, and 1 if a bond was set.
     """
@@ -252,6 +255,8 @@ def resolve(mats, models, ma, ra, mb, rb, hist, flags, out, out_k, lost, k, fres
         open_contact(hist, flags, k)
         if bond_fresh:
             created = bond_contact(models, ma, ra, mb, rb, hist, flags, k)
+        if adhere_fresh:
+            created = adhere_contact(models, ma, mb, min(ra, rb), hist, flags, k)
     orth, twist = frame_motion(hist, k, fresh, n, w_sum, settings.dt)
     keep, f, m, broken = contact_law(mats, models, ma, ra, mb, rb, hist, flags, k, fresh, un, n,
                                      shear_increment(n, v_rel, settings.dt), orth, twist, dw,
@@ -259,6 +264,28 @@ def resolve(mats, models, ma, ra, mb, rb, hist, flags, out, out_k, lost, k, fres
     if not keep:
         end_contact(hist, flags, out, out_k, lost, k)
     return keep, f, m, broken, created
+
+
+@njit(**JIT)
+def end_handed_over(mats, models, ma, ra, mb, rb, hist, flags, out, lost, k, un,
+                    always_moment):
+    """End contact ``k`` (overlap ``un`` [m]) of a sphere with a triangle of the tool when
+    another feature of the mesh owns it. Its shear and moment springs are erased
+    (E_ERASED); a bond ends with the contact, and what its springs hold, the normal spring
+    too when in tension (the next feature's contact starts only on overlap), goes to its
+    model's rupture column. Returns 1 if a bond ended."""
+    released = history_energy(mats, models, ma, ra, mb, rb, hist, flags, k, always_moment)
+    ended = 0
+    if flags[k] & BONDED:
+        ended = 1
+        if un < 0.0:
+            kn, _ = contact_stiffness(mats, ma, ra, mb, rb)
+            released += 0.5 * kn * un * un
+        lost[k, rupture_column(models.choice[ma, mb, S_COHESION])] += released
+    else:
+        lost[k, E_ERASED] += released
+    end_contact(hist, flags, out, k, lost, k)
+    return ended
 
 
 @njit(**JIT)

@@ -6,6 +6,9 @@ the loads of each sphere's own row (the slots where it is a) too. Every write ha
 so the loops are race-free, and the per-body sums (in the integrator) run in an order fixed by
 the lists whatever the thread count. ``lost`` (capacity, N_SLOT_ENERGY) [J] accumulates each
 slot's ruptures, erasures and the dissipation of its contacts that ended.
+
+Bonds of adhesion (:mod:`.adhesion`) form on fresh contacts of the wall and tool passes only;
+these passes count them apart from the soil's bonds.
 """
 import math
 
@@ -15,11 +18,12 @@ from numba import njit, prange
 from ..jit import INLINE, JIT
 from ..mesh import owns_contact, triangle_closest
 from ..prefetch import prefetch_elem, prefetch_row
-from ..state import ACTIVE, BONDED, E_ERASED, O_FORCE, O_PAIR_TORQUE_B, O_TORQUE_A, O_TORQUE_B
+from ..state import ACTIVE, BONDED, O_FORCE, O_PAIR_TORQUE_B, O_TORQUE_A, O_TORQUE_B
 from ..vec import add, cross, dot, load3, scale, sub
+from .adhesion import adhere_contact, is_adhesion
 from .cohesion import bond_contact
 from .geometry import ZERO, sphere_on_feature, sphere_sphere, sphere_sphere_contact_velocity
-from .kernel import end_contact, has_dashpots, history_energy, reduced_mass, resolve
+from .kernel import end_handed_over, has_dashpots, reduced_mass, resolve
 
 # slots between the prefetch of a pair's data and its use
 PREFETCH_AHEAD = 16
@@ -61,7 +65,8 @@ def sphere_pair_forces(bodies, spheres, mats, models, pairs, settings, lost):
 
     Returns ``(bonds_broken, bonds_created)`` in this step.
     """
-    pos, rad, vel, mat, owner = spheres.pos, spheres.radius, spheres.vel, spheres.material, spheres.body
+    pos, rad, vel = spheres.pos, spheres.radius, spheres.vel
+    mat, owner = spheres.material, spheres.body
     angvel, load = bodies.angvel, spheres.pair_load
     flags, hist, out, out_row, row = pairs.flags, pairs.hist, pairs.out, pairs.out_row, pairs.row
     sb = pairs.b
@@ -98,8 +103,9 @@ def sphere_pair_forces(bodies, spheres, mats, models, pairs, settings, lost):
                 m_eff = reduced_mass(bodies, owner[i], owner[j])
             o = out_row[k]
             keep, f, m, b, new_bond = resolve(mats, models, mi, ri, mj, rj, hist, flags, out, o,
-                                              lost, k, fresh, settings.bond_new_contacts, un, n,
-                                              v_rel, w_sum, dw, v_contact, m_eff, settings)
+                                              lost, k, fresh, settings.bond_new_contacts, False,
+                                              un, n, v_rel, w_sum, dw, v_contact, m_eff,
+                                              settings)
             broken += b
             created += new_bond
             if not keep:
@@ -118,6 +124,15 @@ def sphere_pair_forces(bodies, spheres, mats, models, pairs, settings, lost):
 
 
 @njit(**JIT)
+def broken_kinds(models, ma, mb, broken):
+    """``(bonds, adhesions)``: ``broken`` bonds that ended on a contact of materials ``ma``,
+    ``mb``, counted as the soil's bonds or as adhesion (:mod:`.adhesion`)."""
+    if broken and is_adhesion(models, ma, mb):
+        return 0, broken
+    return broken, 0
+
+
+@njit(**JIT)
 def store_feature_load(out, k, f, arm, n, m, torque_b):
     """Output row ``k`` of a sphere touching a wall or triangle (body a) that receives ``f``
     [N]: the force on the sphere ``-f``, its torque ``arm (n x f) + m`` [N m] and the
@@ -132,12 +147,16 @@ def store_feature_load(out, k, f, arm, n, m, torque_b):
 @njit(parallel=True, **JIT)
 def sphere_wall_forces(bodies, spheres, walls, mats, models, wall_contacts, settings, lost):
     """Forces of every sphere-wall slot. The wall is Yade's body 1 with reference radius 2R;
-    ``out`` holds the force and torque on the sphere. Returns ``(bonds_broken, 0)``."""
-    pos, rad, vel, mat, owner = spheres.pos, spheres.radius, spheres.vel, spheres.material, spheres.body
+    ``out`` holds the force and torque on the sphere. Returns ``(bonds_broken,
+    adhesions_broken, adhesions_formed)`` in this step."""
+    pos, rad, vel = spheres.pos, spheres.radius, spheres.vel
+    mat, owner = spheres.material, spheres.body
     angvel, mass = bodies.angvel, bodies.mass
     flags, hist, out = wall_contacts.flags, wall_contacts.hist, wall_contacts.out
     sa, sb = wall_contacts.a, wall_contacts.b
     broken = 0
+    adhesions_broken = 0
+    adhesions_formed = 0
     for k in prange(wall_contacts.n[0]):
         s = sa[k]
         w = sb[k]
@@ -152,13 +171,17 @@ def sphere_wall_forces(bodies, spheres, walls, mats, models, wall_contacts, sett
             continue
         ws = load3(angvel, owner[s])
         un, arm, v_rel = sphere_on_feature(nw, dist, r, load3(vel, s), ws, ZERO)
-        keep, f, m, b, _ = resolve(mats, models, walls.material[w], 2.0 * r, mat[s], r, hist,
-                                   flags, out, k, lost, k, fresh, False, un, nw, v_rel, ws, ws,
-                                   v_rel, mass[owner[s]], settings)
-        broken += b
+        mw = walls.material[w]
+        keep, f, m, b, formed = resolve(mats, models, mw, 2.0 * r, mat[s], r, hist, flags, out,
+                                        k, lost, k, fresh, False, True, un, nw, v_rel, ws, ws,
+                                        v_rel, mass[owner[s]], settings)
+        adhesions_formed += formed
+        bonds, adhesions = broken_kinds(models, mw, mat[s], b)
+        broken += bonds
+        adhesions_broken += adhesions
         if keep:
             store_feature_load(out, k, f, arm, nw, m, ZERO)
-    return broken, 0
+    return broken, adhesions_broken, adhesions_formed
 
 
 @njit(parallel=True, **JIT)
@@ -166,8 +189,10 @@ def sphere_tool_forces(bodies, spheres, mats, models, mesh, tool_contacts, setti
     """Forces of every sphere-triangle slot; ``out`` holds the force and torque on the sphere
     and the torque on the tool about its origin. A contact that another triangle of the mesh
     owns (:func:`~..mesh.owns_contact`) is handed over: it ends here, and starts there without
-    history. Returns bonds broken."""
-    pos, rad, vel, mat, owner = spheres.pos, spheres.radius, spheres.vel, spheres.material, spheres.body
+    history (:func:`.kernel.end_handed_over`). Returns ``(bonds_broken, adhesions_broken,
+    adhesions_formed)`` in this step."""
+    pos, rad, vel = spheres.pos, spheres.radius, spheres.vel
+    mat, owner = spheres.material, spheres.body
     angvel = bodies.angvel
     flags, hist, out = tool_contacts.flags, tool_contacts.hist, tool_contacts.out
     sa, sb = tool_contacts.a, tool_contacts.b
@@ -175,6 +200,8 @@ def sphere_tool_forces(bodies, spheres, mats, models, mesh, tool_contacts, setti
     v_tool = (mesh.velocity[0], mesh.velocity[1], mesh.velocity[2])
     m_tool = mesh.material[0]
     broken = 0
+    adhesions_broken = 0
+    adhesions_formed = 0
     for k in prange(tool_contacts.n[0]):
         s = sa[k]
         t = sb[k]
@@ -192,21 +219,26 @@ def sphere_tool_forces(bodies, spheres, mats, models, mesh, tool_contacts, setti
             if fresh:
                 flags[k] = 0
             else:
-                lost[k, E_ERASED] += history_energy(mats, models, m_tool, 2.0 * r, mat[s], r,
-                                                    hist, flags, k, settings.always_moment)
-                end_contact(hist, flags, out, k, lost, k)
+                ended = end_handed_over(mats, models, m_tool, 2.0 * r, mat[s], r, hist, flags,
+                                        out, lost, k, r - dist, settings.always_moment)
+                bonds, adhesions = broken_kinds(models, m_tool, mat[s], ended)
+                broken += bonds
+                adhesions_broken += adhesions
             continue
         n = scale(1.0 / dist, d)  # from the tool to the sphere
         ws = load3(angvel, owner[s])
         un, arm, v_rel = sphere_on_feature(n, dist, r, load3(vel, s), ws, v_tool)
-        keep, f, m, b, _ = resolve(mats, models, m_tool, 2.0 * r, mat[s], r, hist, flags, out, k,
-                                   lost, k, fresh, False, un, n, v_rel, ws, ws, v_rel,
-                                   bodies.mass[owner[s]], settings)
-        broken += b
+        keep, f, m, b, formed = resolve(mats, models, m_tool, 2.0 * r, mat[s], r, hist, flags, out,
+                                        k, lost, k, fresh, False, True, un, n, v_rel, ws, ws,
+                                        v_rel, bodies.mass[owner[s]], settings)
+        adhesions_formed += formed
+        bonds, adhesions = broken_kinds(models, m_tool, mat[s], b)
+        broken += bonds
+        adhesions_broken += adhesions
         if keep:
             arm_b = sub(sub(xs, scale(arm, n)), origin)  # contact point about the origin
             store_feature_load(out, k, f, arm, n, m, sub(cross(arm_b, f), m))
-    return broken
+    return broken, adhesions_broken, adhesions_formed
 
 
 @njit(parallel=True, **JIT)
@@ -260,6 +292,22 @@ def bond_existing_contacts(spheres, models, lst, partner_material, partner_kind)
             mb = partner_material[sb[k]]
             rb = rad[sb[k]] if partner_kind == PARTNER_SPHERE else 2.0 * rad[s]
             count += bond_contact(models, mb, rb, ma, rad[s], hist, flags, k)
+    return count
+
+
+@njit(parallel=True, **JIT)
+def adhere_existing_contacts(spheres, models, lst, partner_material):
+    """Bond every active, unbonded contact of the wall or tool list ``lst`` whose materials
+    adhere (:mod:`.adhesion`; ``partner_material`` gives the material of each wall or
+    triangle ``b``). Returns the bonds set."""
+    rad = spheres.radius
+    flags, hist, sa, sb = lst.flags, lst.hist, lst.a, lst.b
+    count = 0
+    for k in prange(lst.n[0]):
+        if (flags[k] & ACTIVE) and not (flags[k] & BONDED):
+            s = sa[k]
+            count += adhere_contact(models, partner_material[sb[k]], spheres.material[s],
+                                    rad[s], hist, flags, k)
     return count
 
 

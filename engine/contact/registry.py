@@ -14,6 +14,9 @@ Yade's two laws are two rows of choices:
       ``normal=hooke, tangential=adhesive_coulomb, cohesion=bond`` and, when both materials
       carry moments, ``rolling=elastic_plastic, twisting=elastic_plastic``.
 The dashpots (``damping=dashpot``, :mod:`.damping`) join either law when a damping ratio is set.
+A pair that the cohesive law does not bond and where one material has an adhesion (a wall or
+tool surface, :mod:`.adhesion`) is ``normal=hooke, tangential=adhesive_coulomb,
+cohesion=adhesion``, without moments.
 """
 import math
 from dataclasses import dataclass
@@ -22,6 +25,8 @@ from typing import Callable, NamedTuple
 import numpy as np
 
 from ..materials import (
+    ADHESION_NORMAL,
+    ADHESION_SHEAR,
     ALPHA_KR,
     ALPHA_KTW,
     FRAGILE,
@@ -40,7 +45,7 @@ SLOTS = ("normal", "tangential", "rolling", "twisting", "damping", "cohesion")
 S_NORMAL, S_TANGENTIAL, S_ROLLING, S_TWISTING, S_DAMPING, S_COHESION = range(len(SLOTS))
 # pair flags after the slots' model ids (0 or 1)
 C_BONDABLE = len(SLOTS)  # contacts of the pair can be bonded (both materials cohesive)
-C_FRAGILE = len(SLOTS) + 1  # a bond breaks at its strength (else it yields)
+C_FRAGILE = len(SLOTS) + 1  # a bond breaks at its strength (else it yields; adhesion: always)
 N_CHOICES = len(SLOTS) + 2
 
 NONE = 0
@@ -49,12 +54,12 @@ HOOKE = 1
 COULOMB, ADHESIVE_COULOMB = 1, 2
 ELASTIC_PLASTIC = 1
 DASHPOT = 1
-BOND = 1
+BOND, ADHESION = 1, 2
 
 # float parameters of a pair
 (P_TAN_PHI, P_NORMAL_COHESION, P_SHEAR_COHESION, P_ALPHA_KR, P_ALPHA_KTW,
- P_DAMPING_RATIO) = range(6)
-N_PARAMS = 6
+ P_DAMPING_RATIO, P_ADHESION_NORMAL, P_ADHESION_SHEAR) = range(8)
+N_PARAMS = 8
 
 
 class PairModels(NamedTuple):
@@ -70,6 +75,12 @@ def _cohfrict(a, b):
 
 def _moments(a, b):
     return _cohfrict(a, b) and a[MOMENT_LAW] > 0 and b[MOMENT_LAW] > 0
+
+
+def _adhesive(a, b):
+    """A pair of a particle and an adhesive surface that the cohesive law does not bond."""
+    adhesion = max(a[ADHESION_NORMAL], b[ADHESION_NORMAL], a[ADHESION_SHEAR], b[ADHESION_SHEAR])
+    return adhesion > 0 and not _cohfrict(a, b)
 
 
 @dataclass(frozen=True)
@@ -88,9 +99,10 @@ MODELS = (
     Model("normal", "hooke", HOOKE, "FrictPhys: kn = 2 Ea Ra Eb Rb / (Ea Ra + Eb Rb)",
           lambda a, b: True),
     Model("tangential", "coulomb", COULOMB, "Law2_ScGeom_FrictPhys_CundallStrack",
-          lambda a, b: not _cohfrict(a, b)),
+          lambda a, b: not (_cohfrict(a, b) or _adhesive(a, b))),
     Model("tangential", "adhesive_coulomb", ADHESIVE_COULOMB,
-          "Law2_ScGeom6D_CohFrictPhys_CohesionMoment", _cohfrict),
+          "Law2_ScGeom6D_CohFrictPhys_CohesionMoment",
+          lambda a, b: _cohfrict(a, b) or _adhesive(a, b)),
     Model("rolling", "elastic_plastic", ELASTIC_PLASTIC, "CohFrictPhys kr, Law2 bending",
           _moments),
     Model("twisting", "elastic_plastic", ELASTIC_PLASTIC, "CohFrictPhys ktw, Law2 twisting",
@@ -98,6 +110,9 @@ MODELS = (
     Model("damping", "dashpot", DASHPOT, "(extension; ViscElPhys-like)",
           lambda a, b: max(a[VISCOUS_DAMPING], b[VISCOUS_DAMPING]) > 0),
     Model("cohesion", "bond", BOND, "CohFrictPhys bonds (setCohesionNow)", _cohfrict),
+    Model("cohesion", "adhesion", ADHESION,
+          "(extension; CohFrictPhys bonds set on new sphere-wall and sphere-tool contacts)",
+          _adhesive),
 )
 
 
@@ -111,9 +126,10 @@ def model_names(slot):
 def pair_models(table):
     """:class:`PairModels` of a material table ``(n, N_MAT_COLUMNS)``: per slot, the first
     registered model whose rule holds (else ``none``); the pair flags (bondable when both are
-    cohesive, fragile if either is); the parameters: tan of the smaller friction angle, the
-    smaller cohesions, harmonic means of the stiffness factors, the larger damping ratio (a
-    dashpot is the soil's response: a steel tool with none still meets it)."""
+    cohesive, fragile if either is or the pair adheres); the parameters: tan of the smaller
+    friction angle, the smaller cohesions, harmonic means of the stiffness factors, the larger
+    damping ratio (a dashpot is the soil's response: a steel tool with none still meets it),
+    the larger adhesions (the surface's: a particle material has none)."""
     n = table.shape[0]
     choice = np.zeros((n, n, N_CHOICES), np.int64)
     param = np.zeros((n, n, N_PARAMS))
@@ -124,11 +140,14 @@ def pair_models(table):
                 if model.applies(a, b):
                     choice[i, j, SLOTS.index(model.slot)] = model.ident
             choice[i, j, C_BONDABLE] = _cohfrict(a, b) and a[IS_COHESIVE] > 0 and b[IS_COHESIVE] > 0
-            choice[i, j, C_FRAGILE] = a[FRAGILE] > 0 or b[FRAGILE] > 0
+            choice[i, j, C_FRAGILE] = (a[FRAGILE] > 0 or b[FRAGILE] > 0
+                                       or choice[i, j, S_COHESION] == ADHESION)
             param[i, j, P_TAN_PHI] = math.tan(min(a[FRICTION_ANGLE], b[FRICTION_ANGLE]))
             param[i, j, P_NORMAL_COHESION] = min(a[NORMAL_COHESION], b[NORMAL_COHESION])
             param[i, j, P_SHEAR_COHESION] = min(a[SHEAR_COHESION], b[SHEAR_COHESION])
             param[i, j, P_ALPHA_KR] = harmonic_springs(a[ALPHA_KR], b[ALPHA_KR])
             param[i, j, P_ALPHA_KTW] = harmonic_springs(a[ALPHA_KTW], b[ALPHA_KTW])
             param[i, j, P_DAMPING_RATIO] = max(a[VISCOUS_DAMPING], b[VISCOUS_DAMPING])
+            param[i, j, P_ADHESION_NORMAL] = max(a[ADHESION_NORMAL], b[ADHESION_NORMAL])
+            param[i, j, P_ADHESION_SHEAR] = max(a[ADHESION_SHEAR], b[ADHESION_SHEAR])
     return PairModels(choice, param)

@@ -45,10 +45,10 @@ def coulomb(fs, fn, tan_phi, ks):
 
 @njit(**INLINE)
 def adhesive_coulomb(hist, flags, k, fs, fn, kn, ks, kr, ktw, tan_phi, bonded, fragile,
-                     moments_stop, lost):
+                     moments_stop, lost, rupture):
     """CohesionMoment's cap on the trial force ``fs`` with the contact's shear adhesion; a
     fragile bond beyond it breaks (``moments_stop``: its moment springs ``kr``, ``ktw`` stop with
-    it).
+    it; ``rupture``: the column of ``lost`` for the energy it releases).
 
     Returns ``(fs, slip, f_normal, broken)``: the capped force, the dissipated energy [J],
     the normal force to apply [N] (0 in the step a bond in tension breaks in shear) and 1 if a
@@ -62,7 +62,7 @@ def adhesive_coulomb(hist, flags, k, fs, fn, kn, ks, kr, ktw, tan_phi, bonded, f
         if fragile and bonded:
             broken = 1
             max_fs = break_in_shear(hist, flags, k, fs_mag, fn, kn, ks, kr, ktw, tan_phi,
-                                    moments_stop, lost)
+                                    moments_stop, lost, rupture)
         else:
             slip = max_fs * (fs_mag - max_fs) / ks
         fs = scale(max_fs / fs_mag, fs)

@@ -1,6 +1,6 @@
 """Energy terms of a run (Simulation.energy()) against analytic results and the balance
 ``tool_work = delta(kinetic + gravity_potential + elastic) + friction + bond_rupture +
-erased_elastic + damping``."""
+adhesion_rupture + erased_elastic + viscous + damping``."""
 import math
 import os
 import tempfile
@@ -20,7 +20,7 @@ from beds import soft_clump_box
 G = 9.81
 E, R, RHO = 1e7, 0.01, 2600.0
 LOSSES = ("friction_dissipated", "bond_rupture", "erased_elastic", "damping_dissipated",
-          "viscous_dissipated")
+          "viscous_dissipated", "adhesion_rupture")
 
 
 def mechanical(e):
@@ -245,10 +245,11 @@ def small_bed():
     return scene
 
 
-def tool_pass(bed, threads, damping, steps, beta=0.0):
+def tool_pass(bed, threads, damping, steps, beta=0.0, adhesion=0.0):
     """The bed switched to the cohesive law (bonds, rolling resistance, elastic twist), a
     plate 30 mm wide reaching 15 mm into it and moving at 0.2 m/s, contact dashpots of
-    damping ratio ``beta``; returns the simulation and the energies just after bonding."""
+    damping ratio ``beta``, the soil's adhesion to the plate and the walls ``adhesion``
+    [Pa] (normal and shear); returns the simulation and the energies just after bonding."""
     with tempfile.TemporaryDirectory() as tmp:  # a private copy of the bed
         path = os.path.join(tmp, "bed.npz")
         save_scene(path, bed)
@@ -256,7 +257,8 @@ def tool_pass(bed, threads, damping, steps, beta=0.0):
     soil = Material(1e5, 0.3, math.radians(30), RHO_SOIL, kind="cohfrict",
                     normal_cohesion=3e3, shear_cohesion=3e3, eta_roll=0.05, moment_law=True,
                     viscous_damping=beta)
-    steel = Material(1e5, 0.3, math.radians(20), RHO_SOIL)
+    steel = Material(1e5, 0.3, math.radians(20), RHO_SOIL, adhesion_normal=adhesion,
+                     adhesion_shear=adhesion)
     scene.set_materials([soil, steel])
     scene.walls.material[:] = 1
     plate = np.array([[0, 0.015, 0.01], [0, 0.045, 0.01], [0, 0.045, 0.21], [0, 0.015, 0.21]])
@@ -270,14 +272,16 @@ def tool_pass(bed, threads, damping, steps, beta=0.0):
                      threads=threads)
     sim.run(1)
     assert sim.set_cohesion_now() > 300
+    assert (sim.set_adhesion_now() > 10) == (adhesion > 0)  # the bed on the walls
     sim.reset_energy()
     e0 = sim.energy()
     sim.run(steps)
     return sim, e0
 
 
-@pytest.mark.parametrize("damping, beta", [(0.0, 0.0), (0.2, 0.0), (0.0, 0.3)])
-def test_tool_pass_energy_balance(small_bed, damping, beta):
+@pytest.mark.parametrize("damping, beta, adhesion",
+                         [(0.0, 0.0, 0.0), (0.2, 0.0, 0.0), (0.0, 0.3, 0.0), (0.0, 0.0, 3e3)])
+def test_tool_pass_energy_balance(small_bed, damping, beta, adhesion):
     """The tool's work equals the change of kinetic, potential and elastic energy plus the
     dissipated energies, within 1.5 % (0.4 to 0.5 % measured). The residual has two parts:
     about -0.8 % that does not change with dt, from Yade's incident velocity for sphere pairs
@@ -287,10 +291,12 @@ def test_tool_pass_energy_balance(small_bed, damping, beta):
     that start and end inside a step, Yade's slip formula at the onset of sliding, the first
     order rotation of the contact history). Without the erased_elastic term (mostly the
     elastic twist springs of separating contacts) the imbalance would be 2.5 to 5 %. With
-    dashpots (beta 0.3) they take their share and the balance still closes."""
+    dashpots (beta 0.3) they take their share and the balance still closes, and so it does
+    with the soil adhering to the plate and the walls (3 kPa, as strong as the soil's
+    bonds): the adhesion bonds that break take theirs."""
     numba_threads = numba.get_num_threads()
     try:
-        sim, e0 = tool_pass(small_bed, 1, damping, 4000, beta)
+        sim, e0 = tool_pass(small_bed, 1, damping, 4000, beta, adhesion)
     finally:
         numba.set_num_threads(numba_threads)
     e = sim.energy()
@@ -301,6 +307,8 @@ def test_tool_pass_energy_balance(small_bed, damping, beta):
         assert e[key] > 0.02 * work, key  # every term takes part
     assert (e["damping_dissipated"] > 0.1 * work) == (damping > 0)
     assert (e["viscous_dissipated"] > 0.05 * work) == (beta > 0)
+    assert (e["adhesion_rupture"] > 0.02 * work) == (adhesion > 0)
+    assert (sim.adhesions_broken > 10) == (adhesion > 0)
     assert abs(imbalance(e0, e)) < 0.015 * work
 
 
