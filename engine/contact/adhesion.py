@@ -20,7 +20,10 @@ friction). It is always fragile: beyond either strength it breaks, and the conta
 frictional (in tension: ends) without bonding again while it lasts; a new contact bonds
 again (after the sphere left the surface, or when it slides onto a neighbouring triangle of
 the tool, since a handover ends the contact: :func:`.kernel.end_handed_over`). The pair has
-no moments (the rolling and twisting slots need two cohesive materials).
+no moments (the rolling and twisting slots need two cohesive materials). In tension the shear
+cap shrinks and vanishes at ``Fn = -c_s R^2 / tan(delta)``: a bond pulled harder breaks under
+any shear force (Yade's rule), so the normal strength holds in full only if
+``c_n tan(delta) <= c_s``.
 
 The soil's own bonds keep their semantics: set once (setCohesionNow) or, with
 ``bond_new_contacts``, on new sphere-sphere contacts; a sphere-sphere pair never adheres.

@@ -52,6 +52,11 @@ CASES = [
      "models.friction: Value error, cohesion values need law: cohfrict"),
     ("negative cohesion", lambda r: _set(r, "models.cohesion.shear_cohesion", -1.0),
      "models.cohesion.shear_cohesion: Input should be greater than or equal to 0"),
+    ("negative adhesion", lambda r: _set(r, "base.tool_material.adhesion_normal", -2e3),
+     "base.tool_material.adhesion_normal: Input should be greater than or equal to 0 "
+     "(got -2000.0)"),
+    ("adhesion as text", lambda r: _set(r, "base.walls.adhesion_shear", "sticky"),
+     "base.walls.adhesion_shear: Input should be a valid number"),
     ("bad study path", lambda r: _set(r, "studies.young_modulus.parameter", "base.contact.E"),
      "studies.young_modulus.values.0: override base.contact.E: parameter path "
      "'base.contact.E': no key 'E'"),

@@ -189,3 +189,26 @@ def test_run_file_records_the_energy_balance_of_the_pass(tiny_run):
         assert a["work_per_metre"] == pytest.approx(work[-1] / travel, rel=1e-12)
         assert abs(a["energy_imbalance"]) < 0.05
         assert a["work_per_metre"] == pytest.approx(a["draught_mean"], rel=0.5)  # run-in lower
+
+
+def test_a_pass_with_an_adhesive_tool_and_walls_books_the_adhesion(tiny_run):
+    """The tool (soil-metal friction 20 deg) and the walls adhere to the soil with 5 kPa:
+    the pass bonds the soil's wall contacts and every new tool contact, the tool breaks
+    its bonds as it goes, and the run file books their rupture apart from the soil's bonds;
+    the energy still closes to within 5 %."""
+    from soilbin.workflow.campaign.config import resolve_run
+    from soilbin.workflow.campaign.run import execute_run
+
+    tmp, exp, spec, _, _ = tiny_run
+    keys = {f"base.{surface}.adhesion_{kind}": 5e3 for surface in ("walls", "tool_material")
+            for kind in ("normal", "shear")}
+    sticky = resolve_run(exp, "tiny", "medium", 2.0, "cohesion",
+                         {**keys, "base.tool_material.friction_angle_deg": 20.0})
+    path, _ = execute_run(sticky, tmp / "results")
+    with xr.open_dataset(path) as ds:
+        a = ds.attrs
+        assert a["adhesions_formed"] > a["adhesions_broken"] > 0
+        assert a["energy_adhesion_rupture"] > 0
+        assert float(ds.adhesion_rupture_energy.values[-1]) == a["energy_adhesion_rupture"]
+        assert a["bonds_broken"] > 0  # the soil's own bonds, counted apart
+        assert abs(a["energy_imbalance"]) < 0.05

@@ -97,9 +97,18 @@ class Contact(Strict):
 
 
 class WallMaterial(Strict):
+    """The material of the bin's walls or of the tool; ``friction_angle_deg`` against the soil
+    is the smaller of it and the soil's (the soil-metal friction delta of a steel tool)."""
+
     young: PositiveFloat = 2.0e5
     poisson: NonNegFloat = 0.4
     friction_angle_deg: Annotated[float, Field(ge=0, lt=90)] = 30.0
+    # tool_adhesion extension: adhesion of the soil to the surface in the tool pass [Pa]
+    # (engine/contact/adhesion.py): a soil sphere of radius R touching it is bonded with
+    # adhesion_normal R^2 in tension and adhesion_shear R^2 + Fn tan(delta) in shear, fragile,
+    # re-formed on every new contact; None: none, as in the study's Yade models
+    adhesion_normal: Optional[NonNegFloat] = None
+    adhesion_shear: Optional[NonNegFloat] = None
 
 
 class Settling(Strict):
@@ -367,13 +376,15 @@ def _check_semantics(path, exp: Experiments):
             problems.append(f"{path}: {key}: {msg}")
 
     for i, t in enumerate(exp.campaign.tools):
-        need(t in exp.tools, f"campaign.tools.{i}", f"unknown tool {t!r}; allowed: {sorted(exp.tools)}")
+        need(t in exp.tools, f"campaign.tools.{i}",
+             f"unknown tool {t!r}; allowed: {sorted(exp.tools)}")
     for i, m in enumerate(exp.campaign.models):
         need(m in exp.models, f"campaign.models.{i}",
              f"unknown model {m!r}; allowed: {sorted(exp.models)}")
     for name, study in exp.studies.items():
         for t in study.tools:
-            need(t in exp.tools, f"studies.{name}.tools", f"unknown tool {t!r}; allowed: {sorted(exp.tools)}")
+            need(t in exp.tools, f"studies.{name}.tools",
+                 f"unknown tool {t!r}; allowed: {sorted(exp.tools)}")
         for m in study.models:
             need(m in exp.models, f"studies.{name}.models",
                  f"unknown model {m!r}; allowed: {sorted(exp.models)}")

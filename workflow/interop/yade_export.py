@@ -56,6 +56,8 @@ import numpy as np
 
 from soilbin.engine.massprops import matrix_from_quaternion
 from soilbin.engine.materials import (
+    ADHESION_NORMAL,
+    ADHESION_SHEAR,
     ALPHA_KR,
     ALPHA_KTW,
     DENSITY,
@@ -291,6 +293,9 @@ def export_script(scene, sim, out_dir, phases, recording=Recording(), clump_mass
     if np.any(mats[:, VISCOUS_DAMPING] > 0):
         raise ValueError("contact dashpots (Material.viscous_damping > 0) have no Yade "
                          "counterpart in FrictPhys/CohFrictPhys")
+    if np.any(mats[:, [ADHESION_NORMAL, ADHESION_SHEAR]] > 0):
+        raise ValueError("adhesion of walls or the tool (Material.adhesion_normal, "
+                         "adhesion_shear > 0) has no Yade counterpart in FrictPhys/CohFrictPhys")
     cohesive = bool(np.any(mats[:, KIND] == 1))
     if cohesive and sim.unp_max != 0.0 and np.any((mats[:, KIND] == 1) & (mats[:, FRAGILE] == 0)):
         raise ValueError("unp_max != 0 is a per-interaction attribute in Yade (CohFrictPhys."

@@ -20,7 +20,13 @@ import numpy as np
 from scipy.spatial import cKDTree
 
 from soilbin.engine import ENGINE_VERSION, Material, SceneBuilder, Simulation
-from soilbin.engine.packing import SPHERE, ClumpTemplate, add_clumps_for_spheres, default_templates, sphere_cloud
+from soilbin.engine.packing import (
+    SPHERE,
+    ClumpTemplate,
+    add_clumps_for_spheres,
+    default_templates,
+    sphere_cloud,
+)
 from soilbin.engine.snapshot import FORMAT as SNAPSHOT_FORMAT
 from soilbin.engine.snapshot import load_scene, save_scene
 
@@ -53,16 +59,21 @@ def soil_material(base, friction_angle_deg=None):
 
 
 def wall_material(m, density):
-    return Material(young=m.young, poisson=m.poisson, friction_angle=np.radians(m.friction_angle_deg),
-                    density=density)
+    return Material(young=m.young, poisson=m.poisson,
+                    friction_angle=np.radians(m.friction_angle_deg), density=density)
+
+
+# wall keys that act in the tool pass only (the bed settles without adhesion)
+PASS_ONLY_WALL_KEYS = {"adhesion_normal", "adhesion_shear"}
 
 
 def bed_key(base) -> str:
     """Hash of everything the settled bed depends on."""
     c = base.contact
-    relevant = dict(bin=base.bin.model_dump(), particles=base.particles.model_dump(exclude_none=True),
+    relevant = dict(bin=base.bin.model_dump(),
+                    particles=base.particles.model_dump(exclude_none=True),
                     contact=dict(young=c.young, poisson=c.poisson, phi=c.friction_angle_deg),
-                    walls=base.walls.model_dump(),
+                    walls=base.walls.model_dump(exclude=PASS_ONLY_WALL_KEYS),
                     settling=base.settling.model_dump(exclude_none=True),
                     timestep_factor=base.timestep_factor, seed=base.seed, engine=ENGINE_VERSION,
                     scenario=CODE_DIGEST[:12],

@@ -12,11 +12,13 @@ import numpy as np
 ENERGY_SERIES = dict(
     tool_work="tool_work", kinetic_energy="kinetic", potential_energy_change="gravity_potential",
     elastic_energy_change="elastic", friction_dissipated="friction_dissipated",
-    bond_rupture_energy="bond_rupture", erased_elastic="erased_elastic",
+    bond_rupture_energy="bond_rupture", adhesion_rupture_energy="adhesion_rupture",
+    erased_elastic="erased_elastic",
     viscous_dissipated="viscous_dissipated", damping_dissipated="damping_dissipated")
 STATE_TERMS = ("gravity_potential", "elastic")  # recorded as changes
-DISSIPATED = ("friction_dissipated", "bond_rupture_energy", "erased_elastic",
-              "viscous_dissipated", "damping_dissipated")  # taken from mechanical energy
+DISSIPATED = ("friction_dissipated", "bond_rupture_energy", "adhesion_rupture_energy",
+              "erased_elastic", "viscous_dissipated",
+              "damping_dissipated")  # taken from mechanical energy
 
 
 def energy_attribute(series):

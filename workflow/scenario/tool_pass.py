@@ -7,7 +7,9 @@ Sequence (DESIGN sec. 4, the study's Yade procedure):
    and mass are recorded);
 3. the soil model: for the cohesive model the soil becomes a CohFrictMat and every existing
    sphere-sphere contact is bonded (Yade's setCohesionNow); rolling resistance (etaRoll) on
-   both models, on unbonded contacts too (``rolling_on_frictional``);
+   both models, on unbonded contacts too (``rolling_on_frictional``); the tool and the walls
+   with their own friction angles and, when set, their adhesion to the soil (bonds on every
+   soil contact with them as it forms, and on the soil's wall contacts there already);
 4. local damping 0; the tool moves at constant speed along +x until its nose is
    ``front_clearance`` from the far wall;
 5. recorders: mean tool force over every sampling interval against time and travel (draught
@@ -16,7 +18,7 @@ Sequence (DESIGN sec. 4, the study's Yade procedure):
    vertical displacement of the clumps in the tool's path, bonds, energy terms.
 """
 import time
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 from pathlib import Path
 
 import numpy as np
@@ -68,6 +70,18 @@ def tool_geometry(tool, config_dir="."):
 
 def tool_width(vertices):
     return float(vertices[:, 1].max() - vertices[:, 1].min())
+
+
+def surface_material(m, density):
+    """The pass material of the walls or the tool (a ``WallMaterial`` config): the bed's, with
+    the adhesion keys (0 when unset) [SI]."""
+    return replace(wall_material(m, density), adhesion_normal=m.adhesion_normal or 0.0,
+                   adhesion_shear=m.adhesion_shear or 0.0)
+
+
+def has_adhesion(base):
+    """Whether the walls or the tool of ``base`` adhere to the soil."""
+    return any(m.adhesion_normal or m.adhesion_shear for m in (base.walls, base.tool_material))
 
 
 def soil_model_material(base, model):
@@ -147,8 +161,9 @@ def prepare_pass(scene, base, model, vertices, triangles, speed):
                          f"this tool: not more than run_in + end_margin "
                          f"({rec.run_in + rec.end_margin} m)")
     # materials: soil (model), walls, tool
-    mats = [soil_model_material(base, model), wall_material(base.walls, base.particles.density),
-            wall_material(base.tool_material, base.particles.density)]
+    density = base.particles.density
+    mats = [soil_model_material(base, model), surface_material(base.walls, density),
+            surface_material(base.tool_material, density)]
     scene.set_materials(mats)
     scene.mesh = make_mesh(vertices, triangles, material=2, origin=origin,
                            velocity=(speed, 0.0, 0.0))
@@ -177,6 +192,8 @@ def run_pass(scene, base, model, vertices, triangles, speed, progress=None):
     first_step = sim.iteration
     sim.run(1)  # lists, contacts with the placed tool
     bonds = sim.set_cohesion_now() if model.law == "cohfrict" else 0
+    if has_adhesion(base):
+        sim.set_adhesion_now()  # the soil's wall contacts (the tool's bonded as they formed)
     sim.reset_energy()
     e0 = sim.energy()
     width = tool_width(vertices)
@@ -226,7 +243,8 @@ def run_pass(scene, base, model, vertices, triangles, speed, progress=None):
     scalars = dict(
         surface_height=place["surface_height"], travel_total=place["travel"],
         removed_clumps=place["removed_clumps"], removed_mass=place["removed_mass"],
-        bonds_created=bonds, bonds_broken=sim.bonds_broken, steps=sim.iteration - first_step,
+        bonds_created=bonds, bonds_broken=sim.bonds_broken, adhesions_formed=sim.adhesions_formed,
+        adhesions_broken=sim.adhesions_broken, steps=sim.iteration - first_step,
         dt=sim.dt,
         steps_per_sample=steps_per_sample, wall_time=time.perf_counter() - t0,
         draught_mean=float(draught[steady].mean()) if steady.any() else np.nan,
