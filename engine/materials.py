@@ -39,7 +39,8 @@ class Material:
         normal_cohesion, shear_cohesion: (cohfrict) bond strengths Cn, Cs [Pa]; a bond holds
             ``Cn min(R1, R2)^2`` [N] in tension and ``Cs min(R1, R2)^2 + Fn tan(phi)`` in shear.
             Must be >= 0 (Yade's negative defaults are not accepted).
-        fragile: (cohfrict) a bond breaks at its strength (else shear is perfectly plastic).
+        fragile: (cohfrict, or a surface with adhesion) a bond breaks at its strength (else
+            shear is perfectly plastic: see :mod:`.contact.adhesion`).
         eta_roll, eta_twist: (cohfrict) rolling / twisting friction [-]: the moment is capped
             at ``eta R |Fn|``; a negative value means no cap (elastic moment, Yade's default).
         alpha_kr, alpha_ktw: (cohfrict) rolling / twisting stiffness factors [-]:
@@ -51,9 +52,9 @@ class Material:
         adhesion_normal, adhesion_shear: adhesion c_n, c_s [Pa] of a wall or tool surface to
             particles (an extension, see :mod:`.contact.adhesion`; 0: none): a sphere of
             radius R that touches it is bonded with ``c_n R^2`` [N] in tension and
-            ``c_s R^2 + Fn tan(phi)`` in shear, the bond fragile. Set on the materials of
-            walls and the tool; bonds of adhesion form at sphere-wall and sphere-tool
-            contacts only.
+            ``c_s R^2 + Fn tan(phi)`` in shear, fragile unless ``fragile`` is False. Set on
+            the materials of walls and the tool; bonds of adhesion form at sphere-wall and
+            sphere-tool contacts only.
     """
 
     young: float

@@ -16,14 +16,17 @@ has about one contact per (2R)^2, so the face's macroscopic adhesion is about c 
 The bond then follows the cohesive law (:mod:`.cohesion`, :func:`.tangential.adhesive_coulomb`):
 it holds ``c_n R^2`` in tension and ``c_s R^2 + Fn tan(delta)`` in shear (Yade's cap of a
 bonded contact), delta the smaller friction angle of the two materials (the soil-metal
-friction). It is always fragile: beyond either strength it breaks, and the contact goes on
-frictional (in tension: ends) without bonding again while it lasts; a new contact bonds
-again (after the sphere left the surface, or when it slides onto a neighbouring triangle of
-the tool, since a handover ends the contact: :func:`.kernel.end_handed_over`). The pair has
-no moments (the rolling and twisting slots need two cohesive materials). In tension the shear
-cap shrinks and vanishes at ``Fn = -c_s R^2 / tan(delta)``: a bond pulled harder breaks under
-any shear force (Yade's rule), so the normal strength holds in full only if
-``c_n tan(delta) <= c_s``.
+friction). It is fragile (unless the surface's material has ``fragile=False``): beyond
+either strength it breaks, and the contact goes on frictional (in tension: ends) without
+bonding again while it lasts; a new contact bonds again (after the sphere left the surface,
+or when it slides onto a neighbouring triangle of the tool, since a handover ends the
+contact: :func:`.kernel.end_handed_over`). A non-fragile bond is Yade's ``fragile=False``:
+it slides at its cap, which then acts like a Mohr-Coulomb interface ``c_s R^2 + Fn tan(delta)``
+for as long as the contact lasts, and in tension it yields, and breaks as the simulation's
+``unp_max`` says (Yade's default 0: at the first yield). The pair has no moments (the rolling
+and twisting slots need two cohesive materials). In tension the shear cap shrinks and
+vanishes at ``Fn = -c_s R^2 / tan(delta)``: a bond pulled harder breaks under any shear force
+(Yade's rule), so the normal strength holds in full only if ``c_n tan(delta) <= c_s``.
 
 The soil's own bonds keep their semantics: set once (setCohesionNow) or, with
 ``bond_new_contacts``, on new sphere-sphere contacts; a sphere-sphere pair never adheres.

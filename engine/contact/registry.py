@@ -45,7 +45,7 @@ SLOTS = ("normal", "tangential", "rolling", "twisting", "damping", "cohesion")
 S_NORMAL, S_TANGENTIAL, S_ROLLING, S_TWISTING, S_DAMPING, S_COHESION = range(len(SLOTS))
 # pair flags after the slots' model ids (0 or 1)
 C_BONDABLE = len(SLOTS)  # contacts of the pair can be bonded (both materials cohesive)
-C_FRAGILE = len(SLOTS) + 1  # a bond breaks at its strength (else it yields; adhesion: always)
+C_FRAGILE = len(SLOTS) + 1  # a bond breaks at its strength (else it yields)
 N_CHOICES = len(SLOTS) + 2
 
 NONE = 0
@@ -77,10 +77,21 @@ def _moments(a, b):
     return _cohfrict(a, b) and a[MOMENT_LAW] > 0 and b[MOMENT_LAW] > 0
 
 
+def _adheres(m):
+    return max(m[ADHESION_NORMAL], m[ADHESION_SHEAR]) > 0
+
+
 def _adhesive(a, b):
     """A pair of a particle and an adhesive surface that the cohesive law does not bond."""
-    adhesion = max(a[ADHESION_NORMAL], b[ADHESION_NORMAL], a[ADHESION_SHEAR], b[ADHESION_SHEAR])
-    return adhesion > 0 and not _cohfrict(a, b)
+    return (_adheres(a) or _adheres(b)) and not _cohfrict(a, b)
+
+
+def _fragile(a, b, cohesion):
+    """Yade's rule, fragile if either material is; a bond of adhesion is fragile if the
+    adhesive surface is (the particle's material has no say)."""
+    if cohesion == ADHESION:
+        return any(m[FRAGILE] > 0 for m in (a, b) if _adheres(m))
+    return a[FRAGILE] > 0 or b[FRAGILE] > 0
 
 
 @dataclass(frozen=True)
@@ -126,10 +137,10 @@ def model_names(slot):
 def pair_models(table):
     """:class:`PairModels` of a material table ``(n, N_MAT_COLUMNS)``: per slot, the first
     registered model whose rule holds (else ``none``); the pair flags (bondable when both are
-    cohesive, fragile if either is or the pair adheres); the parameters: tan of the smaller
-    friction angle, the smaller cohesions, harmonic means of the stiffness factors, the larger
-    damping ratio (a dashpot is the soil's response: a steel tool with none still meets it),
-    the larger adhesions (the surface's: a particle material has none)."""
+    cohesive; fragile if either is, an adhesion pair if its surface is); the parameters: tan of
+    the smaller friction angle, the smaller cohesions, harmonic means of the stiffness factors,
+    the larger damping ratio (a dashpot is the soil's response: a steel tool with none still
+    meets it), the larger adhesions (the surface's: a particle material has none)."""
     n = table.shape[0]
     choice = np.zeros((n, n, N_CHOICES), np.int64)
     param = np.zeros((n, n, N_PARAMS))
@@ -140,8 +151,7 @@ def pair_models(table):
                 if model.applies(a, b):
                     choice[i, j, SLOTS.index(model.slot)] = model.ident
             choice[i, j, C_BONDABLE] = _cohfrict(a, b) and a[IS_COHESIVE] > 0 and b[IS_COHESIVE] > 0
-            choice[i, j, C_FRAGILE] = (a[FRAGILE] > 0 or b[FRAGILE] > 0
-                                       or choice[i, j, S_COHESION] == ADHESION)
+            choice[i, j, C_FRAGILE] = _fragile(a, b, choice[i, j, S_COHESION])
             param[i, j, P_TAN_PHI] = math.tan(min(a[FRICTION_ANGLE], b[FRICTION_ANGLE]))
             param[i, j, P_NORMAL_COHESION] = min(a[NORMAL_COHESION], b[NORMAL_COHESION])
             param[i, j, P_SHEAR_COHESION] = min(a[SHEAR_COHESION], b[SHEAR_COHESION])

@@ -72,14 +72,17 @@ def names(models, a, b):
 def test_an_adhesive_surface_gets_the_adhesion_law_and_the_soil_keeps_its_own():
     cohesive_soil = soil(kind="cohfrict", normal_cohesion=2e3, shear_cohesion=1e3,
                          fragile=False, moment_law=True)
-    models = pair_models(material_table([cohesive_soil, steel(3e3, 2e3, fragile=False), steel(),
+    models = pair_models(material_table([cohesive_soil, steel(3e3, 2e3), steel(),
                                          Material(E, NU, SOIL_PHI, RHO, kind="cohfrict",
-                                                  adhesion_normal=5e3)]))
+                                                  adhesion_normal=5e3),
+                                         steel(3e3, 2e3, fragile=False), soil()]))
     adhesive = dict(normal="hooke", tangential="adhesive_coulomb", rolling="none",
                     twisting="none", damping="none", cohesion="adhesion")
     assert names(models, 0, 1) == names(models, 1, 0) == adhesive
-    # adhesion bonds are fragile whatever the materials say; they are not the soil's bonds
-    assert models.choice[0, 1, C_FRAGILE] == 1 and models.choice[0, 1, C_BONDABLE] == 0
+    # adhesion bonds are not the soil's bonds; they are fragile if the surface is, whatever
+    # the soil's material says
+    assert models.choice[0, 1, C_BONDABLE] == 0
+    assert models.choice[0, 1, C_FRAGILE] == 1 and models.choice[5, 4, C_FRAGILE] == 0
     assert models.param[0, 1, P_ADHESION_NORMAL] == 3e3
     assert models.param[0, 1, P_ADHESION_SHEAR] == 2e3
     assert models.param[0, 1, P_TAN_PHI] == pytest.approx(math.tan(STEEL_PHI), rel=1e-15)
@@ -112,15 +115,18 @@ def test_soil_metal_friction_caps_the_sliding_force_at_fn_tan_delta(adhesion):
     assert sim.energy()["friction_dissipated"] > 0
 
 
-@pytest.mark.parametrize("kind", ["tool", "wall"])
-def test_a_sphere_pulled_off_an_adhesive_surface_ruptures_at_cn_r_squared(kind):
+@pytest.mark.parametrize("kind, fragile", [("tool", True), ("wall", True), ("tool", False)])
+def test_a_sphere_pulled_off_an_adhesive_surface_ruptures_at_cn_r_squared(kind, fragile):
     """Pressed 1e-5 m into the surface, then pulled away at 1 mm/s: the bond that formed
     with the contact holds up to c_n R^2 = 10 N in tension and breaks in the first step
     beyond it, within one step's increment kn v dt (1.3e-3 N). It releases its normal spring,
     Fn^2 / (2 kn), as adhesion rupture (not as the soil's bond rupture). The shear adhesion
-    is large enough that the shear cap c_s R^2 + Fn tan(delta) stays open in tension."""
+    is large enough that the shear cap c_s R^2 + Fn tan(delta) stays open in tension. A
+    non-fragile bond yields at c_n R^2 and, with Yade's unp_max = 0, breaks there: it
+    releases exactly (c_n R^2)^2 / (2 kn) and dissipates the step's excess."""
     c_n, c_s, v = 1e5, 1e5, 1e-3
-    sim = on_surface(steel(c_n, c_s), 1e-5, sphere_velocity=(0, 0, v), kind=kind)
+    sim = on_surface(steel(c_n, c_s, fragile=fragile), 1e-5, sphere_velocity=(0, 0, v),
+                     kind=kind)
     assert sim.adhesions_formed == 1 and sum(sim.n_bonds()) == 1
     strength, increment = c_n * R * R, KN * v * DT
     tension = []
@@ -133,8 +139,9 @@ def test_a_sphere_pulled_off_an_adhesive_surface_ruptures_at_cn_r_squared(kind):
     assert sum(sim.n_contacts()) == 0  # broken in tension: the contact ends
     e = sim.energy()
     low, high = strength**2 / (2 * KN), (strength + increment) ** 2 / (2 * KN)
-    assert low < e["adhesion_rupture"] <= high
-    assert e["bond_rupture"] == e["erased_elastic"] == e["friction_dissipated"] == 0.0
+    assert low * (1 - 1e-12) <= e["adhesion_rupture"] <= high
+    assert e["friction_dissipated"] <= (0.0 if fragile else strength * increment / KN)
+    assert e["bond_rupture"] == e["erased_elastic"] == 0.0
     assert sim.bonds_broken == 0 and sim.bonds_created == 0  # the soil's bonds: none
     # pushed back, the sphere touches again: a new contact bonds again
     sim.scene.bodies.vel[0] = (0, 0, -v)
@@ -170,6 +177,26 @@ def test_sliding_on_an_adhesive_face_is_capped_at_cs_r_squared_plus_fn_tan_delta
     sim.run(2000)
     assert sim.n_contacts()[2] == 1 and sim.n_bonds()[2] == 0 and sim.adhesions_formed == 1
     assert -sim.scene.mesh.force[0] == pytest.approx(cap, rel=1e-9)
+
+
+def test_a_non_fragile_adhesion_slides_at_cs_r_squared_plus_fn_tan_delta():
+    """Yade's fragile=False: the bond does not break in shear, the contact slides at the
+    bonded cap c_s R^2 + Fn tan(delta) (a Mohr-Coulomb interface for as long as it lasts)
+    and the slip dissipates the cap times the sliding distance."""
+    overlap, v, c_s = 1e-5, 0.01, 2e4
+    sim = on_surface(steel(1e5, c_s, fragile=False), overlap, tool_velocity=(v, 0, 0))
+    cap_bonded = c_s * R * R + KN * overlap * math.tan(STEEL_PHI)
+    sim.run(2000)  # 2e-4 m of sliding; the spring reaches the cap after about 1e-4 m
+    assert -sim.scene.mesh.force[0] == pytest.approx(cap_bonded, rel=1e-9)
+    assert sim.n_bonds()[2] == 1 and sim.adhesions_broken == 0
+    e0 = sim.energy()
+    steps = 1000
+    sim.run(steps)
+    assert -sim.scene.mesh.force[0] == pytest.approx(cap_bonded, rel=1e-9)
+    slid = steps * v * DT
+    friction = sim.energy()["friction_dissipated"] - e0["friction_dissipated"]
+    assert friction == pytest.approx(cap_bonded * slid, rel=1e-6)
+    assert sim.energy()["adhesion_rupture"] == 0.0
 
 
 def test_a_sphere_sliding_onto_the_next_triangle_bonds_again_and_books_the_old_bond():

@@ -32,7 +32,7 @@ def test_every_catalogue_extension_is_a_parameter_of_a_run(exp):
 
 
 ADHESION_KEYS = [f"base.{surface}.adhesion_{kind}" for surface in ("walls", "tool_material")
-                 for kind in ("normal", "shear")]
+                 for kind in ("normal", "shear", "fragile")]
 
 
 def test_options_that_are_off_do_not_change_run_or_bed_identity(exp):
@@ -43,8 +43,8 @@ def test_options_that_are_off_do_not_change_run_or_bed_identity(exp):
     assert run_id(same) == run_id(spec) and bed_key(same.base) == bed_key(spec.base)
     # the keys that are off are not among the parameters the run id hashes
     base = physics_parameters(spec)["base"]
-    assert not {"adhesion_normal", "adhesion_shear"} & (set(base["walls"])
-                                                         | set(base["tool_material"]))
+    assert not {k.rsplit(".", 1)[1] for k in ADHESION_KEYS} & (set(base["walls"])
+                                                                | set(base["tool_material"]))
     finer = _spec(exp, **{"base.particles.size_scale": 0.8})
     assert run_id(finer) != run_id(spec) and bed_key(finer.base) != bed_key(spec.base)
 
@@ -90,7 +90,8 @@ def test_contact_damping_reaches_the_pass_material_and_keeps_the_bed(exp):
 def test_tool_adhesion_and_friction_reach_the_pass_materials_and_keep_the_bed(exp):
     """The tool's friction angle and the adhesion keys of the tool and the walls become the
     pass materials (rows 1 and 2 of the scene: walls, tool); they act in the pass only."""
-    from soilbin.engine.contact.registry import (COULOMB, P_ADHESION_NORMAL, P_ADHESION_SHEAR,
+    from soilbin.engine.contact.registry import (C_FRAGILE, COULOMB, P_ADHESION_NORMAL,
+                                                 P_ADHESION_SHEAR,
                                                  P_TAN_PHI, S_COHESION, S_TANGENTIAL,
                                                  model_names, pair_models)
     from soilbin.engine.materials import material_table
@@ -101,7 +102,7 @@ def test_tool_adhesion_and_friction_reach_the_pass_materials_and_keep_the_bed(ex
     sticky = _spec(exp, **{"base.tool_material.adhesion_normal": 2e3,
                            "base.tool_material.adhesion_shear": 1e3,
                            "base.tool_material.friction_angle_deg": 20.0})
-    walls = _spec(exp, **{"base.walls.adhesion_shear": 5e2})
+    walls = _spec(exp, **{"base.walls.adhesion_shear": 5e2, "base.walls.adhesion_fragile": False})
     assert not has_adhesion(spec.base) and has_adhesion(sticky.base) and has_adhesion(walls.base)
     for other in (sticky, walls):
         assert run_id(other) != run_id(spec) and bed_key(other.base) == bed_key(spec.base)
@@ -122,3 +123,5 @@ def test_tool_adhesion_and_friction_reach_the_pass_materials_and_keep_the_bed(ex
         2e3, 1e3)
     assert pair(walls).choice[0, 1, S_COHESION] == adhesion
     assert pair(walls).param[0, 1, P_ADHESION_SHEAR] == 5e2
+    # fragile unless the surface says otherwise
+    assert models.choice[0, 2, C_FRAGILE] == 1 and pair(walls).choice[0, 1, C_FRAGILE] == 0

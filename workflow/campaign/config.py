@@ -109,6 +109,9 @@ class WallMaterial(Strict):
     # re-formed on every new contact; None: none, as in the study's Yade models
     adhesion_normal: Optional[NonNegFloat] = None
     adhesion_shear: Optional[NonNegFloat] = None
+    # False: the bonds slide at their cap instead of breaking (Yade's fragile=False, a
+    # Mohr-Coulomb interface); None: fragile
+    adhesion_fragile: Optional[bool] = None
 
 
 class Settling(Strict):

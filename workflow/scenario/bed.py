@@ -64,7 +64,7 @@ def wall_material(m, density):
 
 
 # wall keys that act in the tool pass only (the bed settles without adhesion)
-PASS_ONLY_WALL_KEYS = {"adhesion_normal", "adhesion_shear"}
+PASS_ONLY_WALL_KEYS = {"adhesion_normal", "adhesion_shear", "adhesion_fragile"}
 
 
 def bed_key(base) -> str:

@@ -74,9 +74,10 @@ def tool_width(vertices):
 
 def surface_material(m, density):
     """The pass material of the walls or the tool (a ``WallMaterial`` config): the bed's, with
-    the adhesion keys (0 when unset) [SI]."""
+    the adhesion keys (0 and fragile when unset) [SI]."""
     return replace(wall_material(m, density), adhesion_normal=m.adhesion_normal or 0.0,
-                   adhesion_shear=m.adhesion_shear or 0.0)
+                   adhesion_shear=m.adhesion_shear or 0.0,
+                   fragile=m.adhesion_fragile is not False)
 
 
 def has_adhesion(base):
