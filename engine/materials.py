@@ -2,7 +2,8 @@
 
 Two kinds, as in Yade: ``"frict"`` (``FrictMat``) and ``"cohfrict"`` (``CohFrictMat``); a
 contact between two ``cohfrict`` materials follows Yade's cohesive law with moments, any other
-the Cundall-Strack law (:mod:`.contact.registry`).
+the Cundall-Strack law (:mod:`.contact.registry`), or, when one of the two materials has an
+adhesion (a wall or tool surface), the adhesion law (:mod:`.contact.adhesion`).
 
 All quantities are SI. ``poisson`` follows Yade: it is the ratio ``ks/kn`` of one particle,
 not an elastic Poisson ratio.
@@ -20,8 +21,8 @@ MATERIAL_KINDS = ("frict", "cohfrict")
 # material table columns
 (YOUNG, POISSON, FRICTION_ANGLE, DENSITY, KIND, IS_COHESIVE, NORMAL_COHESION, SHEAR_COHESION,
  FRAGILE, ETA_ROLL, ETA_TWIST, ALPHA_KR, ALPHA_KTW, MOMENT_LAW, VISCOUS_DAMPING,
- COHESION_SIZE_EXPONENT, COHESION_REFERENCE_RADIUS) = range(17)
-N_MAT_COLUMNS = 17
+ COHESION_SIZE_EXPONENT, COHESION_REFERENCE_RADIUS, ADHESION_NORMAL, ADHESION_SHEAR) = range(19)
+N_MAT_COLUMNS = 19
 
 
 @dataclass(frozen=True)
@@ -42,14 +43,22 @@ class Material:
             (an extension, see :mod:`.contact.cohesion`): the bond strengths become
             ``C (r / R_ref)^k r^2`` with ``r = min(R1, R2)``, ``k`` the exponent [-] and
             ``R_ref`` the reference radius [m] (needed when k != 0); k = 0: Yade's ``C r^2``.
-        fragile: (cohfrict) a bond breaks at its strength (else shear is perfectly plastic).
+        fragile: (cohfrict, or a surface with adhesion) a bond breaks at its strength (else
+            shear is perfectly plastic: see :mod:`.contact.adhesion`).
         eta_roll, eta_twist: (cohfrict) rolling / twisting friction [-]: the moment is capped
             at ``eta R |Fn|``; a negative value means no cap (elastic moment, Yade's default).
         alpha_kr, alpha_ktw: (cohfrict) rolling / twisting stiffness factors [-]:
             ``kr = alpha ks R1 R2`` [N m/rad].
         moment_law: (cohfrict) carry rolling and twisting moments.
         viscous_damping: critical damping ratio beta of the contact dashpots [-] (an
-            extension, see :mod:`.viscous`; 0: none, as in Yade's FrictPhys and CohFrictPhys).
+            extension, see :mod:`.contact.damping`; 0: none, as in Yade's FrictPhys and
+            CohFrictPhys).
+        adhesion_normal, adhesion_shear: adhesion c_n, c_s [Pa] of a wall or tool surface to
+            particles (an extension, see :mod:`.contact.adhesion`; 0: none): a sphere of
+            radius R that touches it is bonded with ``c_n R^2`` [N] in tension and
+            ``c_s R^2 + Fn tan(phi)`` in shear, fragile unless ``fragile`` is False. Set on
+            the materials of walls and the tool; bonds of adhesion form at sphere-wall and
+            sphere-tool contacts only.
     """
 
     young: float
@@ -69,6 +78,8 @@ class Material:
     viscous_damping: float = 0.0
     cohesion_size_exponent: float = 0.0
     cohesion_reference_radius: float = 0.0
+    adhesion_normal: float = 0.0
+    adhesion_shear: float = 0.0
 
     def __post_init__(self):
         def fail(name, allowed):
@@ -84,7 +95,8 @@ class Material:
         if self.kind not in MATERIAL_KINDS:
             fail("kind", f"one of {MATERIAL_KINDS}")
         for name in ("normal_cohesion", "shear_cohesion", "alpha_kr", "alpha_ktw",
-                     "viscous_damping", "cohesion_reference_radius"):
+                     "viscous_damping", "cohesion_reference_radius", "adhesion_normal",
+                     "adhesion_shear"):
             if not getattr(self, name) >= 0:
                 fail(name, ">= 0")
         for name in ("eta_roll", "eta_twist", "cohesion_size_exponent"):
@@ -108,6 +120,7 @@ class Material:
         r[VISCOUS_DAMPING] = self.viscous_damping
         r[COHESION_SIZE_EXPONENT] = self.cohesion_size_exponent
         r[COHESION_REFERENCE_RADIUS] = self.cohesion_reference_radius
+        r[ADHESION_NORMAL], r[ADHESION_SHEAR] = self.adhesion_normal, self.adhesion_shear
         return r
 
 

@@ -186,9 +186,21 @@ class Contact(Strict):
 
 
 class WallMaterial(Strict):
+    """The material of the bin's walls or of the tool; ``friction_angle_deg`` against the soil
+    is the smaller of it and the soil's (the soil-metal friction delta of a steel tool)."""
+
     young: PositiveFloat = 2.0e5
     poisson: NonNegFloat = 0.4
     friction_angle_deg: Annotated[float, Field(ge=0, lt=90)] = 30.0
+    # tool_adhesion extension: adhesion of the soil to the surface in the tool pass [Pa]
+    # (engine/contact/adhesion.py): a soil sphere of radius R touching it is bonded with
+    # adhesion_normal R^2 in tension and adhesion_shear R^2 + Fn tan(delta) in shear, fragile,
+    # re-formed on every new contact; None: none, as in the study's Yade models
+    adhesion_normal: Optional[NonNegFloat] = None
+    adhesion_shear: Optional[NonNegFloat] = None
+    # False: the bonds slide at their cap instead of breaking (Yade's fragile=False, a
+    # Mohr-Coulomb interface); None: fragile
+    adhesion_fragile: Optional[bool] = None
 
 
 class Settling(Strict):

@@ -79,13 +79,17 @@ def wall_material(m, density):
                     friction_angle=np.radians(m.friction_angle_deg), density=density)
 
 
+# wall keys that act in the tool pass only (the bed settles without adhesion)
+PASS_ONLY_WALL_KEYS = {"adhesion_normal", "adhesion_shear", "adhesion_fragile"}
+
+
 def bed_key(base) -> str:
     """Hash of everything the settled bed depends on."""
     c = base.contact
     relevant = dict(bin=base.bin.model_dump(),
                     particles=base.particles.model_dump(exclude_none=True),
                     contact=dict(young=c.young, poisson=c.poisson, phi=c.friction_angle_deg),
-                    walls=base.walls.model_dump(),
+                    walls=base.walls.model_dump(exclude=PASS_ONLY_WALL_KEYS),
                     settling=base.settling.model_dump(exclude_none=True),
                     timestep_factor=base.timestep_factor, seed=base.seed, engine=ENGINE_VERSION,
                     scenario=CODE_DIGEST[:12],
