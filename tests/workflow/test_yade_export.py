@@ -93,3 +93,15 @@ def test_bonded_contacts_are_refused_with_what_to_do(tmp_path):
     drop_contact_history(sim.scene)  # the other way out: both codes start without contacts
     contacts, _ = script_tables(export_script(sim.scene, sim, tmp_path, [Phase(1)]))
     assert contacts.shape == (0, 9)
+
+
+def test_an_adhesive_wall_or_tool_is_refused(tmp_path):
+    """Yade has no adhesion of particles to facets or walls: a scene with one is not exported
+    rather than exported without it."""
+    b = SceneBuilder()
+    m = b.add_material(Material(**SOIL))
+    b.add_material(Material(**SOIL, adhesion_shear=2e3))
+    b.add_sphere((0, 0, 1), 0.01, m)
+    sim = Simulation(b.build(), damping=0.0)
+    with pytest.raises(ValueError, match="adhesion"):
+        export_script(sim.scene, sim, tmp_path, [Phase(1)])

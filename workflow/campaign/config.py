@@ -105,8 +105,9 @@ class WallMaterial(Strict):
     friction_angle_deg: Annotated[float, Field(ge=0, lt=90)] = 30.0
     # tool_adhesion extension: adhesion of the soil to the surface in the tool pass [Pa]
     # (engine/contact/adhesion.py): a soil sphere of radius R touching it is bonded with
-    # adhesion_normal R^2 in tension and adhesion_shear R^2 + Fn tan(delta) in shear, fragile,
-    # re-formed on every new contact; None: none, as in the study's Yade models
+    # adhesion_normal R^2 in tension and adhesion_shear R^2 + Fn tan(delta) in shear, fragile
+    # unless adhesion_fragile is false, re-formed on every new contact; None: none, as in the
+    # study's Yade models
     adhesion_normal: Optional[NonNegFloat] = None
     adhesion_shear: Optional[NonNegFloat] = None
     # False: the bonds slide at their cap instead of breaking (Yade's fragile=False, a

@@ -315,8 +315,8 @@ def export_script(scene, sim, out_dir, phases, recording=Recording(), clump_mass
     settings = dict(dt=sim.dt, gravity=tuple(sim.gravity), damping=sim.damping,
                     damp_gravity=sim.damp_gravity, always_moment=sim.always_use_moment_law,
                     bond_new=sim.bond_new_contacts, cohesive=cohesive, clump_mass=clump_mass)
-    data = dict(OUT=str(Path(out_dir).resolve()), MATERIALS=[_material(r) for r in mats], WALLS=walls,
-                TOOL=tool, BODIES=bodies, SETTINGS=settings,
+    data = dict(OUT=str(Path(out_dir).resolve()), MATERIALS=[_material(r) for r in mats],
+                WALLS=walls, TOOL=tool, BODIES=bodies, SETTINGS=settings,
                 PHASES=[asdict(p) for p in phases], RECORD=asdict(recording))
     head = "\n".join(f"{k} = {_literal(v)}" for k, v in data.items())
     head += f"\nCONTACTS = {_exact_table(contacts)}\nMOMENTS = {_exact_table(moments)}"
