@@ -103,3 +103,15 @@ def test_size_dependent_bonds_are_refused_as_yade_has_none(tmp_path):
     sim = Simulation(b.build(), damping=0.0)
     with pytest.raises(ValueError, match="size-dependent bonds"):
         export_script(sim.scene, sim, tmp_path, [Phase(1)])
+
+
+def test_an_adhesive_wall_or_tool_is_refused(tmp_path):
+    """Yade has no adhesion of particles to facets or walls: a scene with one is not exported
+    rather than exported without it."""
+    b = SceneBuilder()
+    m = b.add_material(Material(**SOIL))
+    b.add_material(Material(**SOIL, adhesion_shear=2e3))
+    b.add_sphere((0, 0, 1), 0.01, m)
+    sim = Simulation(b.build(), damping=0.0)
+    with pytest.raises(ValueError, match="adhesion"):
+        export_script(sim.scene, sim, tmp_path, [Phase(1)])
