@@ -112,7 +112,8 @@ def test_two_effects_are_both_named():
         found.append(verdict["effect"])
         if sorted(verdict["effect"]) == ["moisture", "width"]:
             assert len(verdict["estimate"]) == len(verdict["interval"]) == 2
-            assert set(verdict["extensions"]) == {"particle_size", "bond_strength"}
+            assert set(verdict["extensions"]) == {"particle_size", "soil_metal_friction",
+                                                  "bond_strength"}
     assert sum(sorted(f) == ["moisture", "width"] for f in found) >= 9, found
 
 

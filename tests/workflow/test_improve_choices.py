@@ -13,7 +13,8 @@ def test_extensions_of_the_verdict_then_the_uniform_parameters():
     assert extensions_to_try(["speed_linear"]) == ["contact_damping", "contact_stiffness",
                                                    "friction_angle"]
     assert extensions_to_try(["scale"]) == ["contact_stiffness", "friction_angle"]
-    assert extensions_to_try(["width", "moisture"])[:2] == ["particle_size", "bond_strength"]
+    assert extensions_to_try(["width", "moisture"])[:3] == ["particle_size", "soil_metal_friction",
+                                                            "bond_strength"]
     assert extensions_to_try(["width"], ["bond_strength", "bond_strength"]) == ["bond_strength"]
 
 
