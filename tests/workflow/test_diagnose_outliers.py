@@ -49,3 +49,15 @@ def test_the_explanation_and_the_json_name_the_condition():
     text = explain(d)
     assert f"{o['tool']}, {o['model']}, {o['speed_m_s']:g} m/s (the simulation is" in text
     assert "below the measurement" in text and "Without it the verdict is none." in text
+
+
+def test_conditions_whose_simulation_was_not_steady_are_named():
+    data = _conditions(SPEEDS, np.random.default_rng(6), lambda w, v, m: 0.0)
+    data["simulated_non_stationary"] = [1 if i in (2, 9) else (-1 if i == 4 else 0)
+                                        for i in range(len(data))]
+    d = diagnose(data, n_boot=49)
+    steady = [(o["tool"], o["model"], o["speed_m_s"]) for o in d.verdict["not_steady"]]
+    assert steady == [(data.tool[i], data.model[i], data.speed_m_s[i]) for i in (2, 9)]
+    assert "The simulated draught of 2 of 18 conditions still climbed" in explain(d)
+    assert diagnose(data.drop(columns="simulated_non_stationary"), n_boot=49).verdict[
+        "not_steady"] == []

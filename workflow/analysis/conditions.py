@@ -40,12 +40,15 @@ def matrix_conditions(specs, widths) -> pd.DataFrame:
 
 
 def simulated_from_campaign(ds, conditions: pd.DataFrame) -> pd.DataFrame:
-    """``conditions`` with the campaign dataset's draught (rows of runs not done dropped)."""
+    """``conditions`` with the campaign dataset's draught (rows of runs not done dropped) and
+    its ``non_stationary`` flag (-1 unknown, 0 steady, 1 not steady; -1 in a dataset without
+    it)."""
     out = conditions.copy()
     for column, var in (("draught_mean_N", "draught_mean"), ("draught_std_N", "draught_std"),
-                        ("draught_se_N", "draught_se"), ("draught_se_dof", "draught_se_dof")):
+                        ("draught_se_N", "draught_se"), ("draught_se_dof", "draught_se_dof"),
+                        ("non_stationary", "non_stationary")):
         out[column] = [float(ds[var].sel(tool=r.tool, speed=r.speed_m_s, model=r.model))
-                       for r in conditions.itertuples()]
+                       if var in ds else -1.0 for r in conditions.itertuples()]
     return out[np.isfinite(out.draught_mean_N)].reset_index(drop=True)
 
 
@@ -84,6 +87,7 @@ def diagnosis_input(simulated: pd.DataFrame, measured) -> pd.DataFrame:
         speed_m_s=joined.speed_m_s, moisture_pct=joined.moisture_pct,
         simulated_N=joined.draught_mean_N, simulated_se_N=joined.draught_se_N.fillna(0.0),
         simulated_se_dof=joined.get("draught_se_dof", np.inf),
+        simulated_non_stationary=joined.get("non_stationary", -1.0),
         measured_N=joined.measured_N, measured_std_N=joined.measured_std_N,
         measured_n=joined.measured_n, measured_n_kind=joined.measured_n_kind))
 

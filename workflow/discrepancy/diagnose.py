@@ -93,7 +93,8 @@ class Diagnosis:
     ``verdict``: ``effect`` (the list of effect names kept, empty for none), ``estimate``
     [ln(S/M) per unit range] and ``interval`` (95 %), one item per effect, ``offset_N`` (the
     additive force [N] and its interval when ``offset`` is kept, else None), ``weights``
-    (the BIC weight of every candidate model), ``cause``,
+    (the BIC weight of every candidate model), ``not_steady`` (the conditions whose simulated
+    draught was flagged not steady in its window), ``cause``,
     ``extensions`` (catalogue; of every shape of an effect's
     ``ambiguous`` group), ``ambiguous`` (the groups of shapes these conditions cannot tell
     apart, each tested as one under its first name), ``support`` (summed BIC weight
@@ -714,6 +715,7 @@ def diagnose(data: pd.DataFrame, alpha: float = ALPHA, n_boot: int = N_BOOT,
     verdict["power"] = _power(fits, shapes, reference, steps[0]["null_max"], alpha)
     for step in steps:
         del step["null_max"]  # (the bootstrap's maxima: not part of the result)
+    verdict["not_steady"] = _not_steady(data)
     verdict["outliers"], verdict["outlier_threshold"] = ([], None)
     verdict["without_outliers"] = None
     if check_outliers:
@@ -730,6 +732,18 @@ def diagnose(data: pd.DataFrame, alpha: float = ALPHA, n_boot: int = N_BOOT,
     return Diagnosis(verdict=verdict, effects=scored,
                      residuals=table,
                      method=_method(len(res), len(candidates), alpha, n_boot, seed))
+
+
+def _not_steady(data):
+    """The conditions whose simulated draught climbed or fell through its steady window (the
+    optional column ``simulated_non_stationary`` = 1, the campaign's flag): a list of
+    ``{"tool", "model", "speed_m_s", "moisture_pct"}``."""
+    if "simulated_non_stationary" not in data.columns:
+        return []
+    flag = pd.to_numeric(data["simulated_non_stationary"], errors="coerce").to_numpy(float)
+    return [dict(tool=r.tool, model=r.model, speed_m_s=float(r.speed_m_s),
+                 moisture_pct=float(r.moisture_pct))
+            for r, f in zip(data.itertuples(), flag) if f == 1]
 
 
 def _offset_domain(s):
@@ -867,7 +881,19 @@ def _change(effect, b, ci, res, alike=False, force=None):
 def explain(diagnosis: Diagnosis) -> str:
     """Two or three sentences on the verdict for the screen."""
     return (_explain_verdict(diagnosis) + _lack_of_fit_text(diagnosis)
-            + _outliers_text(diagnosis))
+            + _outliers_text(diagnosis) + _not_steady_text(diagnosis))
+
+
+def _not_steady_text(diagnosis):
+    """A sentence on the conditions whose simulated draught was not steady in its window."""
+    rows = diagnosis.verdict.get("not_steady") or []
+    if not rows:
+        return ""
+    listed = "; ".join(f"{o['tool']}, {o['model']}, {o['speed_m_s']:g} m/s" for o in rows)
+    return (f" The simulated draught of {len(rows)} of {len(diagnosis.residuals)} conditions "
+            f"still climbed or fell through its steady window ({listed}): their means depend "
+            f"on where the window sits, so part of their error may be the run's, not the "
+            f"model's.")
 
 
 _PLURAL = dict(tool="tools", speed="speeds", moisture="soils")
