@@ -1,11 +1,12 @@
-"""Scalar diagnostics with Yade's definitions (unbalanced force, P-wave time step) and the
-energy terms of the state (kinetic, gravitational, elastic)."""
+"""Scalar diagnostics with Yade's definitions (unbalanced force, P-wave time step), the
+energy terms of the state (kinetic, gravitational, elastic) and the contacts' overlaps."""
 import math
 
 import numpy as np
 from numba import njit, prange
 
-from .contact.kernel import contact_elastic_energy
+from .contact.kernel import contact_elastic_energy, spring_normal_force
+from .contact.normal import contact_stiffness
 from .materials import DENSITY, YOUNG
 from .state import ACTIVE, DYNAMIC, O_FORCE
 from .vec import JIT, dot, load3, load4, rotation_matrix_apply
@@ -146,3 +147,34 @@ def elastic_energy(spheres, walls, mesh, mats, models, pairs, wall_contacts, too
             if lst.flags[k] & ACTIVE:
                 e += per_slot[k]
     return e
+
+
+@njit(parallel=True, **JIT)
+def _slot_relative_overlaps(spheres, walls, mesh, mats, lst, on_sphere, on_wall, out):
+    """Relative overlap of every slot ``k`` of ``lst`` into ``out[k]`` (NaN for idle slots);
+    the lists' conventions as in :func:`_slot_elastic_energies`."""
+    mat, rad = spheres.material, spheres.radius
+    for k in prange(lst.n[0]):
+        out[k] = np.nan
+        if lst.flags[k] & ACTIVE:
+            s = lst.a[k]
+            if on_sphere:
+                j = lst.b[k]
+                kn, _ = contact_stiffness(mats, mat[s], rad[s], mat[j], rad[j])
+                fn = spring_normal_force(lst.hist, k, _out_force(lst, k, 1.0))
+                out[k] = fn / (kn * min(rad[s], rad[j]))
+            else:
+                m_feature = walls.material[lst.b[k]] if on_wall else mesh.material[0]
+                kn, _ = contact_stiffness(mats, m_feature, 2.0 * rad[s], mat[s], rad[s])
+                fn = spring_normal_force(lst.hist, k, _out_force(lst, k, -1.0))
+                out[k] = fn / (kn * rad[s])
+
+
+def relative_overlaps(spheres, walls, mesh, mats, lst, on_sphere, on_wall):
+    """Overlaps of the active contacts of ``lst`` in the last force pass over the smaller
+    radius (the sphere's against a wall or the tool), ``(n_active,)`` in slot order: the normal
+    spring's compression ``Fn / kn`` (the overlap ``un`` but for the plastic offset of a
+    yielded non-fragile bond; negative: a bond in tension)."""
+    out = np.empty(lst.n[0])
+    _slot_relative_overlaps(spheres, walls, mesh, mats, lst, on_sphere, on_wall, out)
+    return out[~np.isnan(out)]

@@ -336,6 +336,19 @@ class Simulation:
         return (int(count_bonds(sc.pairs)), int(count_bonds(sc.wall_contacts)),
                 int(count_bonds(sc.tool_contacts)))
 
+    def relative_overlaps(self):
+        """Overlaps of the active (sphere-sphere, sphere-wall, sphere-tool) contacts relative
+        to the smaller radius, three arrays in slot order: ``Fn / (kn min(Ra, Rb))`` of the
+        last force pass, with the sphere's radius against a wall or the tool (see
+        :func:`.diagnostics.relative_overlaps`)."""
+        sc = self.scene
+        with self.parallel_loops():
+            return tuple(diagnostics.relative_overlaps(sc.spheres, sc.walls, sc.mesh,
+                                                       sc.materials, lst, on_sphere, on_wall)
+                         for lst, on_sphere, on_wall in ((sc.pairs, True, False),
+                                                         (sc.wall_contacts, False, True),
+                                                         (sc.tool_contacts, False, False)))
+
     def n_contacts(self):
         """Active (sphere-sphere, sphere-wall, sphere-tool) contacts."""
         sc = self.scene

@@ -278,9 +278,16 @@ def contact_elastic_energy(mats, models, ma, ra, mb, rb, hist, flags, k, f_a, al
     """Energy [J] stored in the springs of active contact ``k`` after the last force pass,
     ``f_a`` being the force on body a [N]: ``Fn^2/(2 kn)`` plus :func:`history_energy`."""
     kn, _ = contact_stiffness(mats, ma, ra, mb, rb)
+    fn = spring_normal_force(hist, k, f_a)
+    return spring_energy(fn * fn, kn) + history_energy(mats, models, ma, ra, mb, rb, hist, flags,
+                                                       k, always_moment)
+
+
+@njit(**JIT)
+def spring_normal_force(hist, k, f_a):
+    """The normal spring's force ``Fn = kn (un - unp)`` [N] (compressive positive) of active
+    contact ``k`` in the last force pass, ``f_a`` being the force on body a [N]."""
     n = (hist[k, H_NORMAL], hist[k, H_NORMAL + 1], hist[k, H_NORMAL + 2])
     fs = (hist[k, H_SHEAR], hist[k, H_SHEAR + 1], hist[k, H_SHEAR + 2])
     # f_a = -(Fn + Fn_visc) n - Fs - Fs_visc, the shear dashpot being normal to n
-    fn = -dot(add(f_a, fs), n) - hist[k, H_VISCOUS_N]
-    return spring_energy(fn * fn, kn) + history_energy(mats, models, ma, ra, mb, rb, hist, flags,
-                                                       k, always_moment)
+    return -dot(add(f_a, fs), n) - hist[k, H_VISCOUS_N]
