@@ -16,6 +16,7 @@ from soilbin.engine.packing import (
     unit_clump,
 )
 from soilbin.workflow.campaign.config import load_experiments, resolve_run
+from soilbin.workflow.scenario.steady_window import stationarity
 from soilbin.workflow.scenario.stl import read_stl, write_stl
 from soilbin.workflow.scenario.sweep import SWEEPS, SweepGeometry, sweep_mesh, wing_points
 
@@ -159,6 +160,20 @@ def test_short_run_writes_a_file_whose_axes_match_its_claims(tiny_run):
         assert a["draught_mean"] == pytest.approx(float(ds.draught.values[steady].mean()))
         assert a["draught_mean"] > 0
         assert ds.profile_after.shape == ds.profile_before.shape
+        # the stationarity of the window is that of the file's own series
+        window = stationarity(ds.travel.values[steady], ds.draught.values[steady])
+        for key, value in window.items():
+            assert a[key] == pytest.approx(value, rel=1e-12, nan_ok=True), key
+        assert a["non_stationary"] in (0, 1)
+        # overlaps pooled over the window's samples: ordered statistics, no fewer contacts
+        # than samples, a maximum no smaller than any sample's 95th percentile
+        for kind in ("soil", "tool"):
+            p95 = ds[f"{kind}_overlap_p95"].values
+            assert ds[f"{kind}_overlap_p95"].attrs["units"] == "1"
+            assert 0 < a[f"overlap_{kind}_mean"] <= a[f"overlap_{kind}_p95"] <= a[
+                f"overlap_{kind}_max"] < 1
+            assert a[f"overlap_{kind}_n"] >= steady.sum()
+            assert a[f"overlap_{kind}_max"] >= np.nanmax(p95[steady])
 
 
 def test_run_file_records_the_energy_balance_of_the_pass(tiny_run):

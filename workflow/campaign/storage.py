@@ -21,7 +21,8 @@ import xarray as xr
 from soilbin.engine import ENGINE_VERSION, threading_layer
 from soilbin.engine.jit import FASTMATH
 
-# the CF attributes (units, long_name) of a run file's variables and coordinates
+# the CF attributes (units, long_name) of a run file's variables and coordinates; rows whose
+# long_name starts with "(attribute)" give the units of a scalar attribute of the file
 _VARIABLES_CSV = Path(__file__).with_name("run_variables.csv")
 
 
@@ -35,7 +36,7 @@ def _read_variables(path=_VARIABLES_CSV):
 VARIABLES = _read_variables()
 
 
-RUN_FORMAT = 4  # of the run files: what they record; a file of another format is not done
+RUN_FORMAT = 5  # of the run files: what they record; a file of another format is not done
 
 
 PROJECT = Path(__file__).resolve().parents[2]  # the folder that holds engine/ and workflow/
@@ -118,6 +119,7 @@ def pass_dataset(result, params: dict, run_id: str, extra_attrs=None):
             draught=("sample", r.draught), lateral_force=("sample", r.force[:, 1]),
             vertical_force=("sample", r.force[:, 2]),
             **{k: ("sample", v) for k, v in r.energy.items()},
+            **{f"{kind}_overlap_p95": ("sample", v) for kind, v in r.overlap_p95.items()},
             bonds_broken=("sample", r.bonds_broken),
             steady=("sample", r.steady.astype(np.int8)),
             profile_before=(("section", "y"), r.profile_before),
@@ -130,12 +132,14 @@ def pass_dataset(result, params: dict, run_id: str, extra_attrs=None):
     )
     for name in list(ds.data_vars) + list(ds.coords):
         ds[name].attrs.update(VARIABLES.get(name, {}))
-    attrs = {k: (float(v) if isinstance(v, (float, np.floating)) else v) for k, v in r.scalars.items()}
+    attrs = {k: (float(v) if isinstance(v, (float, np.floating)) else v)
+             for k, v in r.scalars.items()}
     attrs.update(extra_attrs or {})
     attrs.update(provenance())
     attrs.update(parameters=json.dumps(params, sort_keys=True), run_id=run_id, run_complete=1,
                  run_format=RUN_FORMAT, Conventions="CF-1.8")
-    ds.attrs.update({k: (int(v) if isinstance(v, (bool, np.bool_)) else v) for k, v in attrs.items()})
+    ds.attrs.update({k: (int(v) if isinstance(v, (bool, np.bool_)) else v)
+                     for k, v in attrs.items()})
     return ds
 
 

@@ -12,8 +12,9 @@ Sequence (DESIGN sec. 4, the study's Yade procedure):
    ``front_clearance`` from the far wall;
 5. recorders: mean tool force over every sampling interval against time and travel (draught
    = -Fx, the force resisting the motion), the steady window between ``run_in`` and
-   ``travel - end_margin``, surface profiles across the bin before and after at fixed sections,
-   vertical displacement of the clumps in the tool's path, bonds, energy terms.
+   ``travel - end_margin`` and its stationarity (:mod:`.steady_window`), surface profiles
+   across the bin before and after at fixed sections, vertical displacement of the clumps in
+   the tool's path, bonds, energy terms, contact overlaps (:mod:`.contact_overlaps`).
 """
 import time
 from dataclasses import dataclass, field
@@ -27,7 +28,9 @@ from soilbin.engine.scene import remove_bodies
 from soilbin.engine.state import ACTIVE
 
 from .bed import GRAVITY, surface_height, wall_material
+from .contact_overlaps import KINDS, OverlapHistogram, sample_p95
 from .pass_energy import ENERGY_SERIES, STATE_TERMS, energy_scalars
+from .steady_window import in_window, stationarity
 from .stl import read_stl
 from .sweep import SweepGeometry, sweep_mesh
 
@@ -91,6 +94,7 @@ class PassResult:
     travel: np.ndarray
     force: np.ndarray  # (n, 3) mean force on the tool [N]
     energy: dict  # ENERGY_SERIES name -> (n,) [J], cumulative from the start of the pass
+    overlap_p95: dict  # KINDS -> (n,) 95th percentile of the relative overlaps at the sample
     bonds_broken: np.ndarray
     steady: np.ndarray  # (n,) bool
     profile_y: np.ndarray
@@ -194,6 +198,9 @@ def run_pass(scene, base, model, vertices, triangles, speed, progress=None):
     out = dict(time=[], travel=[], force=[], broken=[])
     energy = {k: [] for k in ENERGY_SERIES}
     x_start = mesh.origin[0]
+    window_end = place["travel"] - rec.end_margin
+    overlaps = {kind: OverlapHistogram() for kind in KINDS}
+    overlap_p95 = {kind: [] for kind in KINDS}
     for i in range(n_samples):
         mesh.impulse[:] = 0.0
         sim.run(steps_per_sample)
@@ -208,10 +215,15 @@ def run_pass(scene, base, model, vertices, triangles, speed, progress=None):
         out["broken"].append(sim.bonds_broken)
         for name, term in ENERGY_SERIES.items():
             energy[name].append(e[term] - e0[term] if term in STATE_TERMS else e[term])
+        soil, _, tool = sim.relative_overlaps()
+        for kind, relative in zip(KINDS, (soil, tool)):
+            overlap_p95[kind].append(sample_p95(relative))
+            if in_window(out["travel"][-1], rec.run_in, window_end):
+                overlaps[kind].add(relative)
         if progress is not None:
             progress((i + 1) / n_samples)
     travel = np.array(out["travel"])
-    steady = (travel >= rec.run_in) & (travel <= place["travel"] - rec.end_margin)
+    steady = in_window(travel, rec.run_in, window_end)
     after = _profiles(scene, xs, y_edges, half)
     order = scene.body_order()
     dz = scene.bodies.pos[order, 2] - z0
@@ -238,9 +250,12 @@ def run_pass(scene, base, model, vertices, triangles, speed, progress=None):
         uplift_p95=float(np.percentile(dz[path], 95)) if path.any() else np.nan,
         uplift_n=int(path.sum()),
         **energy_scalars(energy, e0["kinetic"], float(travel[-1])),
+        **stationarity(travel[steady], draught[steady]),
+        **{k: v for kind in KINDS for k, v in overlaps[kind].summary(kind).items()},
     )
     return PassResult(time=np.array(out["time"]), travel=travel, force=np.array(out["force"]),
                       energy={k: np.array(v) for k, v in energy.items()},
+                      overlap_p95={k: np.array(v) for k, v in overlap_p95.items()},
                       bonds_broken=np.array(out["broken"]), steady=steady,
                       profile_y=0.5 * (y_edges[1:] + y_edges[:-1]), sections_x=xs,
                       profile_before=before, profile_after=after, particles=particles,
