@@ -4,6 +4,7 @@ import shutil
 import numpy as np
 import pytest
 import xarray as xr
+from scipy import stats
 
 from soilbin.workflow.campaign.config import load_experiments, parse_overrides, resolve_run
 from soilbin.workflow.campaign.executor import campaign_specs, variant_name
@@ -62,6 +63,28 @@ def test_the_campaign_combines_the_replicates(tiny_campaign, tmp_path):
         other = ds.sel(tool="medium", speed=2.0, model="cohesion")
         assert str(other.status.values) == "pending" and np.isnan(float(other.draught_mean))
         assert list(other.replicate_status.values) == ["done", "pending"]
+        # stationarity: the beds' slopes, their mean with a t interval on K - 1 = 1 dof
+        slopes = c.draught_slope_replicate.values
+        half = stats.t.ppf(0.975, 1) * slopes.std(ddof=1) / np.sqrt(2)
+        assert float(c.draught_slope) == pytest.approx(slopes.mean(), rel=1e-12)
+        assert float(c.draught_slope_high - c.draught_slope) == pytest.approx(half, rel=1e-9)
+        assert int(c.draught_slope_dof) == 1
+        assert float(c.draught_thirds_ratio) == pytest.approx(
+            float(c.draught_last_third) / float(c.draught_first_third), rel=1e-12)
+        assert set(c.non_stationary_replicate.values) <= {0, 1} and int(c.non_stationary) in (0, 1)
+        assert int(other.non_stationary) == -1 and other.non_stationary_replicate.values[1] == -1
+        assert ds.non_stationary.attrs["flag_meanings"] == "unknown steady non_stationary"
+        for kind in ("soil", "tool"):
+            stat = [float(c[f"overlap_{kind}_{s}"]) for s in ("mean", "p95", "max")]
+            assert 0 < stat[0] <= stat[1] <= stat[2] < 1
     with xr.open_dataset(shared / "paper" / "tiny" / "campaign.nc") as ds:
         assert ds.attrs["replicates"] == 1 and "unknown" in ds.attrs["realisation_noise"]
-        assert int(ds.draught_se_dof.sel(tool="small", speed=1.0, model="friction")) == 4
+        one = ds.sel(tool="small", speed=1.0, model="friction")
+        assert int(one.draught_se_dof) == 4
+        # one bed: the run's own interval, on batches - 2 = 3 dof
+        run = next((shared / "paper" / "tiny" / "runs").glob(
+            f"small_v1_friction_{str(one.run_id.values)[:8]}.nc"))
+        with xr.open_dataset(run) as r:
+            assert float(one.draught_slope_low) == r.attrs["draught_slope_low"]
+            assert int(one.non_stationary) == r.attrs["non_stationary"]
+        assert int(one.draught_slope_dof) == 3

@@ -14,13 +14,23 @@ force series go on a common travel axis: sampling is fixed in time, so the trave
 samples differs with speed; every series is averaged into travel bins of the coarsest
 spacing among the runs (each sample is itself an interval mean, so the bin mean is the mean
 force over that stretch of travel). Bins a run did not reach are NaN. SI units.
+
+Run validity (:mod:`..scenario.steady_window`, :mod:`..scenario.contact_overlaps`): per run
+(``*_replicate``) the slope of draught against travel in the steady window, the ratio of its
+last to its first third, the fitted change across it and the flag ``non_stationary_replicate``
+(1: not steady, 0: steady, -1: not run); per condition the same with the slope's interval from
+the replicates' scatter (K - 1 degrees of freedom; with one replicate the run's own, batches -
+2), the thirds ratio of the replicate means, and the flag ``non_stationary`` by the same rule.
+Overlaps: the replicates' mean of each run's mean and 95th percentile, the largest maximum.
 """
 import json
 import time
 
 import numpy as np
 import xarray as xr
+from scipy import stats
 
+from ..scenario.steady_window import ALPHA, BATCHES, DRIFT_LIMIT, batch_mean_se, is_drifting
 from .executor import DONE, failure_reason, run_state
 from .run import run_id, run_path
 from .storage import provenance, write_atomic
@@ -47,12 +57,26 @@ SCALARS = dict(
     steady_start=("m", "travel where the steady window starts"),
     steady_end=("m", "travel where the steady window ends"),
     run_wall_time=("s", "wall time of the run (settling included when it was not cached)"),
+    draught_slope=("N m-1", "slope of draught against travel in the steady window (batch "
+                            "means)"),
+    draught_first_third=("N", "mean draught over the first third of the steady window"),
+    draught_last_third=("N", "mean draught over the last third of the steady window"),
+    **{f"overlap_{kind}_{stat}": ("1", f"{words} {what} contact overlap over the {radius} "
+                                       "(steady window samples)")
+       for kind, what, radius in (("soil", "soil-soil", "smaller radius"),
+                                  ("tool", "soil-tool", "sphere's radius"))
+       for stat, words in (("mean", "mean"), ("p95", "95th percentile of the"),
+                           ("max", "largest"))},
 )
-FORMAT = 5  # of the campaign file; a file of another format is rebuilt
+FORMAT = 6  # of the campaign file; a file of another format is rebuilt
 REALISATION_UNKNOWN = ("unknown: one bed per condition, so the standard errors are of the "
                        "noise within each run only (set base.replicates, or --replicates, "
                        ">= 2 to measure the scatter between beds)")
-BATCHES = 5  # batch means for the standard error of a steady-window mean
+# per-run stationarity attributes kept per replicate (:func:`..scenario.steady_window.stationarity`)
+RUN_VALIDITY = ("draught_slope_low", "draught_slope_high", "draught_thirds_ratio",
+                "draught_window_change", "non_stationary")
+FLAG = dict(flag_values=np.array([-1, 0, 1], np.int8),
+            flag_meanings="unknown steady non_stationary")
 SERIES = dict(draught=("N", "draught against travel (bin means)"),
               vertical_force=("N", "vertical force against travel (bin means)"),
               lateral_force=("N", "lateral force against travel (bin means)"))
@@ -66,16 +90,6 @@ def _bin_means(travel, values, edges):
     counts = np.bincount(idx[ok], minlength=len(edges) - 1)
     with np.errstate(invalid="ignore", divide="ignore"):
         return np.where(counts > 0, sums / np.maximum(counts, 1), np.nan)
-
-
-def batch_mean_se(values, batches=BATCHES):
-    """Standard error of the mean of a correlated series (n,) by the method of batch means:
-    the std of ``batches`` contiguous batch means over sqrt(batches); NaN if n < batches."""
-    values = np.asarray(values, float)
-    if values.size < batches:
-        return np.nan
-    means = [b.mean() for b in np.array_split(values, batches)]
-    return float(np.std(means, ddof=1) / np.sqrt(batches))
 
 
 def _axes(specs):
@@ -100,13 +114,66 @@ def _condition_status(states):
     return next((x for x in states if x.startswith("failed")), "pending")
 
 
+def _flags(flagged, known):
+    """The CF flag variable's values: 1 where ``flagged``, 0 where not, -1 where not ``known``."""
+    return np.where(known, np.asarray(flagged, bool).astype(np.int8), np.int8(-1)).astype(np.int8)
+
+
+def _stationarity_variables(per_run, scalars, done):
+    """The stationarity variables of the campaign dataset, ``{name: (dims, values, attrs)}``:
+    per replicate from the run files, per condition from the replicates (module docstring)."""
+    dims, bed = ("tool", "speed", "model"), ("tool", "speed", "model", "replicate")
+    k = done.shape[-1]
+    complete = done.all(axis=-1)
+    slopes = per_run["draught_slope"]
+    if k > 1:  # the scatter of the beds' slopes
+        half = stats.t.ppf(1.0 - ALPHA / 2.0, k - 1) * slopes.std(axis=-1, ddof=1) / np.sqrt(k)
+        low, high = scalars["draught_slope"] - half, scalars["draught_slope"] + half
+    else:  # the run's own interval
+        low, high = per_run["draught_slope_low"][..., 0], per_run["draught_slope_high"][..., 0]
+    low, high = np.where(complete, low, np.nan), np.where(complete, high, np.nan)
+    length = scalars["steady_end"] - scalars["steady_start"]
+    with np.errstate(invalid="ignore", divide="ignore"):
+        change = scalars["draught_slope"] * length / scalars["draught_mean"]
+        ratio = scalars["draught_last_third"] / scalars["draught_first_third"]
+    dof = np.where(complete, k - 1 if k > 1 else BATCHES - 2, 0).astype(np.int64)
+    level = f"{100 * (1 - ALPHA):g} %"
+    rule = (f"1 where the slope's {level} interval excludes 0 and the fitted change across the "
+            f"steady window exceeds {DRIFT_LIMIT:g} of the mean in magnitude")
+    ratio_words = "mean draught of the last third of the steady window over the first third"
+    change_words = ("fitted change of draught across the steady window over its mean (slope x "
+                    "window length / mean), signed")
+    return dict(
+        draught_slope_low=(dims, low, dict(units="N m-1", long_name=(
+            f"lower end of the slope's {level} interval (draught_slope_dof)"))),
+        draught_slope_high=(dims, high, dict(units="N m-1", long_name=(
+            f"upper end of the slope's {level} interval"))),
+        draught_slope_dof=(dims, dof, dict(units="1", long_name=(
+            "degrees of freedom of the slope's interval (replicates - 1, or batches - 2 with "
+            "one replicate)"))),
+        draught_thirds_ratio=(dims, ratio, dict(units="1", long_name=ratio_words)),
+        draught_window_change=(dims, change, dict(units="1", long_name=change_words)),
+        non_stationary=(dims, _flags(is_drifting(low, high, change), complete),
+                        dict(long_name=f"steady window not steady: {rule}", **FLAG)),
+        draught_slope_replicate=(bed, slopes, dict(
+            units="N m-1", long_name="slope of draught against travel, per replicate bed")),
+        draught_thirds_ratio_replicate=(bed, per_run["draught_thirds_ratio"], dict(
+            units="1", long_name=f"{ratio_words}, per replicate bed")),
+        draught_window_change_replicate=(bed, per_run["draught_window_change"], dict(
+            units="1", long_name=f"{change_words}, per replicate bed")),
+        non_stationary_replicate=(bed, _flags(per_run["non_stationary"] == 1, done), dict(
+            long_name="steady window not steady (the run's own interval, batches - 2 degrees "
+                      "of freedom), per replicate bed", **FLAG)),
+    )
+
+
 def campaign_dataset(specs, results, experiments_text="") -> xr.Dataset:
     """Gather the runs of ``specs`` under ``results`` into the campaign dataset: per run on
     (tool, speed, model, replicate), per condition on (tool, speed, model) (see the module
     docstring for how the replicates combine)."""
     tools, speeds, models, replicates = _axes(specs)
     shape = (len(tools), len(speeds), len(models), len(replicates))
-    per_run = {k: np.full(shape, np.nan) for k in SCALARS}
+    per_run = {k: np.full(shape, np.nan) for k in (*SCALARS, *RUN_VALIDITY)}
     status = np.full(shape, "", dtype=object)
     ids = np.full(shape, "", dtype=object)
     seeds = np.full(shape, -1, dtype=np.int64)
@@ -126,7 +193,7 @@ def campaign_dataset(specs, results, experiments_text="") -> xr.Dataset:
             ds = ds.load()
         steady = ds.steady.values.astype(bool)
         a = ds.attrs
-        for k in SCALARS:
+        for k in per_run:
             if k in a:
                 per_run[k][at] = a[k]
         per_run["draught_se"][at] = batch_mean_se(ds.draught.values[steady])
@@ -137,7 +204,10 @@ def campaign_dataset(specs, results, experiments_text="") -> xr.Dataset:
         runs[at] = ds
         spacing = max(spacing, float(np.median(np.diff(ds.travel.values))))
     done = status == DONE
-    scalars = {k: _replicate_mean(v, done) for k, v in per_run.items()}
+    scalars = {k: _replicate_mean(per_run[k], done) for k in SCALARS}
+    for kind in ("soil", "tool"):
+        largest = per_run[f"overlap_{kind}_max"]
+        scalars[f"overlap_{kind}_max"] = np.where(done.all(axis=-1), largest.max(axis=-1), np.nan)
     scalars["run_wall_time"] = np.where(done.all(axis=-1), np.nansum(
         np.where(done, per_run["run_wall_time"], 0.0), axis=-1), np.nan)
     k = len(replicates)
@@ -164,6 +234,8 @@ def campaign_dataset(specs, results, experiments_text="") -> xr.Dataset:
                     travel=("travel", 0.5 * (edges[1:] + edges[:-1]),
                             dict(units="m", long_name="tool travel (bin centre)"))),
     )
+    for name, variable in _stationarity_variables(per_run, scalars, done).items():
+        out[name] = variable
     out["draught_se_dof"] = (dims, dof.astype(np.int64), dict(
         units="1", long_name="degrees of freedom of draught_se (replicates - 1, or batches - 1 "
                              "with one replicate)"))
