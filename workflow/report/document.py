@@ -3,7 +3,8 @@
 It gathers what a campaign produced: the relative-error table (when measured data are
 given), the figures (draught against travel, means against measurements, the error heat map,
 surface profiles and the coordination view of the calibration run, the studies' curves and
-tornado charts), the diagnosis when one was made, and the provenance of every run.
+tornado charts), the validity of the runs (contact overlaps, a steady window that is steady),
+the diagnosis when one was made, and the provenance of every run.
 """
 import base64
 import json
@@ -22,9 +23,12 @@ from ..campaign.executor import DONE, run_state
 from ..campaign.run import run_path
 from ..campaign.storage import write_text_atomic
 from ..discrepancy.diagnose import where_words
+from ..scenario.contact_overlaps import SOFT_LIMIT
+from ..scenario.steady_window import ALPHA, DRIFT_LIMIT
 from . import figures
 
 CALIBRATION = ("medium", 2.0, "cohesion")  # the study calibrated on the medium sweep at 2 m/s
+FLAG_WORDS = {-1: "-", 0: "no", 1: "yes"}  # the campaign's non_stationary flag (-1: not run)
 
 
 class Report:
@@ -226,6 +230,86 @@ def _outlier_lines(outliers):
         for o in outliers]
 
 
+def _conditions(campaign):
+    """``(label, condition)`` of every condition of the campaign dataset, in its order; the
+    label is the table's first three cells."""
+    for index in np.ndindex(*campaign.status.shape):
+        c = campaign.isel(tool=index[0], speed=index[1], model=index[2])
+        yield f"| {c.tool.item()} | {c.speed.item():g} | {c.model.item()} |", c
+
+
+def _pct(value):
+    return f"{100 * value:.1f}" if np.isfinite(value) else "-"
+
+
+def overlap_lines(campaign):
+    """Markdown lines: the overlap table of the campaign and, when a 95th percentile exceeds
+    SOFT_LIMIT, the warning of the soft-contact regime."""
+    rows = ["| tool | speed [m/s] | model | soil-soil mean / p95 / max [%] | soil-tool mean / "
+            "p95 / max [%] |", "|---|---|---|---|---|"]
+    soft = []
+    for label, c in _conditions(campaign):
+        cells = []
+        for kind in ("soil", "tool"):
+            stats = [float(c[f"overlap_{kind}_{s}"]) for s in ("mean", "p95", "max")]
+            cells.append(" / ".join(_pct(v) for v in stats))
+            if stats[1] > SOFT_LIMIT:
+                soft.append((stats[1], kind, label))
+        rows.append(f"{label} {cells[0]} | {cells[1]} |")
+    lines = ["### Contact overlaps",
+             "Overlap relative to the smaller radius (the sphere's own against the tool), "
+             "pooled over the samples of the steady window; mean over the replicate beds, the "
+             "largest maximum.", "", *rows]
+    if soft:
+        worst, kind, label = max(soft)
+        where = label.strip("| ").replace(" | ", " / ")
+        lines += ["", f"**Warning: soft contacts.** In {len(soft)} of {2 * (len(rows) - 2)} "
+                  f"cases (condition and kind of contact) the 95th percentile of the overlap "
+                  f"exceeds {100 * SOFT_LIMIT:g} % of the radius (largest {100 * worst:.1f} %, "
+                  f"soil-{kind} contacts of {where}). In this regime the draught is not a "
+                  "property of the soil but of the contact stiffness: the packing ahead of the "
+                  "tool yields by compressing its springs rather than by rearranging, so the "
+                  "draught changes with Young's modulus, and with speed through the deeper "
+                  "overlaps a faster tool drives. A draught calibrated at one modulus or one "
+                  "speed does not carry over to another; raise the modulus (the time step "
+                  "shrinks as 1/sqrt(E)) until the draught stops changing before reading it as "
+                  "the soil's."]
+    return lines
+
+
+def stationarity_lines(campaign):
+    """Markdown lines: the stationarity table of the steady windows and, when a condition is
+    flagged, the warning that its mean depends on where the window sits."""
+    level = f"{100 * (1 - ALPHA):g} %"
+    rows = [f"| tool | speed [m/s] | model | slope [N/m] ({level} interval) | dof | change "
+            "across the window [%] | last / first third | flagged beds | not steady |",
+            "|---|---|---|---|---|---|---|---|---|"]
+    flagged = []
+    for label, c in _conditions(campaign):
+        beds = c.non_stationary_replicate.values
+        flag = int(c.non_stationary)
+        if flag == 1:
+            flagged.append(label.strip("| ").replace(" | ", " / "))
+        rows.append(f"{label} {float(c.draught_slope):.0f} ({float(c.draught_slope_low):.0f} "
+                    f"to {float(c.draught_slope_high):.0f}) | {int(c.draught_slope_dof)} | "
+                    f"{_pct(float(c.draught_window_change))} | "
+                    f"{float(c.draught_thirds_ratio):.2f} | {int(np.sum(beds == 1))} of "
+                    f"{int(np.sum(beds >= 0))} | {FLAG_WORDS[flag]} |")
+    lines = ["### Is the steady window steady?",
+             f"Slope of draught against travel through the window's batch means (per bed: "
+             f"batches - 2 degrees of freedom; per condition: the scatter of the beds' slopes, "
+             f"replicates - 1); a window is not steady when the slope's {level} interval "
+             f"excludes 0 and the fitted change across the window exceeds "
+             f"{100 * DRIFT_LIMIT:g} % of its mean.", "", *rows]
+    if flagged:
+        lines += ["", f"**Warning: not steady** in {len(flagged)} of {len(rows) - 2} conditions "
+                  f"({', '.join(flagged)}): the draught drifts through the steady window, so "
+                  "its mean depends on where the window sits and on the bin's length; compare "
+                  "these conditions with care (`non_stationary` in `campaign.nc`, which the "
+                  "diagnosis can read, and `draught_window_change` for the size of the drift)."]
+    return lines
+
+
 def _provenance_section(report, ctx, campaign):
     a = campaign.attrs
     rows = ["| tool | speed [m/s] | model | status | run id | draught [N] | wall time [s] |",
@@ -263,6 +347,8 @@ def build_report(ctx, measured=None):
                   "per speed (the study's figs 11-14; dashed: measured series)",
                   figures.draught_vs_travel, campaign,
                   measured_series=_measured_series(measured) if measured is not None else None)
+    report.text("## Validity of the runs", *overlap_lines(campaign), "",
+                *stationarity_lines(campaign))
     _calibration_section(report, ctx)
     _study_sections(report, ctx)
     _diagnosis_section(report, ctx)
