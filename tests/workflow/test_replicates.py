@@ -4,12 +4,12 @@ import shutil
 import numpy as np
 import pytest
 import xarray as xr
-from scipy import stats
 
 from soilbin.workflow.campaign.config import load_experiments, parse_overrides, resolve_run
 from soilbin.workflow.campaign.executor import campaign_specs, variant_name
 from soilbin.workflow.campaign.run import run_id
 from soilbin.workflow.cli import main
+from soilbin.workflow.scenario.steady_window import stationarity
 
 from tiny import ROOT
 
@@ -63,15 +63,23 @@ def test_the_campaign_combines_the_replicates(tiny_campaign, tmp_path):
         other = ds.sel(tool="medium", speed=2.0, model="cohesion")
         assert str(other.status.values) == "pending" and np.isnan(float(other.draught_mean))
         assert list(other.replicate_status.values) == ["done", "pending"]
-        # stationarity: the beds' slopes, their mean with a t interval on K - 1 = 1 dof
-        slopes = c.draught_slope_replicate.values
-        half = stats.t.ppf(0.975, 1) * slopes.std(ddof=1) / np.sqrt(2)
-        assert float(c.draught_slope) == pytest.approx(slopes.mean(), rel=1e-12)
-        assert float(c.draught_slope_high - c.draught_slope) == pytest.approx(half, rel=1e-9)
-        assert int(c.draught_slope_dof) == 1
-        assert float(c.draught_thirds_ratio) == pytest.approx(
-            float(c.draught_last_third) / float(c.draught_first_third), rel=1e-12)
-        assert set(c.non_stationary_replicate.values) <= {0, 1} and int(c.non_stationary) in (0, 1)
+        # stationarity: one slope through both beds' windows (2 x (5 - 1) - 1 = 7 dof), each
+        # bed's own test per replicate
+        runs = sorted((results / "paper" / "tiny" / "runs").glob("small_v1_friction_*.nc"))
+        windows, own = [], []
+        for path in runs:
+            with xr.open_dataset(path) as r:
+                steady = r.steady.values.astype(bool)
+                windows.append((r.travel.values[steady], r.draught.values[steady]))
+                own.append(r.attrs["draught_slope"])
+        both = stationarity(windows)
+        for key in ("draught_slope", "draught_slope_low", "draught_thirds_ratio",
+                    "draught_window_change"):
+            assert float(c[key]) == pytest.approx(both[key], rel=1e-12), key
+        assert int(c.draught_slope_dof) == both["draught_slope_dof"] == 7
+        assert int(c.non_stationary) == both["non_stationary"]
+        assert sorted(c.draught_slope_replicate.values) == sorted(own)
+        assert set(c.non_stationary_replicate.values) <= {0, 1}
         assert int(other.non_stationary) == -1 and other.non_stationary_replicate.values[1] == -1
         assert ds.non_stationary.attrs["flag_meanings"] == "unknown steady non_stationary"
         for kind in ("soil", "tool"):

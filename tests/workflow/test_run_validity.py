@@ -61,7 +61,7 @@ def _window(n=68, length=0.34, start=0.12):
 def test_a_noiseless_ramp_gives_its_slope_and_the_change_across_the_window():
     travel = _window()
     draught = 200.0 + 500.0 * (travel - travel[0])
-    r = stationarity(travel, draught)
+    r = stationarity([(travel, draught)])
     assert r["draught_slope"] == pytest.approx(500.0, rel=1e-10)
     assert r["draught_slope_high"] - r["draught_slope_low"] == pytest.approx(0.0, abs=1e-6)
     assert r["draught_slope_dof"] == BATCHES - 2
@@ -82,7 +82,7 @@ def test_a_noisy_ramp_is_flagged_and_its_interval_covers_the_true_slope_at_the_s
     slope, covered, flagged = 600.0, 0, 0
     for _ in range(2000):
         draught = 200.0 + slope * (travel - travel[0]) + rng.normal(0.0, 60.0, travel.size)
-        r = stationarity(travel, draught)
+        r = stationarity([(travel, draught)])
         covered += r["draught_slope_low"] <= slope <= r["draught_slope_high"]
         flagged += r["non_stationary"]
     assert covered / 2000 == pytest.approx(1 - ALPHA, abs=0.016)
@@ -99,7 +99,7 @@ def test_a_stationary_noisy_series_is_flagged_at_the_nominal_rate():
     travel = _window(n=34)
     significant = flagged = 0
     for _ in range(4000):
-        r = stationarity(travel, rng.normal(300.0, 150.0, travel.size))
+        r = stationarity([(travel, rng.normal(300.0, 150.0, travel.size))])
         significant += r["draught_slope_low"] > 0 or r["draught_slope_high"] < 0
         flagged += r["non_stationary"]
     assert significant / 4000 == pytest.approx(ALPHA, abs=0.011)
@@ -111,7 +111,7 @@ def test_the_interval_is_the_t_interval_of_the_batch_means():
     rng = np.random.default_rng(2)
     travel = _window(n=50)
     draught = 300.0 + rng.normal(0, 40.0, travel.size)
-    r = stationarity(travel, draught)
+    r = stationarity([(travel, draught)])
     fit = stats.linregress(batch_means(travel), batch_means(draught))
     half = stats.t.ppf(1 - ALPHA / 2, BATCHES - 2) * fit.stderr
     assert r["draught_slope"] == pytest.approx(fit.slope, rel=1e-12)
@@ -123,10 +123,50 @@ def test_a_small_significant_trend_is_not_flagged_and_short_windows_give_nan():
     travel = _window()
     draught = 300.0 * (1.0 + 0.05 * (travel - travel[0]) / 0.34)
     draught += np.random.default_rng(0).normal(0.0, 0.5, travel.size)
-    r = stationarity(travel, draught)
+    r = stationarity([(travel, draught)])
     assert r["draught_slope_low"] > 0 and r["non_stationary"] == 0
     assert r["draught_window_change"] == pytest.approx(0.05, rel=0.05)
     assert not is_drifting(1.0, 2.0, DRIFT_LIMIT) and is_drifting(1.0, 2.0, 1.01 * DRIFT_LIMIT)
     assert not is_drifting(np.nan, np.nan, 1.0)
-    short = stationarity(travel[:BATCHES - 1], draught[:BATCHES - 1])
+    short = stationarity([(travel, draught), (travel[:BATCHES - 1], draught[:BATCHES - 1])])
     assert np.isnan(short["draught_slope"]) and short["non_stationary"] == 0
+
+
+def test_replicate_beds_share_one_slope_with_an_intercept_each():
+    """Three beds at different levels (200, 300, 400 N) on a common ramp: the slope and its
+    interval are those of a least-squares fit of every batch mean with one intercept per bed
+    (solved here independently), on 3 x (5 - 1) - 1 = 11 dof; the thirds are the beds'
+    means."""
+    rng = np.random.default_rng(8)
+    travel = _window()
+    windows = [(travel, level + 400.0 * (travel - travel[0]) + rng.normal(0, 30.0, travel.size))
+               for level in (200.0, 300.0, 400.0)]
+    r = stationarity(windows)
+    x = np.concatenate([batch_means(t) for t, _ in windows])
+    y = np.concatenate([batch_means(d) for _, d in windows])
+    design = np.column_stack([x] + [np.repeat(np.eye(3)[k], BATCHES) for k in range(3)])
+    coef, residual, *_ = np.linalg.lstsq(design, y, rcond=None)
+    dof = 3 * BATCHES - 4
+    se = np.sqrt(residual[0] / dof * np.linalg.inv(design.T @ design)[0, 0])
+    assert r["draught_slope_dof"] == dof == 11
+    assert r["draught_slope"] == pytest.approx(coef[0], rel=1e-10)
+    assert r["draught_slope_high"] - r["draught_slope"] == pytest.approx(
+        stats.t.ppf(1 - ALPHA / 2, dof) * se, rel=1e-8)
+    first = np.mean([np.array_split(d, 3)[0].mean() for _, d in windows])
+    last = np.mean([np.array_split(d, 3)[2].mean() for _, d in windows])
+    assert r["draught_thirds_ratio"] == pytest.approx(last / first, rel=1e-12)
+    assert r["non_stationary"] == 1
+
+
+def test_stationary_beds_at_different_levels_are_flagged_at_the_nominal_rate():
+    """Three stationary beds whose levels differ as replicate beds do (sd 50 N about 300 N),
+    white noise of cv 0.5: the bed intercepts take the levels out, and the pooled interval
+    excludes 0 in ALPHA of 3000 conditions (binomial sd 0.004: +-0.013 is 3.2 sd)."""
+    rng = np.random.default_rng(6)
+    travel = _window(n=34)
+    flagged = 0
+    for _ in range(3000):
+        levels = rng.normal(300.0, 50.0, 3)
+        flagged += stationarity([(travel, rng.normal(level, 150.0, travel.size))
+                                 for level in levels])["non_stationary"]
+    assert flagged / 3000 == pytest.approx(ALPHA, abs=0.013)

@@ -161,7 +161,7 @@ def test_short_run_writes_a_file_whose_axes_match_its_claims(tiny_run):
         assert a["draught_mean"] > 0
         assert ds.profile_after.shape == ds.profile_before.shape
         # the stationarity of the window is that of the file's own series
-        window = stationarity(ds.travel.values[steady], ds.draught.values[steady])
+        window = stationarity([(ds.travel.values[steady], ds.draught.values[steady])])
         for key, value in window.items():
             assert a[key] == pytest.approx(value, rel=1e-12, nan_ok=True), key
         assert a["non_stationary"] in (0, 1)

@@ -18,19 +18,19 @@ force over that stretch of travel). Bins a run did not reach are NaN. SI units.
 Run validity (:mod:`..scenario.steady_window`, :mod:`..scenario.contact_overlaps`): per run
 (``*_replicate``) the slope of draught against travel in the steady window, the ratio of its
 last to its first third, the fitted change across it and the flag ``non_stationary_replicate``
-(1: not steady, 0: steady, -1: not run); per condition the same with the slope's interval from
-the replicates' scatter (K - 1 degrees of freedom; with one replicate the run's own, batches -
-2), the thirds ratio of the replicate means, and the flag ``non_stationary`` by the same rule.
-Overlaps: the replicates' mean of each run's mean and 95th percentile, the largest maximum.
+(1: not steady, 0: steady, -1: not run), each on the run's own window; per condition the same
+from the windows of all its beds, one slope with an intercept per bed (K (batches - 1) - 1
+degrees of freedom), and the flag ``non_stationary`` by the same rule, which the diagnosis
+reads. Overlaps: the replicates' mean of each run's mean and 95th percentile, the largest
+maximum.
 """
 import json
 import time
 
 import numpy as np
 import xarray as xr
-from scipy import stats
 
-from ..scenario.steady_window import ALPHA, BATCHES, DRIFT_LIMIT, batch_mean_se, is_drifting
+from ..scenario.steady_window import ALPHA, BATCHES, DRIFT_LIMIT, batch_mean_se, stationarity
 from .executor import DONE, failure_reason, run_state
 from .run import run_id, run_path
 from .storage import provenance, write_atomic
@@ -57,10 +57,6 @@ SCALARS = dict(
     steady_start=("m", "travel where the steady window starts"),
     steady_end=("m", "travel where the steady window ends"),
     run_wall_time=("s", "wall time of the run (settling included when it was not cached)"),
-    draught_slope=("N m-1", "slope of draught against travel in the steady window (batch "
-                            "means)"),
-    draught_first_third=("N", "mean draught over the first third of the steady window"),
-    draught_last_third=("N", "mean draught over the last third of the steady window"),
     **{f"overlap_{kind}_{stat}": ("1", f"{words} {what} contact overlap over the {radius} "
                                        "(steady window samples)")
        for kind, what, radius in (("soil", "soil-soil", "smaller radius"),
@@ -73,8 +69,8 @@ REALISATION_UNKNOWN = ("unknown: one bed per condition, so the standard errors a
                        "noise within each run only (set base.replicates, or --replicates, "
                        ">= 2 to measure the scatter between beds)")
 # per-run stationarity attributes kept per replicate (:func:`..scenario.steady_window.stationarity`)
-RUN_VALIDITY = ("draught_slope_low", "draught_slope_high", "draught_thirds_ratio",
-                "draught_window_change", "non_stationary")
+RUN_VALIDITY = ("draught_slope", "draught_thirds_ratio", "draught_window_change",
+                "non_stationary")
 FLAG = dict(flag_values=np.array([-1, 0, 1], np.int8),
             flag_meanings="unknown steady non_stationary")
 SERIES = dict(draught=("N", "draught against travel (bin means)"),
@@ -119,43 +115,51 @@ def _flags(flagged, known):
     return np.where(known, np.asarray(flagged, bool).astype(np.int8), np.int8(-1)).astype(np.int8)
 
 
-def _stationarity_variables(per_run, scalars, done):
+def _window(ds):
+    """``(travel, draught)`` of a run file's steady window [m, N]."""
+    steady = ds.steady.values.astype(bool)
+    return ds.travel.values[steady], ds.draught.values[steady]
+
+
+def _stationarity_variables(runs, per_run, done):
     """The stationarity variables of the campaign dataset, ``{name: (dims, values, attrs)}``:
-    per replicate from the run files, per condition from the replicates (module docstring)."""
+    per replicate from the run files (``per_run``), per condition from the windows of all its
+    beds (``runs``: index -> run dataset) with one common slope (module docstring)."""
     dims, bed = ("tool", "speed", "model"), ("tool", "speed", "model", "replicate")
-    k = done.shape[-1]
-    complete = done.all(axis=-1)
-    slopes = per_run["draught_slope"]
-    if k > 1:  # the scatter of the beds' slopes
-        half = stats.t.ppf(1.0 - ALPHA / 2.0, k - 1) * slopes.std(axis=-1, ddof=1) / np.sqrt(k)
-        low, high = scalars["draught_slope"] - half, scalars["draught_slope"] + half
-    else:  # the run's own interval
-        low, high = per_run["draught_slope_low"][..., 0], per_run["draught_slope_high"][..., 0]
-    low, high = np.where(complete, low, np.nan), np.where(complete, high, np.nan)
-    length = scalars["steady_end"] - scalars["steady_start"]
-    with np.errstate(invalid="ignore", divide="ignore"):
-        change = scalars["draught_slope"] * length / scalars["draught_mean"]
-        ratio = scalars["draught_last_third"] / scalars["draught_first_third"]
-    dof = np.where(complete, k - 1 if k > 1 else BATCHES - 2, 0).astype(np.int64)
+    keys = ("draught_slope", "draught_slope_low", "draught_slope_high", "draught_slope_dof",
+            "draught_thirds_ratio", "draught_window_change", "non_stationary")
+    cond = {key: np.full(done.shape[:-1], np.nan) for key in keys}
+    for at in np.ndindex(*done.shape[:-1]):
+        if done[at].all():
+            windows = [_window(runs[at + (r,)]) for r in range(done.shape[-1])]
+            for key, value in stationarity(windows).items():
+                if key in cond:
+                    cond[key][at] = value
     level = f"{100 * (1 - ALPHA):g} %"
     rule = (f"1 where the slope's {level} interval excludes 0 and the fitted change across the "
             f"steady window exceeds {DRIFT_LIMIT:g} of the mean in magnitude")
     ratio_words = "mean draught of the last third of the steady window over the first third"
     change_words = ("fitted change of draught across the steady window over its mean (slope x "
                     "window length / mean), signed")
+    complete = done.all(axis=-1)
     return dict(
-        draught_slope_low=(dims, low, dict(units="N m-1", long_name=(
+        draught_slope=(dims, cond["draught_slope"], dict(units="N m-1", long_name=(
+            "slope of draught against travel in the steady window: one line through the batch "
+            "means of every replicate bed, an intercept per bed"))),
+        draught_slope_low=(dims, cond["draught_slope_low"], dict(units="N m-1", long_name=(
             f"lower end of the slope's {level} interval (draught_slope_dof)"))),
-        draught_slope_high=(dims, high, dict(units="N m-1", long_name=(
+        draught_slope_high=(dims, cond["draught_slope_high"], dict(units="N m-1", long_name=(
             f"upper end of the slope's {level} interval"))),
-        draught_slope_dof=(dims, dof, dict(units="1", long_name=(
-            "degrees of freedom of the slope's interval (replicates - 1, or batches - 2 with "
-            "one replicate)"))),
-        draught_thirds_ratio=(dims, ratio, dict(units="1", long_name=ratio_words)),
-        draught_window_change=(dims, change, dict(units="1", long_name=change_words)),
-        non_stationary=(dims, _flags(is_drifting(low, high, change), complete),
+        draught_slope_dof=(dims, np.where(complete, cond["draught_slope_dof"], 0).astype(
+            np.int64), dict(units="1", long_name=(
+                "degrees of freedom of the slope's interval, replicates x (batches - 1) - 1"))),
+        draught_thirds_ratio=(dims, cond["draught_thirds_ratio"], dict(
+            units="1", long_name=f"{ratio_words} (means over the replicate beds)")),
+        draught_window_change=(dims, cond["draught_window_change"], dict(
+            units="1", long_name=change_words)),
+        non_stationary=(dims, _flags(cond["non_stationary"] == 1, complete),
                         dict(long_name=f"steady window not steady: {rule}", **FLAG)),
-        draught_slope_replicate=(bed, slopes, dict(
+        draught_slope_replicate=(bed, per_run["draught_slope"], dict(
             units="N m-1", long_name="slope of draught against travel, per replicate bed")),
         draught_thirds_ratio_replicate=(bed, per_run["draught_thirds_ratio"], dict(
             units="1", long_name=f"{ratio_words}, per replicate bed")),
@@ -234,7 +238,7 @@ def campaign_dataset(specs, results, experiments_text="") -> xr.Dataset:
                     travel=("travel", 0.5 * (edges[1:] + edges[:-1]),
                             dict(units="m", long_name="tool travel (bin centre)"))),
     )
-    for name, variable in _stationarity_variables(per_run, scalars, done).items():
+    for name, variable in _stationarity_variables(runs, per_run, done).items():
         out[name] = variable
     out["draught_se_dof"] = (dims, dof.astype(np.int64), dict(
         units="1", long_name="degrees of freedom of draught_se (replicates - 1, or batches - 1 "

@@ -296,11 +296,12 @@ def stationarity_lines(campaign):
                     f"{float(c.draught_thirds_ratio):.2f} | {int(np.sum(beds == 1))} of "
                     f"{int(np.sum(beds >= 0))} | {FLAG_WORDS[flag]} |")
     lines = ["### Is the steady window steady?",
-             f"Slope of draught against travel through the window's batch means (per bed: "
-             f"batches - 2 degrees of freedom; per condition: the scatter of the beds' slopes, "
-             f"replicates - 1); a window is not steady when the slope's {level} interval "
+             f"Slope of draught against travel through the window's batch means, one line "
+             f"through those of every replicate bed with an intercept per bed (dof: beds x "
+             f"(batches - 1) - 1); a window is not steady when the slope's {level} interval "
              f"excludes 0 and the fitted change across the window exceeds "
-             f"{100 * DRIFT_LIMIT:g} % of its mean.", "", *rows]
+             f"{100 * DRIFT_LIMIT:g} % of its mean. Flagged beds: the same test on each bed's "
+             f"window alone.", "", *rows]
     if flagged:
         lines += ["", f"**Warning: not steady** in {len(flagged)} of {len(rows) - 2} conditions "
                   f"({', '.join(flagged)}): the draught drifts through the steady window, so "

@@ -7,10 +7,11 @@ into :data:`BATCHES` contiguous batches whose means are far less correlated than
 
 Stationarity (:func:`stationarity`): the slope of draught against travel is the least-squares
 line through the batch means against their mean travel, with a Student-t interval on
-``BATCHES - 2`` degrees of freedom (the batch means taken as independent with a common
-scatter; a force correlated over a good part of a batch makes the interval too narrow, and the
-false-flag rate then exceeds ``ALPHA``). The plain measure beside it is the ratio of the mean
-of the last third of the window's samples to the mean of the first third.
+``BATCHES - 2`` degrees of freedom for one run (the batch means taken as independent with a
+common scatter; a force correlated over a good part of a batch makes the interval too narrow,
+and the false-flag rate then exceeds ``ALPHA``); a condition's replicate beds share one slope.
+The plain measure beside it is the ratio of the mean of the last third of the window's samples
+to the mean of the first third.
 
 Rule: a window is **not stationary** when the slope's ``1 - ALPHA`` interval excludes zero
 *and* the fitted change across the window, ``slope x window length / mean``, exceeds
@@ -58,37 +59,47 @@ def is_drifting(low, high, change, limit=DRIFT_LIMIT):
         return ((np.asarray(low) > 0) | (np.asarray(high) < 0)) & (np.abs(change) > limit)
 
 
-def stationarity(travel, draught, batches=BATCHES, alpha=ALPHA):
-    """The stationarity test of a steady window: ``travel`` and ``draught`` (n,) [m, N] are
-    its samples in order of travel. Returns a dict (NaN where there are fewer samples than
-    batches):
+def stationarity(windows, batches=BATCHES, alpha=ALPHA):
+    """The stationarity test of one or more steady windows of a condition (replicate beds):
+    ``windows`` is a sequence of ``(travel, draught)`` pairs, each (n_i,) [m, N] in order of
+    travel. One slope is fitted through the batch means of every window with an intercept per
+    window (a common trend, each bed at its own level); its interval uses the residual scatter
+    on ``K (batches - 1) - 1`` degrees of freedom for K windows (batches - 2 for one): under
+    the hypothesis that no window drifts the test is exact for independent batch means, so
+    the flag fires at the rate ``alpha`` on stationary runs, however many beds there are.
 
+    Returns a dict (NaN where a window has fewer samples than batches):
     ``draught_slope`` [N/m] with its interval ``draught_slope_low``, ``draught_slope_high``
-    and degrees of freedom ``draught_slope_dof`` (batches - 2); ``draught_first_third``,
-    ``draught_last_third`` [N] (means of the first and last third of the samples) and their
-    ratio ``draught_thirds_ratio``; ``draught_window_change`` [1], the fitted change across the
-    window over the mean; ``non_stationary`` (0 or 1, the rule of the module docstring).
+    and its degrees of freedom ``draught_slope_dof``; ``draught_first_third``,
+    ``draught_last_third`` [N] (means over the windows of the first and last third of their
+    samples) and their ratio ``draught_thirds_ratio``; ``draught_window_change`` [1], the
+    fitted change across the (mean) window length over the mean draught; ``non_stationary``
+    (0 or 1, the rule of the module docstring).
     """
-    travel, draught = np.asarray(travel, float), np.asarray(draught, float)
-    dof = batches - 2
+    windows = [(np.asarray(x, float), np.asarray(y, float)) for x, y in windows]
+    dof = len(windows) * (batches - 1) - 1
     out = dict(draught_slope=np.nan, draught_slope_low=np.nan, draught_slope_high=np.nan,
                draught_slope_dof=dof, draught_first_third=np.nan, draught_last_third=np.nan,
                draught_thirds_ratio=np.nan, draught_window_change=np.nan, non_stationary=0)
-    if draught.size < max(batches, 3) or dof < 1:
+    if not windows or min(y.size for _, y in windows) < max(batches, 3) or dof < 1:
         return out
-    x, y = batch_means(travel, batches), batch_means(draught, batches)
-    dx = x - x.mean()
+    dx, dy = [], []
+    for x, y in windows:  # batch means about each window's own mean: one intercept per bed
+        xb, yb = batch_means(x, batches), batch_means(y, batches)
+        dx.append(xb - xb.mean())
+        dy.append(yb - yb.mean())
+    dx, dy = np.concatenate(dx), np.concatenate(dy)
     sxx = float(dx @ dx)
-    slope = float(dx @ (y - y.mean())) / sxx
-    residual = y - y.mean() - slope * dx
+    slope = float(dx @ dy) / sxx
+    residual = dy - slope * dx
     half = stats.t.ppf(1.0 - alpha / 2.0, dof) * np.sqrt(float(residual @ residual) / dof / sxx)
-    thirds = np.array_split(draught, 3)
-    mean = float(draught.mean())
-    change = slope * float(travel[-1] - travel[0]) / mean
+    first = float(np.mean([np.array_split(y, 3)[0].mean() for _, y in windows]))
+    last = float(np.mean([np.array_split(y, 3)[-1].mean() for _, y in windows]))
+    mean = float(np.mean([y.mean() for _, y in windows]))
+    length = float(np.mean([x[-1] - x[0] for x, _ in windows]))
+    change = slope * length / mean
     out.update(draught_slope=slope, draught_slope_low=slope - half, draught_slope_high=slope + half,
-               draught_first_third=float(thirds[0].mean()),
-               draught_last_third=float(thirds[-1].mean()),
-               draught_thirds_ratio=float(thirds[-1].mean() / thirds[0].mean()),
-               draught_window_change=change,
+               draught_first_third=first, draught_last_third=last,
+               draught_thirds_ratio=last / first, draught_window_change=change,
                non_stationary=int(is_drifting(slope - half, slope + half, change)))
     return out

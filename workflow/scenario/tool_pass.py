@@ -250,7 +250,7 @@ def run_pass(scene, base, model, vertices, triangles, speed, progress=None):
         uplift_p95=float(np.percentile(dz[path], 95)) if path.any() else np.nan,
         uplift_n=int(path.sum()),
         **energy_scalars(energy, e0["kinetic"], float(travel[-1])),
-        **stationarity(travel[steady], draught[steady]),
+        **stationarity([(travel[steady], draught[steady])]),
         **{k: v for kind in KINDS for k, v in overlaps[kind].summary(kind).items()},
     )
     return PassResult(time=np.array(out["time"]), travel=travel, force=np.array(out["force"]),
