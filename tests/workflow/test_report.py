@@ -71,3 +71,10 @@ def test_validity_tables_warn_of_soft_contacts_and_of_a_window_that_is_not_stead
     assert "not steady** in 1 of 2 conditions (small / 2 / cohesion)" in md
     quiet = _validity_campaign([0.04, 0.05], [0.05, 0.08], [0, 0])
     assert "Warning" not in "\n".join(overlap_lines(quiet) + stationarity_lines(quiet))
+    # a condition not done is left out of the tables and of the counts
+    pending = _validity_campaign([0.04, 0.12], [0.05, 0.08], [1, -1])
+    pending["status"][:] = np.reshape(["done", "pending"], (2, 1, 1))
+    md = "\n".join(overlap_lines(pending) + stationarity_lines(pending))
+    assert "| large |" not in md and "Warning: soft" not in md
+    assert "not steady** in 1 of 1 conditions" in md
+    assert md.count("Left out: 1 of the 2 conditions, not done.") == 2

@@ -230,12 +230,20 @@ def _outlier_lines(outliers):
         for o in outliers]
 
 
-def _conditions(campaign):
-    """``(label, condition)`` of every condition of the campaign dataset, in its order; the
-    label is the table's first three cells."""
+def _done_conditions(campaign):
+    """``(label, condition)`` of every done condition of the campaign dataset, in its order;
+    the label is the table's first three cells."""
     for index in np.ndindex(*campaign.status.shape):
         c = campaign.isel(tool=index[0], speed=index[1], model=index[2])
-        yield f"| {c.tool.item()} | {c.speed.item():g} | {c.model.item()} |", c
+        if c.status.item() == DONE:
+            yield f"| {c.tool.item()} | {c.speed.item():g} | {c.model.item()} |", c
+
+
+def _not_done_line(campaign, shown):
+    """A line saying how many conditions are left out of a table of ``shown`` rows."""
+    left = campaign.status.size - shown
+    return [] if not left else ["", f"Left out: {left} of the {campaign.status.size} "
+                                    "conditions, not done."]
 
 
 def _pct(value):
@@ -248,7 +256,7 @@ def overlap_lines(campaign):
     rows = ["| tool | speed [m/s] | model | soil-soil mean / p95 / max [%] | soil-tool mean / "
             "p95 / max [%] |", "|---|---|---|---|---|"]
     soft = []
-    for label, c in _conditions(campaign):
+    for label, c in _done_conditions(campaign):
         cells = []
         for kind in ("soil", "tool"):
             stats = [float(c[f"overlap_{kind}_{s}"]) for s in ("mean", "p95", "max")]
@@ -259,7 +267,7 @@ def overlap_lines(campaign):
     lines = ["### Contact overlaps",
              "Overlap relative to the smaller radius (the sphere's own against the tool), "
              "pooled over the samples of the steady window; mean over the replicate beds, the "
-             "largest maximum.", "", *rows]
+             "largest maximum.", "", *rows, *_not_done_line(campaign, len(rows) - 2)]
     if soft:
         worst, kind, label = max(soft)
         where = label.strip("| ").replace(" | ", " / ")
@@ -285,7 +293,7 @@ def stationarity_lines(campaign):
             "across the window [%] | last / first third | flagged beds | not steady |",
             "|---|---|---|---|---|---|---|---|---|"]
     flagged = []
-    for label, c in _conditions(campaign):
+    for label, c in _done_conditions(campaign):
         beds = c.non_stationary_replicate.values
         flag = int(c.non_stationary)
         if flag == 1:
@@ -301,7 +309,7 @@ def stationarity_lines(campaign):
              f"(batches - 1) - 1); a window is not steady when the slope's {level} interval "
              f"excludes 0 and the fitted change across the window exceeds "
              f"{100 * DRIFT_LIMIT:g} % of its mean. Flagged beds: the same test on each bed's "
-             f"window alone.", "", *rows]
+             f"window alone.", "", *rows, *_not_done_line(campaign, len(rows) - 2)]
     if flagged:
         lines += ["", f"**Warning: not steady** in {len(flagged)} of {len(rows) - 2} conditions "
                   f"({', '.join(flagged)}): the draught drifts through the steady window, so "
