@@ -9,6 +9,7 @@ from soilbin.workflow.campaign.config import load_experiments, parse_overrides, 
 from soilbin.workflow.campaign.executor import campaign_specs, variant_name
 from soilbin.workflow.campaign.run import run_id
 from soilbin.workflow.cli import main
+from soilbin.workflow.scenario.steady_window import stationarity
 
 from tiny import ROOT
 
@@ -62,6 +63,36 @@ def test_the_campaign_combines_the_replicates(tiny_campaign, tmp_path):
         other = ds.sel(tool="medium", speed=2.0, model="cohesion")
         assert str(other.status.values) == "pending" and np.isnan(float(other.draught_mean))
         assert list(other.replicate_status.values) == ["done", "pending"]
+        # stationarity: one slope through both beds' windows (2 x (5 - 1) - 1 = 7 dof), each
+        # bed's own test per replicate
+        runs = sorted((results / "paper" / "tiny" / "runs").glob("small_v1_friction_*.nc"))
+        windows, own = [], []
+        for path in runs:
+            with xr.open_dataset(path) as r:
+                steady = r.steady.values.astype(bool)
+                windows.append((r.travel.values[steady], r.draught.values[steady]))
+                own.append(r.attrs["draught_slope"])
+        both = stationarity(windows)
+        for key in ("draught_slope", "draught_slope_low", "draught_thirds_ratio",
+                    "draught_window_change"):
+            assert float(c[key]) == pytest.approx(both[key], rel=1e-12), key
+        assert int(c.draught_slope_dof) == both["draught_slope_dof"] == 7
+        assert int(c.non_stationary) == both["non_stationary"]
+        assert sorted(c.draught_slope_replicate.values) == sorted(own)
+        assert set(c.non_stationary_replicate.values) <= {0, 1}
+        assert int(other.non_stationary) == -1 and other.non_stationary_replicate.values[1] == -1
+        assert ds.non_stationary.attrs["flag_meanings"] == "unknown steady non_stationary"
+        for kind in ("soil", "tool"):
+            stat = [float(c[f"overlap_{kind}_{s}"]) for s in ("mean", "p95", "max")]
+            assert 0 < stat[0] <= stat[1] <= stat[2] < 1
     with xr.open_dataset(shared / "paper" / "tiny" / "campaign.nc") as ds:
         assert ds.attrs["replicates"] == 1 and "unknown" in ds.attrs["realisation_noise"]
-        assert int(ds.draught_se_dof.sel(tool="small", speed=1.0, model="friction")) == 4
+        one = ds.sel(tool="small", speed=1.0, model="friction")
+        assert int(one.draught_se_dof) == 4
+        # one bed: the run's own interval, on batches - 2 = 3 dof
+        run = next((shared / "paper" / "tiny" / "runs").glob(
+            f"small_v1_friction_{str(one.run_id.values)[:8]}.nc"))
+        with xr.open_dataset(run) as r:
+            assert float(one.draught_slope_low) == r.attrs["draught_slope_low"]
+            assert int(one.non_stationary) == r.attrs["non_stationary"]
+        assert int(one.draught_slope_dof) == 3
