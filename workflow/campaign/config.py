@@ -195,10 +195,61 @@ class Campaign(Strict):
 
 class Measured(Strict):
     """Measured data: a CSV (``{preset}`` in the name is replaced by the preset) and the soil
-    model that stands for each measured moisture."""
+    model that stands for each measured moisture; ``lab_file``: measured shear strengths (the
+    layout of :mod:`..analysis.lab_measured`), optional."""
 
     file: str
     conditions: dict[float, str]  # moisture % -> model name
+    lab_file: Optional[str] = None
+
+
+class ShearTest(Strict):
+    """The shear strength test, a cubical triaxial cell (:mod:`..scenario.triaxial`), SI.
+    The defaults suit the study's 20-24 mm particles: a cell 10 diameters square, 1000
+    clumps settled in it (a specimen about as high as wide), confining stresses from about
+    the overburden at the working depth (rho g z ~ 2-3 kPa at 0.15 m) to four times that,
+    compressed to 45 % axial strain (the soft contacts of Table 1 reach their peak strength
+    only at 25-35 %)."""
+
+    size: PositiveFloat = 0.44  # m, side of the cell's square footprint
+    count: Annotated[int, Field(ge=10)] = 1000  # clumps settled for one specimen
+    confining_stresses: list[PositiveFloat] = [3.0e3, 6.0e3, 9.0e3]  # Pa, sigma_3
+    strain_rate: PositiveFloat = 0.1  # 1/s, axial
+    axial_strain: Annotated[float, Field(gt=0, lt=0.6)] = 0.45  # at the end of the test
+    sample_strain: PositiveFloat = 0.0025  # axial strain per sample
+    residual_from: Annotated[float, Field(gt=0, lt=1)] = 0.75  # share of axial_strain
+    replicates: Annotated[int, Field(ge=1, le=20)] = 2  # specimens per stress (seeds seed, ...)
+
+    @model_validator(mode="after")
+    def _check(self):
+        if len(set(self.confining_stresses)) < 3:
+            raise ValueError(f"confining_stresses: need at least 3 different values for a "
+                             f"Mohr-Coulomb fit (got {self.confining_stresses})")
+        if not self.sample_strain * 20 <= self.axial_strain * (1 - self.residual_from):
+            raise ValueError(f"sample_strain {self.sample_strain} leaves fewer than 20 samples "
+                             f"after residual_from {self.residual_from} of axial_strain "
+                             f"{self.axial_strain}")
+        return self
+
+
+class ReposeTest(Strict):
+    """The angle of repose of a heap from a lifted cylinder (:mod:`..scenario.repose`), SI."""
+
+    radius: PositiveFloat = 0.2  # m, inner radius of the cylinder
+    count: Annotated[int, Field(ge=10)] = 900  # clumps settled in the cylinder's square box
+    lift_speed: PositiveFloat = 0.05  # m/s
+    replicates: Annotated[int, Field(ge=2, le=20)] = 3  # heaps (seeds seed, seed + 1, ...)
+    sectors: Annotated[int, Field(ge=3, le=36)] = 8  # azimuthal sectors of the slope fit
+
+
+class LabTests(Strict):
+    """The virtual lab tests (``soilbin labtest``): run on the particles, contact laws and
+    parameters of a preset's base and a soil model; ``damping`` is their local damping
+    (Yade's default 0.2: a quasi-static test, not the undamped tool pass)."""
+
+    damping: Annotated[float, Field(ge=0, lt=1)] = 0.2
+    shear: ShearTest = ShearTest()
+    repose: ReposeTest = ReposeTest()
 
 
 def members_ratios(mean_members: float) -> dict:
@@ -280,6 +331,7 @@ class Experiments(Strict):
     measured: Optional[Measured] = None
     studies: dict[str, Study] = {}
     default_preset: str = "paper"  # what `soilbin run` runs without --preset
+    labtests: LabTests = LabTests()  # not part of any run: the runs' ids do not depend on it
 
     @field_validator("name")
     @classmethod
