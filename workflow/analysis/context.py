@@ -13,6 +13,7 @@ from .conditions import (
     simulated_from_campaign,
     tool_widths,
 )
+from .lab_measured import load_lab_measured
 from .measured import MeasuredDataError, load_measured
 
 
@@ -61,13 +62,29 @@ class Context:
             raise CommandError(f"{self.config}: measured: not set; pass --measured FILE")
         return self.config.parent / self.exp.measured.file.format(preset=self.preset)
 
+    def moisture_models(self) -> dict:
+        """Moisture [%] -> soil model: the measured conditions, else the models' moistures."""
+        if self.exp.measured is not None:
+            return dict(self.exp.measured.conditions)
+        return {m.moisture_pct: name for name, m in self.exp.models.items()
+                if m.moisture_pct is not None}
+
     def measured(self, given=None):
         if self.exp.measured is None and given is None:
             raise CommandError(f"{self.config}: measured: not set; pass --measured FILE")
-        mapping = (dict(self.exp.measured.conditions) if self.exp.measured is not None else
-                   {m.moisture_pct: name for name, m in self.exp.models.items()
-                    if m.moisture_pct is not None})
         try:
-            return load_measured(self.measured_path(given), self.widths, mapping)
+            return load_measured(self.measured_path(given), self.widths, self.moisture_models())
+        except MeasuredDataError as e:
+            raise CommandError(str(e)) from None
+
+    def measured_lab(self, given=None):
+        """The measured lab strengths (:mod:`.lab_measured`) of ``given`` or of
+        ``measured.lab_file`` (``{preset}`` replaced), validated; None when neither is set."""
+        if given is None and self.exp.measured is not None and self.exp.measured.lab_file:
+            given = self.config.parent / self.exp.measured.lab_file.format(preset=self.preset)
+        if given is None:
+            return None
+        try:
+            return load_lab_measured(given, self.moisture_models())
         except MeasuredDataError as e:
             raise CommandError(str(e)) from None

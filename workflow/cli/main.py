@@ -77,6 +77,16 @@ def build_parser():
 
     _analysis_parsers(sub)
 
+    lab = _verb_parser(sub, "labtest")
+    lab.add_argument("test", choices=["shear", "repose"], help="which test")
+    lab.add_argument("--models", nargs="+", default=None,
+                     help="soil models (default: the campaign's; the first is the reference "
+                          "of the cohesion differences)")
+    lab.add_argument("--measured-lab", default=None, metavar="FILE",
+                     help="measured lab strengths CSV (default: measured.lab_file)")
+    _campaign_arguments(lab)
+    _execution_arguments(lab, cluster=False)
+
     val = _verb_parser(sub, "validate")
     val.add_argument("file", nargs="?", default="experiments.yaml")
     return parser

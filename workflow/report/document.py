@@ -16,13 +16,14 @@ import pandas as pd
 import xarray as xr
 
 from ..analysis.analytic import asabe_d497_draught
+from ..analysis.labtest import KINDS, measured_fits, repose_summary, shear_summary
 from ..analysis.measured import load_series
 from ..analysis.relerror import compare, signed_error, to_markdown
 from ..campaign.executor import DONE, run_state
 from ..campaign.run import run_path
 from ..campaign.storage import write_text_atomic
 from ..discrepancy.diagnose import where_words
-from . import figures
+from . import figures, lab_figures
 
 CALIBRATION = ("medium", 2.0, "cohesion")  # the study calibrated on the medium sweep at 2 m/s
 
@@ -196,6 +197,61 @@ def _diagnosis_section(report, ctx):
                           [tuple(c) for c in best["calibration_conditions"]], best["extension"])
 
 
+def _lab_datasets(ctx, test):
+    """``{model: gathered dataset}`` of a lab test written by ``soilbin labtest``."""
+    out = {}
+    for path in sorted((ctx.folder / "labtests").glob(f"{test}_*.nc")):
+        with xr.open_dataset(path, engine="netcdf4") as ds:
+            out[ds.attrs["model"]] = ds.load()
+    return out
+
+
+def _lab_section(report, ctx):
+    """The virtual lab tests, when ``soilbin labtest`` ran: the Mohr-Coulomb parameters of
+    each soil model (and of the measured lab strengths, if given), the shear curves, the
+    envelopes, the heaps."""
+    shear, repose = _lab_datasets(ctx, "shear"), _lab_datasets(ctx, "repose")
+    if not shear and not repose:
+        return
+    report.text("## Virtual lab tests",
+                "On the particles, contact laws and parameters of the runs (`soilbin "
+                "labtest`): triaxial tests in a cubical cell of frictionless planes, the "
+                "angle of repose of heaps from a lifted cylinder. Standard errors: of the "
+                "fit, from the specimens' scatter about the Mohr-Coulomb line (n - 2 degrees "
+                "of freedom).")
+    if shear:
+        fits = {model: shear_summary(ds) for model, ds in shear.items()}
+        lab = ctx.measured_lab()
+        measured = {model: measured_fits(lab, model) for model in shear} if lab else {}
+        rows = ["| model | strength | source | c [Pa] | phi [deg] | tests |",
+                "|---|---|---|---|---|---|"]
+        for model in shear:
+            for kind in KINDS:
+                for source, f in (("DEM", fits[model][kind]),
+                                  ("measured", measured.get(model, {}).get(kind))):
+                    if f is not None:
+                        rows.append(f"| {model} | {kind} | {source} | {f.c:.0f} +- "
+                                    f"{f.c_se:.0f} | {f.phi_deg:.1f} +- {f.phi_se_deg:.1f} | "
+                                    f"{f.n} |")
+        report.text("### Shear strength (Mohr-Coulomb)", *rows)
+        report.figure("lab_shear_curves", "Triaxial tests: shear stress (sigma_1 - sigma_3) / 2 "
+                      "and volumetric strain against axial strain (dots: the peaks)",
+                      lab_figures.shear_curves, shear)
+        report.figure("lab_mohr_coulomb", "Mohr circles at peak and the fitted Mohr-Coulomb "
+                      "lines (peak solid, residual dashed; black: measured)",
+                      lab_figures.mohr_coulomb_envelopes, shear, fits, lab, measured)
+    if repose:
+        rows = ["| model | angle of repose [deg] | heaps | within a heap [deg] |",
+                "|---|---|---|---|"]
+        for model, ds in repose.items():
+            r = repose_summary(ds)
+            rows.append(f"| {model} | {r['angle_deg']:.1f} +- {r['angle_se_deg']:.1f} | "
+                        f"{r['heaps']} | +- {r['within_heap_se_deg']:.1f} |")
+        report.text("### Angle of repose", *rows)
+        report.figure("lab_heaps", "Heap surfaces against the distance from the axis, with "
+                      "the mean slope", lab_figures.heap_profiles, repose)
+
+
 def _misfit_lines(lof):
     """Markdown lines on the part of the error that no catalogue effect explains: the
     decomposition of what is left over factor levels and interactions, in words."""
@@ -266,6 +322,7 @@ def build_report(ctx, measured=None):
     _calibration_section(report, ctx)
     _study_sections(report, ctx)
     _diagnosis_section(report, ctx)
+    _lab_section(report, ctx)
     _provenance_section(report, ctx, campaign)
     return report.write(f"soilbin {a['campaign']} {a['preset']}")
 
