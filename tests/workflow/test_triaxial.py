@@ -8,7 +8,7 @@ import numpy as np
 import pytest
 import yaml
 
-from soilbin.engine import Material, SceneBuilder, Simulation
+from soilbin.engine import Material, SceneBuilder, Simulation, core_budget
 from soilbin.engine.packing import sphere_cloud
 from soilbin.workflow.analysis.labtest import shear_summary
 from soilbin.workflow.campaign.config import Settling, load_experiments
@@ -22,7 +22,7 @@ SOIL = Material(young=E, poisson=0.4, friction_angle=math.radians(30), density=2
 K_WALL = 4.0 / 3.0 * E * R  # sphere-plane normal stiffness: E R and E 2R in series (Yade)
 
 
-def _cell(spheres, size, top):
+def _cell(spheres, size, top, threads=None):
     """Lone spheres (centres (n, 3), radii (n,)) of :data:`SOIL` in a cell of frictionless
     planes of footprint ``size`` with its top at ``top`` [m], gravity off."""
     b = SceneBuilder()
@@ -31,7 +31,7 @@ def _cell(spheres, size, top):
     b.add_box((0, 0, 0), (size, size, top), plane, open_top=False)
     for c, r in zip(*spheres):
         b.add_sphere(c, r, soil)
-    return Simulation(b.build(), gravity=(0, 0, 0), damping=0.8)
+    return Simulation(b.build(), gravity=(0, 0, 0), damping=0.8, threads=threads)
 
 
 def test_wall_stresses_of_one_sphere_pressed_between_floor_and_top():
@@ -83,6 +83,25 @@ def test_a_consolidated_assembly_holds_every_wall_at_its_stress_and_balances():
     assert out["floor_stress"][-1] == pytest.approx(out["axial_stress"][-1], rel=0.05)
     assert out["lateral_stress"] == pytest.approx(np.full(len(out["lateral_stress"]), 2000.0),
                                                   rel=0.05)
+
+
+def test_the_cell_gives_the_same_bits_on_one_and_two_threads(monkeypatch):
+    """Consolidation and compression of 120 spheres, once per thread count: the servo reads
+    the contact lists in their own order, so the series agree to the bit."""
+    monkeypatch.setenv(core_budget.ENV, "off")  # the thread counts as asked
+    series = []
+    for threads in (1, 2):
+        rng = np.random.default_rng(4)
+        centres, radii = sphere_cloud(120, 0.008, 0.011, (0, 0, 0), (0.12, 0.12, 0.12), rng)
+        sim = _cell((centres, radii), 0.12, float((centres[:, 2] + radii).max()) + 0.001,
+                    threads=threads)
+        servo = tx.WallServo(sim, (*tx.SIDES, tx.TOP), 2000.0)
+        tx.consolidate(sim, servo, Settling(unbalanced_force=0.05, max_steps=5000,
+                                            check_every=500))
+        servo.rows = list(tx.SIDES)
+        out = tx.compress(sim, servo, strain_rate=0.2, axial_strain=0.01, sample_strain=0.005)
+        series.append(np.concatenate([out[k] for k in sorted(out)]))
+    assert np.array_equal(series[0], series[1])
 
 
 def test_peak_and_residual_of_a_known_series():
