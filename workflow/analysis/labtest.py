@@ -51,6 +51,33 @@ def shear_summary(ds) -> dict:
     return {kind: triaxial_fit(ds, kind) for kind in KINDS}
 
 
+def paired_cohesion_difference(first, second, kind):
+    """``c(second) - c(first)`` [Pa] of the ``kind`` fits of two gathered triaxial datasets
+    tested on the same beds (specimens matched by confining stress and replicate), with its
+    jackknife standard error over the pairs (each pair left out in turn, both models fitted
+    again): the scatter that the two models share through their common beds cancels, which
+    the errors of the two fits taken as independent do not. Returns ``(difference, se,
+    pairs)``; the se is NaN below 4 pairs (a fit needs 3 points)."""
+    def keys(ds):
+        return list(zip(ds.confining_stress.values.tolist(), ds.replicate.values.tolist()))
+
+    theirs = keys(second)
+    pairs = [(i, theirs.index(k)) for i, k in enumerate(keys(first)) if k in theirs]
+    a = first.isel(specimen=[i for i, _ in pairs])
+    b = second.isel(specimen=[j for _, j in pairs])
+    n = len(pairs)
+
+    def difference(drop=()):
+        return (triaxial_fit(b.drop_isel(specimen=list(drop)), kind).c
+                - triaxial_fit(a.drop_isel(specimen=list(drop)), kind).c)
+
+    if n < 4:
+        return difference(), math.nan, n
+    left_out = np.array([difference([i]) for i in range(n)])
+    se = math.sqrt((n - 1) / n * np.sum((left_out - left_out.mean()) ** 2))
+    return difference(), se, n
+
+
 def measured_fits(lab, model) -> dict:
     """``{kind: MohrCoulomb}`` of the measured strengths of soil ``model`` in ``lab`` (a
     :class:`~.lab_measured.LabData`), for each kind with 3 or more rows: their given errors

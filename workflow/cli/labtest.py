@@ -5,7 +5,14 @@ import sys
 from tqdm import tqdm
 
 from ..analysis.context import Context
-from ..analysis.labtest import KINDS, measured_fits, repose_summary, shear_summary, strength_table
+from ..analysis.labtest import (
+    KINDS,
+    measured_fits,
+    paired_cohesion_difference,
+    repose_summary,
+    shear_summary,
+    strength_table,
+)
 from ..analysis.mohr_coulomb import cohesion_difference
 from ..campaign.config import CommandError
 from ..campaign.labtest import (
@@ -46,10 +53,10 @@ def labtest(args):
     bar.update(len(specs))
     bar.close()
     print(f"{args.test}: {len(specs)} specimens, {len(specs) - ran} already done, {ran} run now")
-    fits = {}
+    fits, datasets = {}, {}
     for model in models:
         mine = [s for s in specs if s.model_name == model]
-        ds = lab_dataset(mine, args.results)
+        ds = datasets[model] = lab_dataset(mine, args.results)
         path = lab_dataset_path(args.results, mine[0].campaign, args.preset, args.test, model)
         if args.test == SHEAR:
             fits[model] = shear_summary(ds)
@@ -67,7 +74,7 @@ def labtest(args):
         write_atomic(ds, path)
         print(f"  wrote {path}", file=sys.stderr)
     if args.test == SHEAR:
-        _print_differences(models, fits)
+        _print_differences(models, fits, datasets)
         if measured is not None:
             _print_measured(measured, models, fits)
     return 0
@@ -90,13 +97,16 @@ def _print_shear(model, ds, fits):
               f"strength may still have been rising (raise labtests.shear.axial_strain)")
 
 
-def _print_differences(models, fits):
+def _print_differences(models, fits, datasets):
     reference = models[0]
     for model in models[1:]:
         for kind in KINDS:
-            dc, se = cohesion_difference(fits[reference][kind], fits[model][kind])
-            print(f"c({model}) - c({reference}), {kind}: {dc:.0f} +- {se:.0f} Pa "
-                  f"({dc / se:+.1f} se; se as if independent, an upper bound)")
+            dc, se, pairs = paired_cohesion_difference(datasets[reference], datasets[model],
+                                                       kind)
+            _, independent = cohesion_difference(fits[reference][kind], fits[model][kind])
+            print(f"c({model}) - c({reference}), {kind}: {dc:.0f} +- {se:.0f} Pa (jackknife "
+                  f"over {pairs} specimens on the same beds; +- {independent:.0f} Pa with the "
+                  f"two fits' errors as if independent)")
 
 
 def _print_measured(measured, models, fits):
