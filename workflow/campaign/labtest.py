@@ -27,7 +27,7 @@ from joblib import Parallel, delayed
 from soilbin.engine import ENGINE_VERSION
 
 from ..scenario import CODE_DIGEST as SCENARIO_DIGEST
-from ..scenario.bed import settled_bed
+from ..scenario.bed import bed_key, settled_bed
 from ..scenario.repose import run_repose
 from ..scenario.triaxial import run_triaxial
 from .config import BinSize, Experiments, drop_none, resolve_run
@@ -171,15 +171,18 @@ def execute_specimen(spec: Specimen, results, progress=None) -> Path:
     return path
 
 
-def _worker(spec, results, threads):
+def _worker(spec, results, threads, settle_only=False):
     numba.set_num_threads(max(1, min(int(threads), numba.config.NUMBA_NUM_THREADS)))
+    if settle_only:
+        settled_bed(spec.base, bed_cache(results))
+        return None
     return execute_specimen(spec, results)
 
 
 def execute_specimens(specs, results, jobs=1, threads=None, progress=None):
-    """Run the specimens that are not done (one after the other, or ``jobs`` at a time in
-    worker processes of ``threads`` Numba threads each); returns how many ran.
-    ``progress(spec, fraction)`` follows the specimens run one at a time."""
+    """Run the specimens that are not done: one after the other, or ``jobs`` at a time in
+    worker processes of ``threads`` Numba threads each (their beds settled first, each once);
+    returns how many ran. ``progress(spec, fraction)`` follows specimens run one at a time."""
     pending = [s for s in specs if not is_done(s, results)]
     if jobs <= 1:
         if threads is not None:
@@ -187,10 +190,12 @@ def execute_specimens(specs, results, jobs=1, threads=None, progress=None):
         for spec in pending:
             execute_specimen(spec, results,
                              None if progress is None else lambda f, s=spec: progress(s, f))
-    else:
-        per_job = threads or max(1, numba.config.NUMBA_NUM_THREADS // jobs)
-        Parallel(n_jobs=jobs, backend="loky")(delayed(_worker)(s, str(results), per_job)
-                                              for s in pending)
+        return len(pending)
+    per_job = threads or max(1, numba.config.NUMBA_NUM_THREADS // jobs)
+    beds = list({bed_key(s.base): s for s in pending}.values())
+    for phase, todo in ((True, beds), (False, pending)):
+        Parallel(n_jobs=jobs, backend="loky")(delayed(_worker)(s, str(results), per_job, phase)
+                                              for s in todo)
     return len(pending)
 
 

@@ -49,7 +49,7 @@ def labtest(args):
             bar.set_postfix(model=spec.model_name, stress=f"{spec.stress:g}",
                             replicate=spec.replicate, done=f"{10 * tenth}%")
 
-    ran = execute_specimens(specs, args.results, args.jobs or 1, args.threads, progress)
+    ran = execute_specimens(specs, args.results, args.jobs, args.threads, progress)
     bar.update(len(specs))
     bar.close()
     print(f"{args.test}: {len(specs)} specimens, {len(specs) - ran} already done, {ran} run now")

@@ -85,7 +85,10 @@ def build_parser():
     lab.add_argument("--measured-lab", default=None, metavar="FILE",
                      help="measured lab strengths CSV (default: measured.lab_file)")
     _campaign_arguments(lab)
-    _execution_arguments(lab, cluster=False)
+    lab.add_argument("--jobs", type=int, default=1,
+                     help="specimens at a time, in worker processes (default 1)")
+    lab.add_argument("--threads", type=int, default=None,
+                     help="Numba threads per specimen (default: Numba's, or cores / jobs)")
 
     val = _verb_parser(sub, "validate")
     val.add_argument("file", nargs="?", default="experiments.yaml")
