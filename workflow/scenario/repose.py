@@ -178,7 +178,9 @@ def run_repose(scene, base, model, radius, lift_speed, sectors, damping, progres
         n_clumps=sim.scene.n_bodies, n_spheres=sim.scene.n_spheres, column_height=column_top,
         column_steps=column_steps, column_converged=bool(column_rest), lift_steps=lift_steps,
         heap_steps=heap_steps, heap_unbalanced=float(unbalanced),
-        heap_converged=bool(heap_rest), heap_radius=float(np.hypot(cx, cy)[z > cell].max()),
+        heap_converged=bool(heap_rest),
+        # where the fitted line meets the floor
+        heap_radius=slope["pooled_intercept"] / math.tan(math.radians(slope["pooled_deg"])),
         bonds_created=bonds, bonds_broken=sim.bonds_broken, dt=sim.dt,
         wall_time=time.perf_counter() - t0, **{f"slope_{k}": v for k, v in slope.items()})
     return ReposeResult(radius=np.hypot(cx, cy), height=z, sector_deg=sector_deg,
