@@ -77,14 +77,23 @@ class Context:
         except MeasuredDataError as e:
             raise CommandError(str(e)) from None
 
+    def lab_path(self, given=None):
+        """``given``, else ``measured.lab_file`` (``{preset}`` replaced, relative to the
+        experiments file), else None."""
+        if given is not None:
+            return Path(given)
+        m = self.exp.measured
+        if m is None or not m.lab_file:
+            return None
+        return self.config.parent / m.lab_file.format(preset=self.preset)
+
     def measured_lab(self, given=None):
-        """The measured lab strengths (:mod:`.lab_measured`) of ``given`` or of
-        ``measured.lab_file`` (``{preset}`` replaced), validated; None when neither is set."""
-        if given is None and self.exp.measured is not None and self.exp.measured.lab_file:
-            given = self.config.parent / self.exp.measured.lab_file.format(preset=self.preset)
-        if given is None:
+        """The measured lab strengths (:mod:`.lab_measured`) of :meth:`lab_path`, validated;
+        None when no file is named."""
+        path = self.lab_path(given)
+        if path is None:
             return None
         try:
-            return load_lab_measured(given, self.moisture_models())
+            return load_lab_measured(path, self.moisture_models())
         except MeasuredDataError as e:
             raise CommandError(str(e)) from None

@@ -221,10 +221,13 @@ def _lab_section(report, ctx):
                 "of freedom).")
     if shear:
         fits = {model: shear_summary(ds) for model, ds in shear.items()}
-        lab = ctx.measured_lab()
+        named = ctx.lab_path()
+        lab = ctx.measured_lab() if named is not None and named.is_file() else None
         measured = {model: measured_fits(lab, model) for model in shear} if lab else {}
-        rows = ["| model | strength | source | c [Pa] | phi [deg] | tests |",
-                "|---|---|---|---|---|---|"]
+        rows = [] if named is None or lab is not None else [
+            f"Measured lab strengths: `{named}` not found.", ""]
+        rows += ["| model | strength | source | c [Pa] | phi [deg] | tests |",
+                 "|---|---|---|---|---|---|"]
         for model in shear:
             for kind in KINDS:
                 for source, f in (("DEM", fits[model][kind]),
