@@ -13,6 +13,7 @@ from .conditions import (
     simulated_from_campaign,
     tool_widths,
 )
+from .lab_measured import load_lab_measured
 from .measured import MeasuredDataError, load_measured
 
 
@@ -61,13 +62,38 @@ class Context:
             raise CommandError(f"{self.config}: measured: not set; pass --measured FILE")
         return self.config.parent / self.exp.measured.file.format(preset=self.preset)
 
+    def moisture_models(self) -> dict:
+        """Moisture [%] -> soil model: the measured conditions, else the models' moistures."""
+        if self.exp.measured is not None:
+            return dict(self.exp.measured.conditions)
+        return {m.moisture_pct: name for name, m in self.exp.models.items()
+                if m.moisture_pct is not None}
+
     def measured(self, given=None):
         if self.exp.measured is None and given is None:
             raise CommandError(f"{self.config}: measured: not set; pass --measured FILE")
-        mapping = (dict(self.exp.measured.conditions) if self.exp.measured is not None else
-                   {m.moisture_pct: name for name, m in self.exp.models.items()
-                    if m.moisture_pct is not None})
         try:
-            return load_measured(self.measured_path(given), self.widths, mapping)
+            return load_measured(self.measured_path(given), self.widths, self.moisture_models())
+        except MeasuredDataError as e:
+            raise CommandError(str(e)) from None
+
+    def lab_path(self, given=None):
+        """``given``, else ``measured.lab_file`` (``{preset}`` replaced, relative to the
+        experiments file), else None."""
+        if given is not None:
+            return Path(given)
+        m = self.exp.measured
+        if m is None or not m.lab_file:
+            return None
+        return self.config.parent / m.lab_file.format(preset=self.preset)
+
+    def measured_lab(self, given=None):
+        """The measured lab strengths (:mod:`.lab_measured`) of :meth:`lab_path`, validated;
+        None when no file is named."""
+        path = self.lab_path(given)
+        if path is None:
+            return None
+        try:
+            return load_lab_measured(path, self.moisture_models())
         except MeasuredDataError as e:
             raise CommandError(str(e)) from None
