@@ -1,8 +1,10 @@
 """Run validity: the overlap statistics of a pass and the stationarity of its steady window."""
 import numpy as np
 import pytest
+import xarray as xr
 from scipy import stats
 
+from soilbin.workflow.campaign.dataset import _stationarity_variables
 from soilbin.workflow.scenario.contact_overlaps import BIN_WIDTH, OverlapHistogram, sample_p95
 from soilbin.workflow.scenario.steady_window import (
     ALPHA,
@@ -170,3 +172,30 @@ def test_stationary_beds_at_different_levels_are_flagged_at_the_nominal_rate():
         flagged += stationarity([(travel, rng.normal(level, 150.0, travel.size))
                                  for level in levels])["non_stationary"]
     assert flagged / 3000 == pytest.approx(ALPHA, abs=0.013)
+
+
+def _run(travel, draught):
+    """A run file's series as the campaign dataset reads them (all samples in the window)."""
+    return xr.Dataset(dict(draught=("sample", draught), steady=("sample", np.ones_like(travel))),
+                      coords=dict(travel=("sample", travel)))
+
+
+def test_a_window_too_short_to_test_is_flagged_unknown_not_steady():
+    """Two beds of one condition, the second with fewer samples than batches: that bed's flag
+    and the condition's are -1 (unknown), not 0 (steady)."""
+    travel = _window()
+    ramp = 200.0 + 600.0 * (travel - travel[0])
+    runs = {(0, 0, 0, 0): _run(travel, ramp), (0, 0, 0, 1): _run(travel[:3], ramp[:3])}
+    own = [stationarity([(travel, ramp)]), stationarity([(travel[:3], ramp[:3])])]
+    per_run = {k: np.array([[[[o[k] for o in own]]]], float)
+               for k in ("draught_slope", "draught_thirds_ratio", "draught_window_change",
+                         "non_stationary")}
+    done = np.ones((1, 1, 1, 2), bool)
+    out = _stationarity_variables(runs, per_run, done)
+    assert out["non_stationary_replicate"][1].ravel().tolist() == [1, -1]
+    assert out["non_stationary"][1].item() == -1 and np.isnan(out["draught_slope"][1].item())
+    runs[(0, 0, 0, 1)] = _run(travel, ramp + 50.0)
+    per_run["draught_slope"][..., 1] = 600.0
+    out = _stationarity_variables(runs, per_run, done)
+    assert out["non_stationary"][1].item() == 1
+    assert out["draught_slope"][1].item() == pytest.approx(600.0, rel=1e-9)

@@ -111,7 +111,8 @@ def _condition_status(states):
 
 
 def _flags(flagged, known):
-    """The CF flag variable's values: 1 where ``flagged``, 0 where not, -1 where not ``known``."""
+    """The CF flag variable's values: 1 where ``flagged``, 0 where not, -1 where not ``known``
+    (a run not done, or a window too short for the test)."""
     return np.where(known, np.asarray(flagged, bool).astype(np.int8), np.int8(-1)).astype(np.int8)
 
 
@@ -157,7 +158,8 @@ def _stationarity_variables(runs, per_run, done):
             units="1", long_name=f"{ratio_words} (means over the replicate beds)")),
         draught_window_change=(dims, cond["draught_window_change"], dict(
             units="1", long_name=change_words)),
-        non_stationary=(dims, _flags(cond["non_stationary"] == 1, complete),
+        non_stationary=(dims, _flags(cond["non_stationary"] == 1,
+                                     complete & np.isfinite(cond["draught_slope"])),
                         dict(long_name=f"steady window not steady: {rule}", **FLAG)),
         draught_slope_replicate=(bed, per_run["draught_slope"], dict(
             units="N m-1", long_name="slope of draught against travel, per replicate bed")),
@@ -165,7 +167,8 @@ def _stationarity_variables(runs, per_run, done):
             units="1", long_name=f"{ratio_words}, per replicate bed")),
         draught_window_change_replicate=(bed, per_run["draught_window_change"], dict(
             units="1", long_name=f"{change_words}, per replicate bed")),
-        non_stationary_replicate=(bed, _flags(per_run["non_stationary"] == 1, done), dict(
+        non_stationary_replicate=(bed, _flags(per_run["non_stationary"] == 1,
+                                              done & np.isfinite(per_run["draught_slope"])), dict(
             long_name="steady window not steady (the run's own interval, batches - 2 degrees "
                       "of freedom), per replicate bed", **FLAG)),
     )
