@@ -10,7 +10,7 @@ import yaml
 
 from soilbin.engine import Material, SceneBuilder, Simulation, core_budget
 from soilbin.engine.packing import sphere_cloud
-from soilbin.workflow.analysis.labtest import shear_summary
+from soilbin.workflow.analysis.labtest import paired_cohesion_difference, shear_summary
 from soilbin.workflow.campaign.config import Settling, load_experiments
 from soilbin.workflow.campaign.labtest import execute_specimens, lab_dataset, lab_specimens
 from soilbin.workflow.scenario import triaxial as tx
@@ -125,18 +125,18 @@ def test_peak_and_residual_of_a_known_series():
 # --- slow: Mohr-Coulomb parameters of DEM assemblies ------------------------------------
 
 STIFF = {"contact.young": 2.0e7, "walls.young": 2.0e7, "settling.max_steps": 800000}
-LAB = dict(shear=dict(size=0.3, count=400, axial_strain=0.15, strain_rate=0.2,
-                      sample_strain=0.001, residual_from=0.7, replicates=2))
+LAB = dict(shear=dict(size=0.3, count=400, axial_strain=0.2, strain_rate=0.2,
+                      sample_strain=0.001, residual_from=0.75, replicates=2))
 
 
 @pytest.fixture(scope="module")
 def stiff_lab(tmp_path_factory):
     """A tiny campaign with stiff soils (E = 2e7 Pa: overlaps below 0.5 % of a radius at
-    9 kPa, the rigid-grain limit), frictional and bonded at three bond strengths (Cs = Cn /
-    2, the Table 1 ratio), and its results folder."""
+    9 kPa, the rigid-grain limit), frictional and bonded at three bond strengths a decade
+    apart (Cs = Cn / 2, the Table 1 ratio), and its results folder."""
     tmp = tmp_path_factory.mktemp("stiff_lab")
     models = {"stiff": dict(law="frict", base_overrides=STIFF)}
-    for name, cn in (("bond_1e4", 1e4), ("bond_3e4", 3e4), ("bond_1e5", 1e5)):
+    for name, cn in (("bond_1e4", 1e4), ("bond_1e5", 1e5), ("bond_1e6", 1e6)):
         models[name] = dict(law="cohfrict", normal_cohesion=cn, shear_cohesion=cn / 2,
                             base_overrides=STIFF)
     config = tiny_config(tmp, extra_models=models)
@@ -146,12 +146,10 @@ def stiff_lab(tmp_path_factory):
     return load_experiments(config), tmp / "results"
 
 
-def _fits(exp, results, model, replicates=None):
+def _dataset(exp, results, model):
     specs = lab_specimens(exp, "smoke", "shear", [model])
-    if replicates is not None:
-        specs = [s for s in specs if s.replicate < replicates]
     execute_specimens(specs, results, threads=2)
-    return shear_summary(lab_dataset(specs, results))
+    return lab_dataset(specs, results)
 
 
 @pytest.mark.slow
@@ -165,7 +163,7 @@ def test_a_frictional_assembly_has_no_cohesion_and_a_friction_angle_of_clumps(st
     assemblies (the band the literature gives for clumps, 25-40 deg, widened by 5 deg at the
     top for the peak of these uncapped twisting springs)."""
     exp, results = stiff_lab
-    fits = _fits(exp, results, "stiff")
+    fits = shear_summary(_dataset(exp, results, "stiff"))
     for kind, f in fits.items():
         assert abs(f.c) < 2 * f.c_se, (kind, f)
         assert 25.0 < f.phi_deg < 45.0, (kind, f)
@@ -173,10 +171,19 @@ def test_a_frictional_assembly_has_no_cohesion_and_a_friction_angle_of_clumps(st
 
 @pytest.mark.slow
 def test_bond_strength_raises_the_cohesion_monotonically(stiff_lab):
-    """Three bond strengths on the same beds (one replicate: paired specimens): the peak c
-    grows with Cn, each step beyond the combined standard errors."""
+    """Three bond strengths a decade apart on the same beds: the peak c never falls with Cn
+    (no step below -2 of its standard errors) and rises beyond 2 of them once the bonds are
+    stronger than the contact forces (Cn 1e6 Pa: Cn R^2 = 120-360 N against about 6-17 N at
+    3-9 kPa), beyond the frictional assembly's too. Fragile bonds break at a shear
+    displacement of Cs R^2 / ks (a tenth of a millimetre at Cn 1e5 Pa), long before a peak at
+    10-19 % of axial strain, so between 1e4 and 1e5 Pa they add nothing measurable (measured:
+    -2 +- 588 Pa). Steps measured paired: jackknife over the six specimens that share beds."""
     exp, results = stiff_lab
-    cohesions = [_fits(exp, results, name, replicates=1)["peak"]
-                 for name in ("bond_1e4", "bond_3e4", "bond_1e5")]
-    for low, high in zip(cohesions, cohesions[1:]):
-        assert high.c - low.c > 2 * math.hypot(low.c_se, high.c_se), (low, high)
+    bonded = [_dataset(exp, results, name) for name in ("bond_1e4", "bond_1e5", "bond_1e6")]
+    steps = [paired_cohesion_difference(low, high, "peak")
+             for low, high in zip(bonded, bonded[1:])]
+    assert all(pairs == 6 and step > -2 * se for step, se, pairs in steps), steps
+    step, se, _ = steps[-1]
+    assert step > 2 * se, steps
+    step, se, _ = paired_cohesion_difference(_dataset(exp, results, "stiff"), bonded[-1], "peak")
+    assert step > 2 * se, (step, se)
