@@ -106,7 +106,7 @@ labtests:                       # soilbin labtest shear | repose: on a preset's 
     size: 0.44                  # m: 10 particle diameters square
     count: 1000                 # clumps settled in it: a specimen about as high as wide
     confining_stresses: [3.0e3, 6.0e3, 9.0e3]   # Pa: the overburden at 0.15 m, up to 4x
-    strain_rate: 0.1            # 1/s, axial (inertial number about 3e-3: quasi-static)
-    axial_strain: 0.45          # the soft Table 1 contacts peak at 25-35 %
+    strain_rate: 0.1            # 1/s, axial (an inertial number well below 1e-2: quasi-static)
+    axial_strain: 0.45          # the soft Table 1 contacts peak late in the test
     replicates: 2               # specimens per stress, on the beds of seeds seed, seed + 1
   repose: {radius: 0.2, count: 900, lift_speed: 0.05, replicates: 3}   # lifted cylinder

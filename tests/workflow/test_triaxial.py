@@ -175,9 +175,9 @@ def test_bond_strength_raises_the_cohesion_monotonically(stiff_lab):
     (no step below -2 of its standard errors) and rises beyond 2 of them once the bonds are
     stronger than the contact forces (Cn 1e6 Pa: Cn R^2 = 120-360 N against about 6-17 N at
     3-9 kPa), beyond the frictional assembly's too. Fragile bonds break at a shear
-    displacement of Cs R^2 / ks (a tenth of a millimetre at Cn 1e5 Pa), long before a peak at
-    10-19 % of axial strain, so between 1e4 and 1e5 Pa they add nothing measurable (measured:
-    -2 +- 588 Pa). Steps measured paired: jackknife over the six specimens that share beds."""
+    displacement of Cs R^2 / ks (a tenth of a millimetre at Cn 1e5 Pa), long before the peak,
+    so between 1e4 and 1e5 Pa they add little (nothing measurable with six specimens). Steps
+    measured paired: jackknife over the six specimens that share beds."""
     exp, results = stiff_lab
     bonded = [_dataset(exp, results, name) for name in ("bond_1e4", "bond_1e5", "bond_1e6")]
     steps = [paired_cohesion_difference(low, high, "peak")

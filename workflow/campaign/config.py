@@ -209,7 +209,7 @@ class ShearTest(Strict):
     clumps settled in it (a specimen about as high as wide), confining stresses from about
     the overburden at the working depth (rho g z ~ 2-3 kPa at 0.15 m) to four times that,
     compressed to 45 % axial strain (the soft contacts of Table 1 reach their peak strength
-    only at 25-35 %)."""
+    only at large strain: the figures are in benchmarks/results/labtest.jsonl)."""
 
     size: PositiveFloat = 0.44  # m, side of the cell's square footprint
     count: Annotated[int, Field(ge=10)] = 1000  # clumps settled for one specimen

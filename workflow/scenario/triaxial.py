@@ -25,8 +25,8 @@ large strain a granular specimen reaches its critical state).
 Why not a direct shear box: a box of 10-15 particle diameters (the cost of a smoke-sized
 test) is about one shear band thick, so no band forms at the plane between its halves; the
 whole specimen shears, the walls compress it horizontally, and the stress ratio on the
-horizontal plane keeps growing past ``tan(phi)`` (measured with this engine: ``tau /
-sigma_n`` 0.83 at a displacement of 23 % of the box length, still rising). The cell's
+horizontal plane keeps growing past ``tan(phi)`` with the displacement (as a prototype box
+of this engine's facets showed). The cell's
 stresses are the principal stresses of a nearly uniform state, whatever the specimen's size.
 """
 import time
