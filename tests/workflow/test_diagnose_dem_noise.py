@@ -14,10 +14,9 @@ import pandas as pd
 import pytest
 import xarray as xr
 
-from soilbin.workflow.cli import main
 from soilbin.workflow.discrepancy.diagnose import diagnose
 
-from tiny import tiny_config
+from tiny import run_tiny
 
 BEDS, SIMULATED, MEASURED, TRIALS = 12, 3, 4, 10
 
@@ -25,11 +24,8 @@ BEDS, SIMULATED, MEASURED, TRIALS = 12, 3, 4, 10
 @pytest.fixture(scope="module")
 def per_bed(tmp_path_factory):
     """The steady-window mean draught [N] of every condition on every bed, and the factors."""
-    tmp = tmp_path_factory.mktemp("dem_noise")
-    config = tiny_config(tmp, speeds=[1.0, 2.0])
-    results = tmp / "results"
-    assert main(["run", "--config", str(config), "--preset", "tiny", "--results", str(results),
-                 "--replicates", str(BEDS), "--jobs", "2", "--threads", "1", "--no-report"]) == 0
+    _, results = run_tiny(tmp_path_factory.mktemp("dem_noise"), "--replicates", str(BEDS),
+                          "--no-report")
     with xr.open_dataset(results / "paper" / "tiny" / "campaign.nc") as ds:
         table = ds.draught_mean_replicate.to_dataframe().reset_index()
         widths = {t: float(ds.tool_width.sel(tool=t).mean()) for t in ds.tool.values}

@@ -28,3 +28,15 @@ def tiny_config(tmp_path, extra_models=None, studies=None, **campaign):
     return path
 
 
+
+
+def run_tiny(tmp_path, *options, speeds=(1.0, 2.0)):
+    """``(config, results)`` of a tiny campaign at ``speeds`` run under ``tmp_path`` through
+    the CLI on two jobs of one thread each, with the extra command-line ``options``."""
+    from soilbin.workflow.cli import main
+
+    config = tiny_config(tmp_path, speeds=list(speeds))
+    results = tmp_path / "results"
+    assert main(["run", "--config", str(config), "--preset", "tiny", "--results", str(results),
+                 "--jobs", "2", "--threads", "1", *options]) == 0
+    return config, results
