@@ -112,8 +112,9 @@ def test_two_effects_are_both_named():
         found.append(verdict["effect"])
         if sorted(verdict["effect"]) == ["moisture", "width"]:
             assert len(verdict["estimate"]) == len(verdict["interval"]) == 2
-            assert set(verdict["extensions"]) == {"particle_size", "soil_metal_friction",
-                                                  "bond_strength"}
+            assert set(verdict["mechanisms"]) == {"particle_size", "size_spread",
+                                                  "soil_metal_friction", "bond_strength",
+                                                  "tool_adhesion"}
     assert sum(sorted(f) == ["moisture", "width"] for f in found) >= 9, found
 
 
@@ -129,11 +130,11 @@ def test_json_has_the_verdict_effects_residuals_and_method(trials):
     out = json.loads(json.dumps(d.to_json()))
     assert set(out) == {"verdict", "effects", "residuals", "method"}
     v = out["verdict"]
-    assert {"effect", "estimate", "interval", "cause", "extensions"} <= set(v)
+    assert {"effect", "estimate", "interval", "cause", "mechanisms"} <= set(v)
     assert v["effect"] == ["speed_linear"] and len(v["interval"]) == 1
     assert len(v["interval"][0]) == 2 and len(v["estimate"]) == 1
     assert v["cause"] == CAUSES["speed_linear"]["cause"]
-    assert v["extensions"] == CAUSES["speed_linear"]["extensions"]
+    assert v["mechanisms"] == CAUSES["speed_linear"]["mechanisms"]
     names = [e["name"] for e in out["effects"]]
     shapes = list(EFFECTS[2:]) + ["tool=small", "tool=medium", "tool=large"]
     # a model with the offset names its intercept, and comes without it too
@@ -159,7 +160,7 @@ def test_json_has_the_verdict_effects_residuals_and_method(trials):
 def test_none_has_no_estimate_and_no_extension(trials):
     d = trials["none"][0][1]
     assert d.verdict["effect"] == [] and d.verdict["estimate"] == []
-    assert d.verdict["extensions"] == [] and (d.residuals.fitted == 0).all()
+    assert d.verdict["mechanisms"] == [] and (d.residuals.fitted == 0).all()
     json.dumps(d.to_json())
     assert "none" in explain(d)
 
@@ -168,7 +169,7 @@ def test_none_has_no_estimate_and_no_extension(trials):
 def test_explain_mentions_the_effect_and_its_extension(trials, effect):
     d = next(d for _, d in trials[effect] if named(d.verdict) == effect)
     text = explain(d)
-    assert effect in text and all(x in text for x in CAUSES[effect]["extensions"])
+    assert effect in text and all(x in text for x in CAUSES[effect]["mechanisms"])
     if effect == "offset":
         assert " N " in text
     assert "95 % CI" in text and text.count(". ") <= 3

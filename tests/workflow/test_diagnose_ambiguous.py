@@ -47,7 +47,7 @@ def test_two_speeds_name_the_speed_group_with_the_causes_of_both():
             assert "speed_quadratic" not in effects  # tested once, under the group's first name
             for e in ("speed_linear", "speed_quadratic"):
                 assert CAUSES[e]["cause"] in v["cause"]
-                assert set(CAUSES[e]["extensions"]) <= set(v["extensions"])
+                assert set(CAUSES[e]["mechanisms"]) <= set(v["mechanisms"])
             text = explain(d)
             assert "cannot tell speed_linear and speed_quadratic apart" in text
             assert "linearly" not in text and "square of the speed" not in text

@@ -81,11 +81,11 @@ def test_an_offset_is_not_blamed_on_particle_size():
     data = _conditions(SPEEDS, np.random.default_rng(71), lambda w, v, m: 0.0)
     data["measured_N"] -= 50.0
     d = diagnose(data, n_boot=199)
-    assert d.verdict["effect"] == ["offset"] and "particle_size" not in d.verdict["extensions"]
+    assert d.verdict["effect"] == ["offset"] and d.verdict["mechanisms"] == ["tool_adhesion"]
     text = explain(d)
     lo, hi = d.verdict["offset_N"][1]
     assert "the same force at every condition" in text and lo <= 50.0 <= hi
-    assert "no extension in the catalogue" in text
+    assert "candidate mechanism: tool_adhesion" in text
 
 
 def test_three_tools_and_one_tool_level_make_a_group_of_the_other_tool_shapes():

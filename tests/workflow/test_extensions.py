@@ -8,8 +8,9 @@ import pytest
 
 from soilbin.engine.sizes import UniformRadii
 from soilbin.workflow.scenario.bed import bed_key, build_loose_bed, radius_distribution, settled_bed
-from soilbin.workflow.discrepancy.causes import CAUSES, EXTENSIONS
-from soilbin.workflow.campaign.config import get_path, load_experiments, resolve_run
+from soilbin.workflow.discrepancy.causes import CAUSES, MECHANISMS
+from soilbin.workflow.campaign.config import (ConfigError, RunSpec, get_path, load_experiments,
+                                             resolve_run)
 from soilbin.workflow.campaign.run import physics_parameters, run_id
 
 from tiny import ROOT, tiny_config
@@ -24,15 +25,45 @@ def _spec(exp, **overrides):
     return resolve_run(exp, "tiny", "medium", 2.0, "cohesion", overrides)
 
 
-def test_every_catalogue_extension_is_a_parameter_of_a_run(exp):
-    spec = _spec(exp).model_dump()
+def test_every_catalogue_mechanism_sets_run_parameters_at_its_signature_levels(exp):
+    models = {m: exp.models[m].law for m in exp.models}
     for effect, entry in CAUSES.items():
-        for name in entry["extensions"]:
-            path = EXTENSIONS[name].parameter
-            try:
-                get_path(spec, path)
-            except KeyError:
-                pytest.fail(f"{effect}: extension {name}: {path} is not a run parameter")
+        assert set(entry["mechanisms"]) <= set(MECHANISMS), effect
+    for name, mech in MECHANISMS.items():
+        current = mech.off if mech.off is not None else get_path(_spec(exp).model_dump(),
+                                                                 mech.parameter)
+        for value in mech.levels(current):
+            assert mech.lower <= value <= mech.upper and value != current, name
+            for model, law in models.items():
+                spec = resolve_run(exp, "tiny", "medium", 2.0, model,
+                                   mech.overrides(value, models)).model_dump()
+                got = [get_path(spec, k) for k in mech.keys]
+                if mech.acts_on(law):
+                    assert got == pytest.approx([value] * len(mech.keys)), (name, model)
+                    assert all(get_path(spec, k) == v for k, v in mech.fixed.items()
+                               if not isinstance(v, dict)), (name, model)
+                else:  # a mechanism of the wet soil leaves the dry soil's runs as they were
+                    assert run_id(RunSpec.model_validate(spec)) == run_id(
+                        resolve_run(exp, "tiny", "medium", 2.0, model)), (name, model)
+
+
+def test_tool_adhesion_acts_on_the_wet_soil_only_sliding_in_tension_and_shear_alike(exp):
+    models = {m: exp.models[m].law for m in exp.models}
+    overrides = MECHANISMS["tool_adhesion"].overrides(4000.0, models)
+    assert set(overrides) == {f"models.cohesion.base.tool_material.adhesion_{k}"
+                              for k in ("normal", "shear", "fragile")}
+    wet = resolve_run(exp, "tiny", "small", 1.0, "cohesion", overrides).base.tool_material
+    assert (wet.adhesion_normal, wet.adhesion_shear, wet.adhesion_fragile) == (4000.0, 4000.0,
+                                                                               False)
+    dry = resolve_run(exp, "tiny", "small", 1.0, "friction", overrides)
+    assert run_id(dry) == run_id(resolve_run(exp, "tiny", "small", 1.0, "friction"))
+
+
+def test_an_override_scoped_to_an_unknown_soil_model_names_the_allowed_ones(exp):
+    with pytest.raises(ConfigError, match=r"no soil model 'wet'.*\['cohesion', 'friction'\]"):
+        resolve_run(exp, "tiny", "small", 1.0, "friction", {"models.wet.base.contact.young": 1e6})
+    with pytest.raises(ConfigError, match="must start with 'base.' or 'model.'"):
+        resolve_run(exp, "tiny", "small", 1.0, "friction", {"models.cohesion.young": 1e6})
 
 
 ADHESION_KEYS = [f"base.{surface}.adhesion_{kind}" for surface in ("walls", "tool_material")

@@ -621,8 +621,10 @@ def resolve_run(exp: Experiments, preset, tool, speed, model, overrides=None,
     """The :class:`RunSpec` of one condition.
 
     The soil model's ``base_overrides`` apply first, then ``overrides``, which maps key paths
-    of the run (``base.contact.young``, ``model.shear_cohesion``...) to values (studies).
-    Errors name ``where`` (the experiments file) and the key that caused them.
+    of the run (``base.contact.young``, ``model.shear_cohesion``...) to values (studies); a
+    key ``models.<name>.<key path>`` applies to the runs of soil model ``<name>`` only (an
+    adhesion of the wet soil to the tool, say). Errors name ``where`` (the experiments file)
+    and the key that caused them.
     """
     spec = dict(campaign=exp.name, preset=preset, tool_name=tool,
                 tool=_with_mesh_digest(exp.tools[tool], where), model_name=model,
@@ -630,7 +632,10 @@ def resolve_run(exp: Experiments, preset, tool, speed, model, overrides=None,
                 base=resolve_base(exp, preset, where).model_dump())
     changes = [(f"base.{k}", v, f"models.{model}.base_overrides.{k}")
                for k, v in exp.models[model].base_overrides.items()]
-    changes += [(k, v, f"override {k}") for k, v in (overrides or {}).items()]
+    for key, value in (overrides or {}).items():
+        scope, path = model_scope(key, exp.models, where)
+        if scope in (None, model):
+            changes.append((path, value, f"override {key}"))
     for key, value, origin in changes:
         try:
             set_path(spec, key, value)
@@ -642,6 +647,25 @@ def resolve_run(exp: Experiments, preset, tool, speed, model, overrides=None,
         origins = ", ".join(origin for _, _, origin in changes) or f"presets.{preset}"
         raise ConfigError(_format_error(f"{where} (run {tool}/{speed:g}/{model}, preset "
                                         f"{preset!r}, with {origins})", e)) from None
+
+
+MODEL_SCOPE = "models."  # prefix of an override of one soil model's runs
+
+
+def model_scope(key: str, models, where="experiments.yaml"):
+    """``(model name, key path)`` of an override key ``models.<name>.<key path>``, ``(None,
+    key)`` of any other; an unknown model name or a path outside ``base`` and ``model`` is an
+    error that lists the allowed ones."""
+    if not key.startswith(MODEL_SCOPE):
+        return None, key
+    name, _, path = key[len(MODEL_SCOPE):].partition(".")
+    if name not in models:
+        raise ConfigError(f"{where}: override {key}: no soil model {name!r}; allowed: "
+                          f"{sorted(models)}")
+    if path.partition(".")[0] not in ("base", "model"):
+        raise ConfigError(f"{where}: override {key}: the key path after {MODEL_SCOPE}{name}. "
+                          f"must start with 'base.' or 'model.', got {path!r}")
+    return name, path
 
 
 def _with_mesh_digest(tool, where):

@@ -17,7 +17,7 @@ from ..campaign.executor import execute_campaign
 from ..campaign.progress import Progress, job_count
 from ..campaign.storage import write_atomic, write_text_atomic
 from ..discrepancy.calibrate import Parameter, calibrate as run_calibration, parse_condition
-from ..discrepancy.causes import EXTENSIONS
+from ..discrepancy.causes import MECHANISMS
 from ..discrepancy.diagnose import diagnose as run_diagnosis
 from ..discrepancy.diagnose import explain
 from ..discrepancy.improve import improve as run_improvement
@@ -152,7 +152,7 @@ def calibrate(args):
     """Fit one or two parameters by key path to chosen conditions; print the surface."""
     ctx = Context(args)
     measured = ctx.measured(args.measured)
-    known = {e.parameter: e for e in EXTENSIONS.values()}
+    known = {e.parameter: e for e in MECHANISMS.values()}
     params = []
     for i, path in enumerate(args.param):
         bounds = args.bounds[i] if args.bounds and i < len(args.bounds) else None

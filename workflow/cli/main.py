@@ -7,7 +7,7 @@ from pathlib import Path
 
 from ..campaign.config import CommandError, ConfigError
 from ..campaign.executor import SHARED_CACHE_CLUMPS
-from ..discrepancy.causes import EXTENSIONS
+from ..discrepancy.causes import MECHANISMS
 from ..discrepancy.effects import EFFECTS
 
 _VERBS = tomllib.loads(Path(__file__).with_name("verbs.toml").read_text())
@@ -155,7 +155,7 @@ def _analysis_parsers(sub):
     imp.add_argument("--on", action="append", default=None, metavar="TOOL/SPEED/MODEL",
                      help="a calibration condition (repeatable; replaces the default subset; "
                           "extensions of the cohesive model keep its conditions only)")
-    imp.add_argument("--extension", action="append", default=None, choices=sorted(EXTENSIONS),
+    imp.add_argument("--extension", action="append", default=None, choices=sorted(MECHANISMS),
                      help="try this catalogue extension (repeatable; replaces the catalogue's "
                           "choice for the verdict)")
     imp.add_argument("--json", default=None, help="where to write the result JSON")

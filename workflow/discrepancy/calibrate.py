@@ -26,6 +26,7 @@ of the conditions.
 import math
 from dataclasses import dataclass, field
 from itertools import product
+from typing import Optional
 
 import numpy as np
 import pandas as pd
@@ -34,6 +35,7 @@ import xarray as xr
 from ..campaign.executor import DONE, execute_campaign, run_state
 from ..campaign.config import replicate_specs, resolve_run
 from ..campaign.run import run_path
+from .causes import Mechanism
 
 GRID_1D, GRID_2D = 5, 3
 REFINEMENTS = 2  # regula falsi steps of a one-parameter search
@@ -41,12 +43,28 @@ REFINEMENTS = 2  # regula falsi steps of a one-parameter search
 
 @dataclass(frozen=True)
 class Parameter:
-    """A parameter to calibrate: key path of a run, bounds, log scale."""
+    """A parameter to calibrate: key path of a run, bounds, log scale; a parameter of a
+    catalogue ``mechanism`` sets what the mechanism sets (its tied and fixed keys, on the
+    soil models of ``models``, ((name, contact law), ...), it acts on)."""
 
     path: str
     lower: float
     upper: float
     log: bool = False
+    mechanism: Optional[Mechanism] = None
+    models: tuple = ()
+
+    @classmethod
+    def of(cls, mechanism, models):
+        """The parameter of ``mechanism`` in a campaign of ``models`` {name: contact law}."""
+        return cls(mechanism.parameter, mechanism.lower, mechanism.upper, mechanism.log,
+                   mechanism, tuple(models.items()))
+
+    def overrides(self, value):
+        """The run overrides that set the parameter to ``value``."""
+        if self.mechanism is None:
+            return {self.path: value}
+        return self.mechanism.overrides(value, dict(self.models))
 
     def grid(self, n):
         if self.log:
@@ -187,7 +205,8 @@ def calibrate(exp, preset, parameters, conditions, measured, results, config_dir
     grid = [list(v) for v in product(*(p.grid(n) for p in parameters))]
 
     def run(values_list):
-        points = [{p.path: v for p, v in zip(parameters, values)} for values in values_list]
+        points = [{k: x for p, v in zip(parameters, values) for k, x in p.overrides(v).items()}
+                  for values in values_list]
         sim = evaluate(exp, preset, points, conditions, results, config_dir, jobs, threads,
                        base_overrides, on_outcome, on_phase)
         return sim, _objective(sim, m)

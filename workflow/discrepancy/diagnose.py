@@ -95,7 +95,7 @@ class Diagnosis:
     additive force [N] and its interval when ``offset`` is kept, else None), ``weights``
     (the BIC weight of every candidate model), ``not_steady`` (the conditions whose simulated
     draught was flagged not steady in its window), ``cause``,
-    ``extensions`` (catalogue; of every shape of an effect's
+    ``mechanisms`` (the catalogue's, of every shape of an effect's
     ``ambiguous`` group), ``ambiguous`` (the groups of shapes these conditions cannot tell
     apart, each tested as one under its first name), ``support`` (summed BIC weight
     of the candidates with the shape), ``model`` and its BIC ``weight``, ``p_value`` (against
@@ -726,7 +726,7 @@ def diagnose(data: pd.DataFrame, alpha: float = ALPHA, n_boot: int = N_BOOT,
             try:
                 without = diagnose(rest, alpha, n_boot, seed, check_outliers=False).verdict
                 verdict["without_outliers"] = {k: without[k] for k in (
-                    "effect", "estimate", "interval", "cause", "extensions", "p_value")}
+                    "effect", "estimate", "interval", "cause", "mechanisms", "p_value")}
             except ValueError as e:  # too few conditions left for these factors
                 verdict["without_outliers"] = dict(effect=None, note=str(e))
     return Diagnosis(verdict=verdict, effects=scored,
@@ -794,8 +794,8 @@ def _verdict(fits, order, steps, terms, beta, ci, scored, groups):
                  for e in order],
         offset_N=_offset_force(fits, terms) if UNCENTRED in order else None,
         cause="; and ".join(_cause(e, groups.get(e, (e,))) for e in order or ["none"]),
-        extensions=list(dict.fromkeys(x for e in order for g in groups.get(e, (e,))
-                                      for x in cause_of(g)["extensions"])),
+        mechanisms=list(dict.fromkeys(x for e in order for g in groups.get(e, (e,))
+                                      for x in cause_of(g)["mechanisms"])),
         ambiguous=[list(g) for g in groups.values() if len(g) > 1],
         model=model["name"], weight=model["weight"], p_value=steps[0]["p_value"],
         weights={c["name"]: c["weight"] for c in scored},
@@ -967,8 +967,8 @@ def _explain_verdict(diagnosis):
                 f"measured and simulated scatter"
                 f"{', apart from what is said below' if v.get('outliers') else ''}. "
                 f"The best candidate, {first['best']}, is not "
-                f"significant against noise ({_p(first['p_value'])}, {among}), so no model "
-                "extension is indicated.")
+                f"significant against noise ({_p(first['p_value'])}, {among}), so no change "
+                "of the model is indicated.")
     names, est, ci, support = (v[k] for k in ("effect", "estimate", "interval", "support"))
     alike = [g for g in v.get("ambiguous", []) if g[0] in names]
     changes = "; and ".join(_change(*x, res, any(x[0] == g[0] for g in alike), v["offset_N"])
@@ -991,7 +991,7 @@ def _explain_verdict(diagnosis):
     close = v["runner_up"] and v["runner_up"]["delta_bic"] < 2
     rival = (f"; {v['runner_up']['name']} fits about as well (delta BIC "
              f"{v['runner_up']['delta_bic']:.1f}), so the two are not told apart") if close else ""
-    plural = "s" if len(v["extensions"]) > 1 else ""
+    plural = "s" if len(v["mechanisms"]) > 1 else ""
     apart = "".join(f" These conditions cannot tell {' and '.join(g)} apart (their patterns "
                     f"coincide here: measure a third level of the factor to separate them), so "
                     f"the causes of all of them are given." for g in alike)
@@ -999,5 +999,5 @@ def _explain_verdict(diagnosis):
             f"({_p(v['p_value'])} against noise, {among}{later}{rest}; BIC weight {weights}"
             f"{v['weight']:.2f} for the {v['model']} model{rival}{disagree}).{apart} Likely "
             f"cause: {v['cause']}; " + (
-                f"candidate extension{plural}: {', '.join(v['extensions'])}."
-                if v["extensions"] else "no extension in the catalogue yet."))
+                f"candidate mechanism{plural}: {', '.join(v['mechanisms'])}."
+                if v["mechanisms"] else "no mechanism of the catalogue produces it."))

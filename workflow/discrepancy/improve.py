@@ -22,7 +22,7 @@ import numpy as np
 
 from .calibrate import Parameter, calibrate
 from ..campaign.executor import campaign_specs, execute_campaign
-from .causes import CAUSES, EXTENSIONS, cause_of
+from .causes import CAUSES, MECHANISMS, cause_of
 from ..campaign.config import get_path
 from ..analysis.conditions import diagnosis_input, matrix_conditions, simulated_from_campaign
 from ..campaign.dataset import campaign_dataset
@@ -64,9 +64,9 @@ def extensions_to_try(effects, chosen=None):
     for one, bends a shape too); none for ``["none"]``."""
     if chosen:
         return list(dict.fromkeys(chosen))
-    names = list(dict.fromkeys(x for e in effects for x in cause_of(e)["extensions"]))
+    names = list(dict.fromkeys(x for e in effects for x in cause_of(e)["mechanisms"]))
     if effects != ["none"]:
-        names += [x for x in CAUSES["scale"]["extensions"] if x not in names]
+        names += [x for x in CAUSES["scale"]["mechanisms"] if x not in names]
     return names
 
 
@@ -103,7 +103,7 @@ def improve(exp, preset, measured, diagnosis, results, widths, config_dir=".", j
     """Try the catalogue's extensions for the verdict of ``diagnosis``; returns a JSON-able
     dict (see the module docstring) with the best extension first in ``extension``.
     ``calibrate_on`` [(tool, speed, model)] replaces the default calibration subset,
-    ``extensions`` (names of :data:`.catalogue.EXTENSIONS`) the catalogue's choice."""
+    ``extensions`` (names of :data:`.causes.MECHANISMS`) the catalogue's choice."""
     effects = diagnosis.verdict["effect"] or ["none"]
     # an effect the design cannot tell from others stands for its whole group
     groups = {g[0]: g for g in diagnosis.verdict.get("ambiguous", [])}
@@ -115,17 +115,18 @@ def improve(exp, preset, measured, diagnosis, results, widths, config_dir=".", j
                                                      conditions), measured)
     trials, skipped = [], []
     for name in names:
-        ext = EXTENSIONS[name]
+        ext = MECHANISMS[name]
         cal_conditions = calibration_conditions(effects, ext, exp, widths, calibrate_on)
         if not cal_conditions:
             skipped.append(dict(extension=name, reason="no calibration condition of a model "
                                                        "it acts on"))
             continue
-        cal = calibrate(exp, preset, [Parameter(ext.parameter, ext.lower, ext.upper, ext.log)],
+        models = {m: exp.models[m].law for m in exp.campaign.models}
+        cal = calibrate(exp, preset, [Parameter.of(ext, models)],
                         cal_conditions, measured, results, config_dir, jobs, threads,
                         on_outcome=on_outcome, on_phase=on_phase,
                         start=_current_value(base_specs, ext))
-        overrides = {ext.parameter: cal.values[0]}
+        overrides = ext.overrides(cal.values[0], models)
         specs = campaign_specs(exp, preset, where, overrides)
         execute_campaign(specs, results, config_dir, jobs, threads, None, on_outcome, on_phase)
         after = diagnosis_input(simulated_from_campaign(campaign_dataset(specs, results),
