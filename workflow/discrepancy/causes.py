@@ -27,7 +27,8 @@ class Mechanism:
     """A mechanism: the key path ``parameter`` of a run that sets it (and the paths ``tied``
     to it, set to the same value; ``fixed`` {path: value} set first while it acts), its
     search bounds and scale (``log``: log10), its neutral value ``off`` when the parameter is
-    unset, and the ``step`` (on the search axis) and ``direction`` of its signature."""
+    unset, the ``step`` (on the search axis) and ``direction`` of its signature, and the
+    lab test of the soil alone that sees it."""
 
     name: str
     parameter: str
@@ -41,6 +42,7 @@ class Mechanism:
     fixed: dict = field(default_factory=dict)
     off: Optional[float] = None
     cohesive_only: bool = False  # acts on the cohesive soil model only
+    lab: str = ""  # the virtual lab test that sees it (``soilbin labtest <lab>``), if any
 
     def __post_init__(self):
         if not self.lower < self.upper or (self.log and self.lower <= 0):

@@ -323,6 +323,18 @@ def _samples(res, n_boot, seed):
     return np.vstack([res.r.to_numpy(), r]), 1.0 / var
 
 
+def stated_variances(data: pd.DataFrame):
+    """``(res, var, phi)`` of the diagnosis of ``data``: the residual table (``r`` = ln(S/M)
+    and the condition columns, :data:`COLUMNS` validated), the variance of each r (N,) (the
+    moderated measurement variance plus the simulated one) and the variance factor of the
+    largest model the data allow (RSS_w / (N - p), floored at 1 when the stated variances
+    hold their level): ``phi var`` is the variance every model of the residuals works with."""
+    res = _residuals(data)
+    fits = _Fits(res, *_samples(res, 1, 0))
+    shapes = tuple(_alike(fits, tuple(s for s in fits.shapes if fits.full_rank(("scale", s)))))
+    return res, 1.0 / fits.w[0], float(_phi_ref(fits, _reference(fits, shapes))[0])
+
+
 def _alike(fits, shapes):
     """``{first: (first, *twins)}``: the ``shapes`` grouped by the span they add to the
     intercept on these conditions (with two speeds, a linear and a quadratic speed trend are

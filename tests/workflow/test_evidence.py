@@ -1,0 +1,208 @@
+"""The cause from evidence (workflow.discrepancy.evidence) on analytic soils.
+
+The truth is written here, independently of the code under test: each mechanism changes the
+draught by a closed-form law of the kind the tillage literature gives (a passive-earth-pressure
+factor for the soil's friction, a Coulomb face for the soil-metal friction, an adhesion force
+on the face area, bonds whose share of the draught grows as the sweep narrows, a rate term for
+the dashpots, a stiffness term that matters more at speed). None of them is a quadratic on the
+search axis, so the signatures' three-point quadratic is an approximation, as with DEM runs.
+Signature runs and the simulation carry bed-to-bed scatter; the measurements come from other
+beds and a gamma replicate noise (not the diagnosis's Gaussian), and the hidden values are
+drawn over the physical range, off the signature points.
+"""
+import math
+
+import numpy as np
+import pandas as pd
+import pytest
+import xarray as xr
+
+from workflow.discrepancy.causes import MECHANISMS
+from workflow.discrepancy.evidence import NO_ERROR, NONE, evidence, explain_evidence
+from workflow.discrepancy.signatures import signature_points
+
+TOOLS = dict(small=0.10, medium=0.23, large=0.30)
+SPEEDS = (0.5, 1.0, 2.0)
+MODELS = dict(frictional=2.0, cohesive=15.0)
+DEPTH = 0.15
+RAKE = math.radians(20.0)
+BEDS = 4
+CURRENT = dict(contact_stiffness=2.0e5, friction_angle=30.0, soil_metal_friction=30.0,
+               tool_adhesion=0.0, bond_strength=1.0, contact_damping=0.0)
+
+
+def conditions():
+    rows = [dict(tool=t, width_m=w, speed_m_s=v, model=m, moisture_pct=p)
+            for m, p in MODELS.items() for t, w in TOOLS.items() for v in SPEEDS]
+    return pd.DataFrame(rows)
+
+
+def base_draught(c):
+    """Draught [N] of the campaign's model: width, speed squared, wet soil heavier."""
+    wet = (c.model == "cohesive").to_numpy()
+    return (900.0 * c.width_m * (1.0 + 0.15 * c.speed_m_s**2) * np.where(wet, 1.4, 1.0)
+            ).to_numpy()
+
+
+def ln_change(name, value, c):
+    """ln S(value) - ln S(campaign's value) (N,) of the analytic soil."""
+    w, v = c.width_m.to_numpy(), c.speed_m_s.to_numpy()
+    wet = (c.model == "cohesive").to_numpy()
+    v0 = CURRENT[name]
+    if name == "contact_stiffness":
+        return 0.12 * (v / 2.0) * np.tanh(np.log(value / v0)) + 0.02 * np.log(value / v0)
+    if name == "friction_angle":
+        kp = lambda phi: math.tan(math.radians(45.0 + phi / 2.0)) ** 2  # noqa: E731
+        return (0.45 + 0.02 / w) * math.log(kp(value) / kp(v0))
+    if name == "soil_metal_friction":
+        face = lambda d: math.sin(RAKE) + math.tan(math.radians(d)) * math.cos(RAKE)  # noqa
+        return (0.6 + 0.1 * v) * math.log(face(value) / face(v0))
+    if name == "tool_adhesion":
+        area = w * DEPTH / math.sin(RAKE)
+        return np.where(wet, np.log1p((value - v0) * area / base_draught(c)), 0.0)
+    if name == "bond_strength":
+        share = 0.2 * (0.7 + 0.03 / w)
+        return np.where(wet, np.log1p(share * (value**0.7 - v0**0.7)), 0.0)
+    if name == "contact_damping":
+        return 0.35 * (1.0 - np.exp(-3.0 * (value - v0))) * v / 2.0
+    raise KeyError(name)
+
+
+def signatures(c, rng, names=tuple(CURRENT)):
+    """A signature dataset as `soilbin signatures` writes it, from the analytic soil: each bed
+    has its own scatter of ln S per condition (shared by the three points: the same bed) and a
+    smaller scatter per run."""
+    n = len(c)
+    ln_s, u, centres = [], [], []
+    for name in names:
+        mech = MECHANISMS[name]
+        values, centre = signature_points(mech, CURRENT[name])
+        bed = 0.03 * rng.standard_normal((n, BEDS))
+        ln_s.append([np.log(base_draught(c))[:, None] + ln_change(name, x, c)[:, None] + bed
+                     + 0.01 * rng.standard_normal((n, BEDS)) for x in values])
+        u.append([mech.to_unit(x) for x in values])
+        centres.append(centre)
+    return xr.Dataset(
+        dict(ln_draught=(("mechanism", "point", "condition", "replicate"), np.array(ln_s)),
+             u=(("mechanism", "point"), np.array(u)),
+             centre=(("mechanism",), np.array(centres))),
+        coords=dict(mechanism=list(names), tool=("condition", c.tool.to_numpy()),
+                    model=("condition", c.model.to_numpy()),
+                    speed_m_s=("condition", c.speed_m_s.to_numpy(float))))
+
+
+def data(c, rng, true_ln_change, cv=0.08, n=5):
+    """The diagnosis's table: the simulation (mean and standard error over BEDS beds of the
+    campaign) and measurements of the truth on other beds, replicates with gamma noise."""
+    ln_s = np.log(base_draught(c))
+    sim = np.exp(ln_s[:, None] + 0.03 * rng.standard_normal((len(c), BEDS)))
+    truth = np.exp(ln_s + true_ln_change + 0.03 * rng.standard_normal(len(c)))
+    shape = 1.0 / cv**2
+    reps = rng.gamma(shape, truth[:, None] / shape, size=(len(c), n))
+    out = c.copy()
+    out["simulated_N"] = sim.mean(axis=1)
+    out["simulated_se_N"] = sim.std(axis=1, ddof=1) / math.sqrt(BEDS)
+    out["measured_N"] = reps.mean(axis=1)
+    out["measured_std_N"] = reps.std(axis=1, ddof=1)
+    out["measured_n"] = n
+    return out
+
+
+# hidden values over the physical range, between the signature points and beyond them, never
+# on a point: (low, high) of the draw
+HIDDEN = dict(contact_stiffness=(3.2e5, 3.8e5), friction_angle=(34.0, 39.0),
+              soil_metal_friction=(16.0, 22.0), tool_adhesion=(3000.0, 7000.0),
+              bond_strength=(1.6, 2.6), contact_damping=(0.2, 0.35))
+TRIALS = 5
+
+
+def _trial(name, seed):
+    rng = np.random.default_rng(seed)
+    c = conditions()
+    value = rng.uniform(*HIDDEN[name])
+    ev = evidence(data(c, rng, ln_change(name, value, c)), signatures(c, rng))
+    return value, ev
+
+
+@pytest.fixture(scope="module")
+def confusion():
+    table = {name: [] for name in HIDDEN}
+    for k, name in enumerate(HIDDEN):
+        for t in range(TRIALS):
+            table[name].append(_trial(name, 1000 * k + t))
+    return table
+
+
+def _named(ev, name):
+    """The hidden mechanism ranks first, or its indistinguishable rival ranks first with it."""
+    return ev.best.name == name or name in [d["rival"] for d in ev.indistinct]
+
+
+def test_the_hidden_mechanism_ranks_first_in_4_of_5(confusion):
+    diagonal = {name: sum(ev.best.name == name for _, ev in trials)
+                for name, trials in confusion.items()}
+    named = {name: sum(_named(ev, name) for _, ev in trials)
+             for name, trials in confusion.items()}
+    assert all(n >= 4 for n in named.values()), (diagonal, named)
+    assert sum(diagonal.values()) >= 0.8 * len(HIDDEN) * TRIALS, diagonal
+
+
+def test_the_hidden_value_is_recovered_inside_its_trust_range(confusion):
+    for name, trials in confusion.items():
+        for value, ev in trials:
+            h = next(h for h in ev.hypotheses if h.name == name)
+            e = h.estimates[name]
+            assert not e["at_bound"], (name, value, e)
+            assert abs(e["value"] - value) <= 0.25 * abs(value), (name, value, e)
+            assert e["low"] < e["value"] < e["high"]
+
+
+def test_the_parameters_are_the_mechanisms_key_paths(confusion):
+    _, ev = confusion["tool_adhesion"][0]
+    causes = ev.causes()
+    assert [c["posterior"] for c in causes] == sorted((c["posterior"] for c in causes),
+                                                      reverse=True)
+    assert math.isclose(sum(c["posterior"] for c in causes), 1.0, rel_tol=1e-9)
+    adhesion = next(c for c in causes if c["mechanism"] == "tool_adhesion")
+    assert adhesion["parameters"] == ["base.tool_material.adhesion_normal",
+                                      "base.tool_material.adhesion_shear"]
+    assert next(c for c in causes if c["mechanism"] == NONE)["parameters"] == []
+    assert "tool_adhesion" in explain_evidence(ev)
+
+
+def test_an_error_of_the_medium_sweep_alone_is_none_of_these():
+    hits = 0
+    for seed in range(TRIALS):
+        rng = np.random.default_rng(50 + seed)
+        c = conditions()
+        size = rng.uniform(0.15, 0.35) * rng.choice([-1.0, 1.0])
+        ev = evidence(data(c, rng, np.where(c.tool == "medium", size, 0.0)), signatures(c, rng))
+        hits += ev.best.name == NONE
+    assert hits >= 4
+
+
+def test_no_error_is_no_discrepancy():
+    hits = 0
+    for seed in range(TRIALS):
+        rng = np.random.default_rng(70 + seed)
+        c = conditions()
+        ev = evidence(data(c, rng, np.zeros(len(c))), signatures(c, rng))
+        hits += ev.best.name == NO_ERROR
+    assert hits >= 4
+
+
+def test_a_value_beyond_the_trust_range_is_flagged_as_a_bound():
+    rng = np.random.default_rng(7)
+    c = conditions()
+    # the truth sits far beyond the signature points (friction 44 deg, points 25-35)
+    ev = evidence(data(c, rng, ln_change("friction_angle", 44.9, c)), signatures(c, rng))
+    e = next(h for h in ev.hypotheses if h.name == "friction_angle").estimates["friction_angle"]
+    assert e["at_bound"] and e["value"] <= e["trust_range"][1]
+
+
+def test_a_condition_without_a_signature_is_refused():
+    rng = np.random.default_rng(3)
+    c = conditions()
+    sig = signatures(c, rng).isel(condition=slice(1, None))
+    with pytest.raises(ValueError, match="no signature of the conditions"):
+        evidence(data(c, rng, np.zeros(len(c))), sig)

@@ -1,0 +1,353 @@
+"""The cause of a discrepancy from evidence: the posterior probability of each mechanism of the
+catalogue, of pairs of them, of no discrepancy and of "none of these", given the residuals of
+the diagnosis and the signatures measured by DEM runs (:mod:`.signatures`).
+
+Data: ``r_i = ln(S_i / M_i)`` over the N conditions with variance ``phi V_i``
+(:func:`.diagnose.stated_variances`: V_i the moderated measurement variance plus the simulated
+one, phi the variance factor of the diagnosis's largest model, at least 1 when the stated
+variances hold their level).
+
+Mechanism m set to u on its search axis changes ln S_i by ``D_mi(u)``: the quadratic through
+the bed-mean ln S at its three signature points, less its value at the campaign's point, and
+linear beyond the points (the end slope); its variance is the scatter of the same curve drawn
+through each bed over the number of beds. If m is the cause, the measurement is the model with
+m moved: ``r_i + D_mi(u) ~ N(0, phi V_i + var D_mi(u))``, with u uniform over the mechanism's
+trust range (the points' span widened by one step each way, inside its bounds). The marginal
+likelihood is the integral over u (trapezoidal quadrature on :data:`GRID` points). A pair (a,
+b) adds ``D_a + D_b`` on a 2-D grid; only pairs whose signatures the design tells apart
+(weighted correlation of their slopes below :data:`PAIR_CORRELATION` in magnitude) are
+hypotheses. No discrepancy: ``r_i ~ N(0, phi V_i)``. None of these: an equal mixture of the
+diagnosis's generic shapes (:mod:`.effects`; the intercept alone, each shape with it, each
+pair of shapes with it: ``r = X beta`` with ``beta ~ N(0, TAU^2 I)`` on the unit-range
+regressors, marginal ``N(0, Sigma + TAU^2 X X^T)``) and a lack of fit of every condition on
+its own (``r_i ~ N(0, phi V_i + TAU^2)``).
+
+Prior: the four classes (no discrepancy, one mechanism, two mechanisms, none of these) have
+1/4 each, shared equally inside a class: a uniform prior over how many things are wrong, so
+that a pair wins over a single mechanism only on the evidence. Two hypotheses are not told
+apart when their posterior odds are below :data:`DISTINCT_ODDS`; the measurement that would
+separate them best is the condition where their predictions of ln M differ most against its
+variance, ``(mu_a - mu_b)^2 / (2 phi V_i)`` (the expected log Bayes factor of one more
+measurement of that precision), or the lab test that sees one mechanism and not the other.
+"""
+from dataclasses import dataclass, field
+from itertools import combinations
+
+import numpy as np
+import pandas as pd
+from scipy.special import logsumexp
+
+from .causes import MECHANISMS
+from .diagnose import stated_variances
+from .effects import regressor, shapes as effect_shapes
+
+GRID = 401  # quadrature points of a single mechanism's search axis
+PAIR_GRID = 81  # per axis of a pair
+PAIR_CORRELATION = 0.95
+TAU = 0.3  # prior sd of a generic shape's coefficient [ln per unit range]
+DISTINCT_ODDS = 3.0
+NONE = "none of these"
+NO_ERROR = "no discrepancy"
+CLASSES = ("no discrepancy", "one mechanism", "two mechanisms", NONE)
+KEY = ("tool", "speed_m_s", "model")  # how a condition of the data finds its signature
+
+
+@dataclass
+class Curve:
+    """A mechanism's change of ln S over the data's conditions: signature points ``u`` (3,) on
+    the search axis (``centre`` the campaign's), per-bed changes ``beds`` (K, 3, N) from the
+    centre point, and the trust range ``(low, high)``."""
+
+    name: str
+    u: np.ndarray
+    centre: int
+    beds: np.ndarray
+    low: float
+    high: float
+
+    def _through(self, y, at):
+        """The quadratic through ``(u, y)`` (y: (..., 3, N)) at ``at`` (G,), linear beyond the
+        points with the end slope: (..., G, N)."""
+        u = self.u
+        clipped = np.clip(at, u[0], u[-1])
+        basis = np.ones((3, len(at)))  # Lagrange basis at the clipped points
+        slope = np.zeros((3, 2))  # d basis / du at the two ends
+        for j in range(3):
+            a, b = (u[k] for k in range(3) if k != j)
+            denom = (u[j] - a) * (u[j] - b)
+            basis[j] = (clipped - a) * (clipped - b) / denom
+            slope[j] = [((e - a) + (e - b)) / denom for e in (u[0], u[-1])]
+        out = np.einsum("...jn,jg->...gn", y, basis)
+        beyond = np.where(at < u[0], at - u[0], np.where(at > u[-1], at - u[-1], 0.0))
+        end = np.where(at < u[0], 0, 1)
+        return out + np.einsum("...jn,jg->...gn", y, slope[:, end]) * beyond[:, None]
+
+    def change(self, at):
+        """``(mean, var)`` of the change of ln S (G, N) at the search-axis points ``at`` (G,):
+        the curve through the bed means, and the beds' scatter of it over their number (0
+        with one bed)."""
+        per_bed = self._through(self.beds, np.asarray(at, float))
+        k = len(self.beds)
+        var = per_bed.var(axis=0, ddof=1) / k if k > 1 else np.zeros(per_bed.shape[1:])
+        return per_bed.mean(axis=0), var
+
+    def slope(self):
+        """d ln S / du at the campaign's point (N,), bed mean."""
+        h = 1e-6 * (self.u[-1] - self.u[0])
+        at = self.u[self.centre] + np.array([-h, h])
+        mean, _ = self.change(at)
+        return (mean[1] - mean[0]) / (2 * h)
+
+    def grid(self, n):
+        return np.linspace(self.low, self.high, n)
+
+
+def curves(signatures, conditions: pd.DataFrame):
+    """``({mechanism: Curve}, {mechanism: reason})`` of the signature dataset on the data's
+    ``conditions`` (rows matched by tool, speed and model); a mechanism without a run done on
+    every bed at every point of a condition is left out, with the reason. Raises ValueError
+    when a condition of the data has no signature."""
+    sig_keys = list(zip(signatures.tool.to_numpy().astype(str),
+                        signatures.speed_m_s.to_numpy().astype(float),
+                        signatures.model.to_numpy().astype(str)))
+    missing = [k for k in zip(conditions.tool, conditions.speed_m_s, conditions.model)
+               if k not in sig_keys]
+    if missing:
+        raise ValueError(f"signatures: no signature of the conditions {missing} (they were "
+                         f"made on another campaign: run `soilbin signatures` on this one)")
+    at = [sig_keys.index(k) for k in zip(conditions.tool, conditions.speed_m_s,
+                                         conditions.model)]
+    out, skipped = {}, {}
+    for m, name in enumerate(signatures.mechanism.to_numpy().astype(str)):
+        if name not in MECHANISMS:
+            skipped[name] = "not in the cause catalogue"
+            continue
+        mech = MECHANISMS[name]
+        ln_s = signatures.ln_draught.to_numpy()[m][:, at, :]  # (point, N, bed)
+        centre = int(signatures.centre[m])
+        beds = np.moveaxis(ln_s - ln_s[centre], -1, 0)  # (bed, point, N)
+        whole = np.all(np.isfinite(beds), axis=(1, 2))
+        if not whole.any():
+            bad = [f"{conditions.tool.iloc[i]}/{conditions.speed_m_s.iloc[i]:g}/"
+                   f"{conditions.model.iloc[i]}"
+                   for i in np.flatnonzero(~np.all(np.isfinite(beds), axis=(0, 1)))]
+            skipped[name] = f"runs not done or failed at {', '.join(bad)}"
+            continue
+        u = signatures.u.to_numpy()[m]
+        step = mech.step
+        low = max(mech.to_unit(mech.lower), u[0] - step)
+        high = min(mech.to_unit(mech.upper), u[-1] + step)
+        out[name] = Curve(name, u, centre, beds[whole], low, high)
+    return out, skipped
+
+
+def _gauss(r, var):
+    """Gaussian log density of the residuals ``r`` (..., N) with variances ``var``, summed
+    over the conditions."""
+    return -0.5 * np.sum(r**2 / var + np.log(2 * np.pi * var), axis=-1)
+
+
+def _log_mean(loglik, axes):
+    """Log of the mean of exp(loglik) over the (uniform) grid ``axes`` by the trapezoid rule."""
+    weights = 1.0
+    for axis, n in enumerate(loglik.shape[:len(axes)]):
+        w = np.ones(n)
+        w[[0, -1]] = 0.5
+        weights = np.multiply.outer(weights, w / w.sum()) if axis else w / w.sum()
+    return float(logsumexp(loglik, b=weights))
+
+
+def _generic_log_evidence(conditions, r, var):
+    """Log marginal likelihood of "none of these": the equal mixture of the generic shapes
+    and the lack of fit (module docstring)."""
+    columns = {s: regressor(s, conditions) for s in effect_shapes(conditions)}
+    ones = np.ones(len(r))
+    sets = [(ones,)] + [(ones, x) for x in columns.values()] + [
+        (ones, a, b) for a, b in combinations(columns.values(), 2)]
+    out = []
+    for cols in sets:
+        x = np.column_stack(cols)
+        if np.linalg.matrix_rank(x) < x.shape[1]:
+            continue
+        cov = np.diag(var) + TAU**2 * x @ x.T
+        sign, logdet = np.linalg.slogdet(cov)
+        out.append(-0.5 * (r @ np.linalg.solve(cov, r) + logdet + len(r) * np.log(2 * np.pi)))
+    generic = float(logsumexp(out) - np.log(len(out)))
+    lack = float(_gauss(r, var + TAU**2))
+    return float(np.logaddexp(generic, lack) - np.log(2))
+
+
+@dataclass
+class Hypothesis:
+    """One explanation: its ``mechanisms`` (empty for no discrepancy and none of these), its
+    class, log marginal likelihood, log prior, posterior, the predicted change of ln S (N,)
+    (posterior mean) and, per mechanism, the posterior of its value."""
+
+    name: str
+    mechanisms: tuple
+    kind: str
+    log_evidence: float
+    log_prior: float = 0.0
+    posterior: float = 0.0
+    prediction: np.ndarray = None
+    estimates: dict = field(default_factory=dict)
+
+    @property
+    def parameters(self):
+        return [k for m in self.mechanisms for k in MECHANISMS[m].keys]
+
+
+def _estimate(mech, grid, weights):
+    """Posterior mean, 95 % interval and whether the posterior piles up at an end of the
+    trust range (its mode within one grid cell of an end: the value is a bound, not an
+    estimate) of a mechanism on the search axis ``grid`` with ``weights`` (normalised)."""
+    cdf = np.cumsum(weights)
+    mean = float(np.sum(weights * grid))
+    lo, hi = (float(np.interp(q, cdf, grid)) for q in (0.025, 0.975))
+    mode = int(np.argmax(weights))
+    return dict(value=mech.from_unit(mean), low=mech.from_unit(lo), high=mech.from_unit(hi),
+                u=mean, sd_u=float(np.sqrt(np.sum(weights * (grid - mean) ** 2))),
+                at_bound=mode in (0, len(grid) - 1),
+                trust_range=[mech.from_unit(grid[0]), mech.from_unit(grid[-1])])
+
+
+def _single(curve, r, var):
+    grid = curve.grid(GRID)
+    mean, dvar = curve.change(grid)
+    loglik = _gauss(r + mean, var + dvar)
+    w = np.exp(loglik - loglik.max())
+    w /= w.sum()
+    h = Hypothesis(curve.name, (curve.name,), CLASSES[1], _log_mean(loglik, [grid]),
+                   prediction=w @ mean)
+    h.estimates[curve.name] = _estimate(MECHANISMS[curve.name], grid, w)
+    return h
+
+
+def _pair(a, b, r, var):
+    ga, gb = a.grid(PAIR_GRID), b.grid(PAIR_GRID)
+    ma, va = a.change(ga)
+    mb, vb = b.change(gb)
+    loglik = _gauss(r + ma[:, None] + mb[None], var + va[:, None] + vb[None])
+    w = np.exp(loglik - loglik.max())
+    w /= w.sum()
+    wa, wb = w.sum(axis=1), w.sum(axis=0)
+    h = Hypothesis(f"{a.name}+{b.name}", (a.name, b.name), CLASSES[2],
+                   _log_mean(loglik, [ga, gb]), prediction=wa @ ma + wb @ mb)
+    for c, g, wc in ((a, ga, wa), (b, gb, wb)):
+        h.estimates[c.name] = _estimate(MECHANISMS[c.name], g, wc)
+    return h
+
+
+def _correlation(x, y, w):
+    """Weighted uncentred correlation of two signatures (mechanisms have no intercept)."""
+    return float(np.sum(w * x * y) / np.sqrt(np.sum(w * x * x) * np.sum(w * y * y)))
+
+
+@dataclass
+class Evidence:
+    """Result of :func:`evidence`: the ``hypotheses`` sorted by posterior, the pairs that the
+    design cannot fit as pairs (``alike``: their signatures' correlation), the mechanisms
+    ``skipped`` with the reason, the ``indistinct`` rivals of the best (with the measurement
+    that would separate each), the conditions and the variance factor."""
+
+    hypotheses: list
+    alike: list
+    skipped: dict
+    indistinct: list
+    conditions: pd.DataFrame
+    phi: float
+
+    @property
+    def best(self):
+        return self.hypotheses[0]
+
+    def causes(self):
+        """The ``causes`` list of ``soilbin diagnose --json``: ``{"mechanism", "parameters",
+        "posterior"}`` sorted by posterior, with "none of these" and "no discrepancy"."""
+        return [dict(mechanism=h.name, parameters=h.parameters, posterior=h.posterior)
+                for h in self.hypotheses]
+
+    def to_json(self):
+        return dict(
+            causes=self.causes(),
+            details=[dict(mechanism=h.name, kind=h.kind, log_evidence=h.log_evidence,
+                          log_prior=h.log_prior, posterior=h.posterior,
+                          estimates=h.estimates) for h in self.hypotheses],
+            alike=self.alike, skipped=self.skipped, indistinct=self.indistinct, phi=self.phi)
+
+
+def _separation(a, b, conditions, var):
+    """The condition where one more measurement separates hypotheses ``a`` and ``b`` best,
+    with its expected log Bayes factor, and the lab test that sees one and not the other."""
+    gain = (a.prediction - b.prediction) ** 2 / (2 * var)
+    i = int(np.argmax(gain))
+    labs = [{MECHANISMS[m].lab for m in h.mechanisms if MECHANISMS[m].lab} for h in (a, b)]
+    return dict(rival=b.name, odds=a.posterior / b.posterior if b.posterior > 0 else np.inf,
+                condition=dict(tool=conditions.tool.iloc[i],
+                               speed_m_s=float(conditions.speed_m_s.iloc[i]),
+                               model=conditions.model.iloc[i]),
+                expected_log_bayes_factor=float(gain[i]),
+                lab_tests=sorted(labs[0] ^ labs[1]))
+
+
+def evidence(data: pd.DataFrame, signatures) -> Evidence:
+    """The posterior of every explanation of the residuals of ``data`` (the diagnosis's input
+    table) by the mechanisms whose signatures the dataset ``signatures`` holds: see the
+    module docstring."""
+    res, var_stated, phi = stated_variances(data)
+    var = phi * var_stated
+    r = res.r.to_numpy()
+    found, skipped = curves(signatures, res)
+    singles = [_single(c, r, var) for c in found.values()]
+    w = 1.0 / var
+    slopes = {n: c.slope() for n, c in found.items()}
+    alike, pairs = [], []
+    for a, b in combinations(found, 2):
+        rho = _correlation(slopes[a], slopes[b], w)
+        if not np.isfinite(rho) or abs(rho) >= PAIR_CORRELATION:
+            alike.append(dict(mechanisms=[a, b], correlation=rho))
+        else:
+            pairs.append(_pair(found[a], found[b], r, var))
+    hyps = [Hypothesis(NO_ERROR, (), CLASSES[0], float(_gauss(r, var)),
+                       prediction=np.zeros_like(r)),
+            Hypothesis(NONE, (), CLASSES[3], _generic_log_evidence(res, r, var),
+                       prediction=-r)] + singles + pairs
+    sizes = {k: sum(h.kind == k for h in hyps) for k in CLASSES}
+    for h in hyps:
+        h.log_prior = -np.log(sum(n > 0 for n in sizes.values())) - np.log(sizes[h.kind])
+    logpost = np.array([h.log_evidence + h.log_prior for h in hyps])
+    post = np.exp(logpost - logsumexp(logpost))
+    for h, p in zip(hyps, post):
+        h.posterior = float(p)
+    hyps.sort(key=lambda h: -h.posterior)
+    best = hyps[0]
+    indistinct = [_separation(best, h, res, var) for h in hyps[1:]
+                  if h.posterior > 0 and best.posterior / h.posterior < DISTINCT_ODDS]
+    return Evidence(hyps, alike, skipped, indistinct, res, phi)
+
+
+def explain_evidence(ev: Evidence, top: int = 5) -> str:
+    """The ranked causes in words, with the numbers."""
+    lines = ["Causes by posterior probability (signatures of the catalogue's mechanisms, "
+             f"variance factor {ev.phi:.2g}):"]
+    for h in ev.hypotheses[:top]:
+        est = "; ".join(
+            f"{MECHANISMS[m].parameter} = {e['value']:.4g} [{e['low']:.4g}, {e['high']:.4g}]"
+            + (" (at the end of its trust range: a bound, not an estimate)"
+               if e["at_bound"] else "")
+            for m, e in h.estimates.items())
+        lines.append(f"- {h.name}: {h.posterior:.3f}" + (f" ({est})" if est else ""))
+    for d in ev.indistinct:
+        c = d["condition"]
+        lab = (f", or the lab test {' / '.join(d['lab_tests'])}" if d["lab_tests"] else "")
+        lines.append(f"{ev.best.name} and {d['rival']} are not told apart by this design "
+                     f"(odds {d['odds']:.2g}); the measurement that would separate them best: "
+                     f"more replicates of {c['tool']} at {c['speed_m_s']:g} m/s in "
+                     f"{c['model']} (expected ln Bayes factor "
+                     f"{d['expected_log_bayes_factor']:.2g} per measurement){lab}")
+    for a in ev.alike:
+        lines.append(f"{' and '.join(a['mechanisms'])} have alike signatures on these "
+                     f"conditions (correlation {a['correlation']:.3f}): not fitted as a pair")
+    for name, why in ev.skipped.items():
+        lines.append(f"{name}: left out ({why})")
+    return "\n".join(lines)
