@@ -1,7 +1,10 @@
-"""Handlers of the analysis verbs: synth, table, study, report, diagnose, calibrate, improve."""
+"""Handlers of the analysis verbs: synth, table, study, report, diagnose, signatures,
+calibrate, improve."""
 import json
 import sys
 from pathlib import Path
+
+import numpy as np
 
 from ..analysis.conditions import (
     diagnosis_input,
@@ -20,7 +23,9 @@ from ..discrepancy.calibrate import Parameter, calibrate as run_calibration, par
 from ..discrepancy.causes import MECHANISMS
 from ..discrepancy.diagnose import diagnose as run_diagnosis
 from ..discrepancy.diagnose import explain
+from ..discrepancy.evidence import evidence, explain_evidence
 from ..discrepancy.improve import improve as run_improvement
+from ..discrepancy.signatures import compute_signatures, read_signatures, signature_file
 from ..discrepancy.synth import synthesize, write_synthetic
 from ..report.document import build_report, study_summary
 
@@ -126,13 +131,18 @@ def diagnose(args):
     simulated = simulated_from_campaign(campaign, ctx.conditions)
     measured = ctx.measured(args.measured)
     noise = campaign.attrs.get("realisation_noise", REALISATION_UNKNOWN)
+    signatures = read_signatures(ctx.results, ctx.exp, ctx.preset)
     try:
-        result = run_diagnosis(diagnosis_input(simulated, measured))
+        table = diagnosis_input(simulated, measured)
+        result = run_diagnosis(table)
         missing, missing_text = _listed(measured_without_simulation(simulated, measured))
+        causes = evidence(table, signatures) if signatures is not None else None
     except ValueError as e:
         raise CommandError(str(e)) from None
     data = dict(result.to_json(), explanation=explain(result),
                 measured_without_simulation=missing, realisation_noise=noise)
+    if causes is not None:
+        data.update(causes=causes.causes(), evidence=causes.to_json())
     out = Path(args.json) if args.json else ctx.folder / "diagnosis.json"
     write_text_atomic(out, json.dumps(data, indent=1))
     scores = sorted(result.effects, key=lambda e: e["bic"])[:5]
@@ -145,7 +155,37 @@ def diagnose(args):
               f"{measured.path}: {missing_text}")
     print("\nbest candidates (BIC, weight):", ", ".join(
         f"{e['name']} ({e['bic']:.1f}, {e['weight']:.2f})" for e in scores))
+    if causes is not None:
+        print("\n" + explain_evidence(causes))
+    else:
+        print(f"\nno signatures ({signature_file(ctx.results, ctx.exp, ctx.preset)}): run "
+              f"`soilbin signatures --preset {ctx.preset}` to rank the catalogue's mechanisms "
+              f"as causes")
     print(f"wrote {out}", file=sys.stderr)
+
+
+def signatures(args):
+    """Run the signature points of the catalogue's mechanisms and write the signature file."""
+    ctx = Context(args)
+    progress = Progress()
+    try:
+        ds = compute_signatures(ctx.exp, ctx.preset, ctx.results, ctx.widths, ctx.config.parent,
+                                job_count(args.jobs, None), args.threads, args.mechanism,
+                                progress.outcome, progress.phase, str(ctx.config))
+    except ValueError as e:
+        raise CommandError(str(e)) from None
+    progress.close()
+    for name in ds.mechanism.to_numpy().astype(str):
+        m = ds.sel(mechanism=name)
+        g = m.signature.to_numpy()
+        print(f"{name}: points {', '.join(f'{v:.4g}' for v in m.value.to_numpy())}; "
+              f"d ln S / du from {np.nanmin(g):+.3g} to {np.nanmax(g):+.3g} over "
+              f"{np.isfinite(g).sum()} conditions")
+    print(f"wrote {signature_file(ctx.results, ctx.exp, ctx.preset)} ({ds.attrs['runs_done']} "
+          f"of {ds.attrs['runs_total']} runs done)", file=sys.stderr)
+    if progress.failures:
+        raise CommandError(f"{len(progress.failures)} signature runs failed: " + "; ".join(
+            f"{f.label}: {f.reason}" for f in progress.failures))
 
 
 def calibrate(args):

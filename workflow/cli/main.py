@@ -138,6 +138,12 @@ def _analysis_parsers(sub):
     _campaign_arguments(diag, measured=True, variant=True)
     diag.add_argument("--json", default=None, help="where to write the diagnosis JSON")
 
+    sig = _verb_parser(sub, "signatures")
+    _campaign_arguments(sig)
+    sig.add_argument("--mechanism", action="append", default=None, choices=sorted(MECHANISMS),
+                     help="only this mechanism of the catalogue (repeatable; default: all)")
+    _execution_arguments(sig, cluster=False)
+
     cal = _verb_parser(sub, "calibrate")
     _campaign_arguments(cal, measured=True)
     cal.add_argument("--param", action="append", required=True, metavar="KEY.PATH",

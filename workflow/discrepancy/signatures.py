@@ -182,14 +182,27 @@ def signature_file(results, exp, preset):
     return Path(results) / exp.name / preset / "signatures.nc"
 
 
+def read_signatures(results, exp, preset):
+    """The signature dataset of the campaign (loaded), or None when it was not made."""
+    path = signature_file(results, exp, preset)
+    if not path.is_file():
+        return None
+    with xr.open_dataset(path, engine="netcdf4") as ds:
+        return ds.load()
+
+
 def compute_signatures(exp, preset, results, widths, config_dir=".", jobs=1, threads=None,
                        names=None, on_outcome=None, on_phase=None, where="experiments.yaml"):
     """Run what the signatures of ``names`` (default: the catalogue) lack, write the signature
-    file atomically and return the dataset."""
+    file atomically (with the mechanisms it held before, rebuilt from their cached runs) and
+    return the dataset."""
     _, plans = plan(exp, preset, names, where)
     specs = {run_id(s): s for _, _, points in plans.values() for ss in points for s in ss}
     execute_campaign(list(specs.values()), results, config_dir, jobs, threads, None,
                      on_outcome, on_phase)
-    ds = signature_dataset(exp, preset, results, widths, names, where)
+    before = read_signatures(results, exp, preset)
+    kept = [] if before is None else [n for n in before.mechanism.to_numpy().astype(str)
+                                      if n in MECHANISMS and n not in plans]
+    ds = signature_dataset(exp, preset, results, widths, list(plans) + kept, where)
     write_atomic(ds, signature_file(results, exp, preset))
     return ds
