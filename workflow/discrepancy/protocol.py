@@ -1,0 +1,294 @@
+"""An honest gain: extend the model by the mechanisms the evidence names, calibrate them
+jointly, and measure the gain on conditions that nothing before has seen.
+
+Protocol, fixed before anything is fitted and the same for every candidate (:func:`folds`):
+the conditions are split into calibration, selection and test folds by a Latin square over
+tool and speed (fold = (tool rank + speed rank + model rank) mod 3, tools ranked by width), so
+that every fold holds every tool, every speed and every soil model where the design has three
+levels of them. Then:
+
+1. the cause (:func:`.evidence.evidence`) is weighed on the calibration and selection
+   conditions only; its best mechanism hypotheses (singles and pairs) are the candidates,
+   beside any the user names (up to :data:`MAX_JOINT` mechanisms jointly);
+2. each candidate's parameters are calibrated jointly on the calibration conditions: the
+   weighted likelihood of the residuals (the diagnosis's variances) with the signature curves
+   as surrogate of the DEM (:func:`fit`: scipy's L-BFGS-B from several starts inside the
+   trust range; Laplace standard errors from the Hessian of the negative log likelihood);
+   the whole matrix is then re-run by the DEM at the calibrated values, and where the DEM
+   differs from the surrogate on the calibration conditions that difference is added to the
+   surrogate and the fit repeated (at most :data:`ROUNDS` DEM verifications; the round of the
+   best calibration likelihood is kept);
+3. the placebo, one multiplicative factor fitted on the calibration conditions, is the
+   baseline a real mechanism must beat;
+4. the mechanism is chosen by its relative error on the selection conditions (the simplest
+   candidate within one paired standard error of the lowest; it must beat the placebo's
+   there, otherwise none is chosen); the gain is reported on the test
+   conditions, paired (the same conditions before and after), with a paired bootstrap 95 %
+   interval. A candidate with a failed run on any condition is reported as failed and never
+   compared on fewer conditions.
+
+``simulate`` (a function of ``{mechanism: value}`` returning the simulated draught and its
+standard error per condition, NaN where a run failed) is the DEM in :mod:`.improve` and an
+analytic soil in the tests.
+"""
+from dataclasses import dataclass
+
+import numpy as np
+import pandas as pd
+from scipy.optimize import minimize
+from scipy.stats import qmc
+
+from .causes import MECHANISMS
+from .diagnose import stated_variances
+from .evidence import CLASSES, curves, evidence
+
+FOLDS = ("calibration", "selection", "test")
+MAX_JOINT = 4
+ROUNDS = 2  # DEM verifications of a candidate
+STARTS = 8  # starts of the optimiser
+N_CANDIDATES = 3
+N_BOOT = 2000
+KEY = ["tool", "speed_m_s", "model"]
+
+
+def folds(conditions: pd.DataFrame) -> np.ndarray:
+    """The fold (:data:`FOLDS`) of each condition (N,): (tool rank by width + speed rank +
+    model rank) mod 3. ValueError when a fold would be empty (the design is too small)."""
+    def rank(values):
+        levels = sorted(set(values))
+        return np.array([levels.index(v) for v in values])
+
+    widths = dict(zip(conditions.tool, conditions.width_m))
+    tool = rank([widths[t] for t in conditions.tool])
+    model = np.array([list(dict.fromkeys(conditions.model)).index(m) for m in conditions.model])
+    k = (tool + rank(conditions.speed_m_s.round(6)) + model) % 3
+    sizes = np.bincount(k, minlength=3)
+    if np.any(sizes == 0):
+        raise ValueError(f"improve: the conditions ({len(conditions)}: tools, speeds and soil "
+                         f"models) are too few for three folds (calibration, selection, test: "
+                         f"{sizes.tolist()}); allowed: a design whose tool, speed and model "
+                         f"ranks sum to every residue mod 3")
+    return np.array(FOLDS)[k]
+
+
+@dataclass
+class Fit:
+    """A joint calibration: ``u`` (M,) on the search axes of ``mechanisms``, its standard
+    errors ``se_u`` (NaN where the Hessian is not positive definite), the negative log
+    likelihood, and which values sit at an end of their trust range."""
+
+    mechanisms: tuple
+    u: np.ndarray
+    se_u: np.ndarray
+    nll: float
+    at_bound: list
+
+    def values(self):
+        """{key path: calibrated value} (tied keys take the parameter's value)."""
+        out = {}
+        for m, u in zip(self.mechanisms, self.u):
+            mech = MECHANISMS[m]
+            out.update(dict.fromkeys(mech.keys, mech.from_unit(u)))
+        return out
+
+    def by_mechanism(self):
+        return {m: MECHANISMS[m].from_unit(u) for m, u in zip(self.mechanisms, self.u)}
+
+    def uncertainty(self):
+        """{key path: standard error of the value} (delta method on a log axis)."""
+        out = {}
+        for m, u, s in zip(self.mechanisms, self.u, self.se_u):
+            mech = MECHANISMS[m]
+            se = mech.from_unit(u) * np.log(10.0) * s if mech.log else s
+            out.update(dict.fromkeys(mech.keys, float(se)))
+        return out
+
+
+def _nll(found, r, var):
+    """The negative log likelihood of ``r + sum_m D_m(u_m) ~ N(0, var + sum var D_m)``."""
+    def f(u):
+        shift, extra = np.zeros_like(r), np.zeros_like(r)
+        for c, x in zip(found, u):
+            mean, v = c.change(np.array([x]))
+            shift, extra = shift + mean[0], extra + v[0]
+        total = var + extra
+        return 0.5 * float(np.sum((r + shift) ** 2 / total + np.log(total)))
+    return f
+
+
+def _hessian(f, x, h):
+    """Central-difference Hessian of ``f`` at ``x`` with steps ``h`` (M,)."""
+    m = len(x)
+    out = np.zeros((m, m))
+    for i in range(m):
+        for j in range(i, m):
+            ei, ej = np.eye(m)[i] * h[i], np.eye(m)[j] * h[j]
+            out[i, j] = out[j, i] = (f(x + ei + ej) - f(x + ei - ej) - f(x - ei + ej)
+                                     + f(x - ei - ej)) / (4 * h[i] * h[j])
+    return out
+
+
+def fit(found, r, var, starts=STARTS, seed=0) -> Fit:
+    """Calibrate the mechanisms of the curves ``found`` (list of :class:`.evidence.Curve`)
+    jointly to the residuals ``r`` (N,) of variances ``var`` (N,): minimise the negative log
+    likelihood by L-BFGS-B inside the trust ranges from the campaign's point and ``starts``
+    scrambled Sobol points; the Laplace standard errors from its Hessian."""
+    bounds = [(c.low, c.high) for c in found]
+    low, high = np.array(bounds).T
+    f = _nll(found, r, var)
+    sobol = qmc.Sobol(len(found), scramble=True, seed=seed).random(starts)
+    x0 = [np.array([c.u[c.centre] for c in found])] + list(low + sobol * (high - low))
+    best = min((minimize(f, x, method="L-BFGS-B", bounds=bounds) for x in x0),
+               key=lambda res: res.fun)
+    span = high - low
+    h = 1e-3 * span
+    x = np.clip(best.x, low + h, high - h)  # the difference stencil stays inside the range
+    hess = _hessian(f, x, h)
+    try:
+        cov = np.linalg.inv(hess)
+        se = np.sqrt(np.diag(cov)) if np.all(np.linalg.eigvalsh(hess) > 0) else None
+    except np.linalg.LinAlgError:
+        se = None
+    se = np.full(len(found), np.nan) if se is None else se
+    edge = 0.5 / 400 * span  # within half a cell of a 401-point grid of the range
+    at_bound = [bool(abs(v - lo) < e or abs(hi - v) < e)
+                for v, lo, hi, e in zip(best.x, low, high, edge)]
+    return Fit(tuple(c.name for c in found), best.x, se, float(best.fun), at_bound)
+
+
+def placebo_factor(r, var):
+    """The one multiplicative factor b (ln) of the placebo, fitted by weighted least squares:
+    S exp(-b) removes the weighted mean residual."""
+    w = 1.0 / var
+    return float(np.sum(w * r) / np.sum(w))
+
+
+def condition_errors(simulated, measured):
+    """100 |S - M| / M per condition (N,) [%]."""
+    simulated, measured = np.asarray(simulated, float), np.asarray(measured, float)
+    return 100.0 * np.abs(simulated - measured) / measured
+
+
+def paired_interval(before, after, n_boot=N_BOOT, seed=0):
+    """Paired bootstrap 95 % interval of mean(before - after) over the conditions (resampled
+    with replacement, the same draw for both)."""
+    d = np.asarray(before, float) - np.asarray(after, float)
+    rng = np.random.default_rng(seed)
+    idx = rng.integers(0, len(d), size=(n_boot, len(d)))
+    means = d[idx].mean(axis=1)
+    return [float(np.percentile(means, 2.5)), float(np.percentile(means, 97.5))]
+
+
+def _keys(table):
+    return list(zip(table.tool, table.speed_m_s.round(6), table.model))
+
+
+def candidate_names(ranked, chosen=None, n=N_CANDIDATES):
+    """The candidates (tuples of mechanism names): ``chosen`` (the user's, each a tuple of up
+    to :data:`MAX_JOINT` names), else the ``n`` best mechanism hypotheses of the evidence."""
+    if chosen:
+        for c in chosen:
+            if not 1 <= len(c) <= MAX_JOINT or set(c) - set(MECHANISMS):
+                raise ValueError(f"improve: extension {'+'.join(c)!r}: 1 to {MAX_JOINT} "
+                                 f"mechanisms of {sorted(MECHANISMS)} joined by '+'")
+        return [tuple(c) for c in chosen]
+    return [h.mechanisms for h in ranked.hypotheses if h.kind in CLASSES[1:3]][:n]
+
+
+def assess(table, signatures, simulate, chosen=None, n_candidates=N_CANDIDATES, rounds=ROUNDS,
+           seed=0, n_boot=N_BOOT):
+    """Run the protocol (module docstring) on the diagnosis-input ``table`` (the campaign's
+    simulation against the measurement, one row per condition) with the signature dataset
+    ``signatures`` and the model ``simulate``; returns the JSON-able result with ``chosen``,
+    ``candidates``, the ``protocol`` (fold of every condition), the ``causes`` weighed on the
+    non-test conditions and the ``placebo``."""
+    table = table.reset_index(drop=True)
+    fold = folds(table)
+    seen = fold != "test"
+    ranked = evidence(table[seen], signatures)
+    res, var_stated, phi = stated_variances(table[seen])
+    var_seen = phi * var_stated
+    r_all = np.log(table.simulated_N / table.measured_N).to_numpy()
+    cal = fold[seen] == "calibration"
+    measured = table.measured_N.to_numpy()
+    before = condition_errors(table.simulated_N, measured)
+    b = placebo_factor(r_all[seen][cal], var_seen[cal])
+    placebo = condition_errors(table.simulated_N * np.exp(-b), measured)
+    test, sel = fold == "test", fold == "selection"
+    out_placebo = dict(factor=float(np.exp(-b)), selection_re=float(placebo[sel].mean()),
+                       test_re=float(placebo[test].mean()))
+    found, _ = curves(signatures, table[fold == "calibration"])
+    candidates = []
+    for names in candidate_names(ranked, chosen, n_candidates):
+        missing = [m for m in names if m not in found]
+        row = dict(mechanism="+".join(names),
+                   parameters=[k for m in names for k in MECHANISMS[m].keys])
+        if missing:
+            candidates.append(dict(row, status="no signature", missing=missing))
+            continue
+        candidates.append(dict(row, **_candidate(
+            [found[m] for m in names], r_all[seen][cal], var_seen[cal], table, fold, simulate,
+            rounds, seed, n_boot, before, placebo)))
+    winner = _choose([c for c in candidates if c["status"] == "ok"])
+    chosen_row = (winner if winner is not None
+                  and winner["selection_re"] < out_placebo["selection_re"] else None)
+    return dict(chosen=chosen_row, candidates=candidates,
+                protocol=dict(conditions=[dict(tool=t, speed_m_s=float(v), model=m, fold=f)
+                                          for (t, v, m), f in zip(_keys(table), fold)],
+                              test_re_before=float(before[test].mean()),
+                              selection_re_before=float(before[sel].mean())),
+                causes=ranked.causes(), evidence=ranked.to_json(), placebo=out_placebo)
+
+
+def _choose(ok):
+    """The candidate of the lowest selection error, or the simplest (fewest mechanisms, then
+    the first by evidence) of those within one paired standard error of it: the one-standard-
+    error rule, since a pair nests its singles and wins by noise on a few conditions."""
+    if not ok:
+        return None
+    best = min(ok, key=lambda c: c["selection_re"])
+    e_best = np.array(best["selection_errors"])
+
+    def close(c):
+        d = np.array(c["selection_errors"]) - e_best
+        return d.mean() <= d.std(ddof=1) / np.sqrt(len(d)) if len(d) > 1 else c is best
+
+    return min((c for c in ok if close(c)), key=lambda c: len(c["mechanism"].split("+")))
+
+
+def _candidate(found, r_cal, var_cal, table, fold, simulate, rounds, seed, n_boot, before,
+               placebo):
+    """Calibrate one candidate and verify it by the model (``rounds`` at most); its entry."""
+    cal_rows = np.flatnonzero(fold == "calibration")
+    correction = np.zeros_like(r_cal)
+    history, best = [], None
+    for k in range(rounds):
+        result = fit(found, r_cal + correction, var_cal, seed=seed)
+        sim = simulate(result.by_mechanism())
+        s = np.asarray(sim["simulated_N"], float)
+        if not np.all(np.isfinite(s) & (s > 0)):
+            bad = [dict(tool=t, speed_m_s=float(v), model=m) for (t, v, m), ok
+                   in zip(_keys(table), np.isfinite(s) & (s > 0)) if not ok]
+            return dict(status="failed", failed_conditions=bad, values=result.values(),
+                        rounds=history)
+        r_model = np.log(s / table.measured_N.to_numpy())
+        nll = 0.5 * float(np.sum(r_model[cal_rows] ** 2 / var_cal))
+        history.append(dict(values=result.by_mechanism(), calibration_nll=nll))
+        if best is None or nll < best[0]:
+            best = (nll, result, s)
+        # the model's departure from the surrogate's prediction at the calibrated values
+        shift = sum(c.change(np.array([u]))[0][0] for c, u in zip(found, result.u))
+        correction = correction + (r_model[cal_rows] - (r_cal + correction + shift))
+    _, result, s = best
+    after = condition_errors(s, table.measured_N)
+    test, sel = fold == "test", fold == "selection"
+    return dict(status="ok", values=result.values(), uncertainty=result.uncertainty(),
+                at_bound=dict(zip(result.mechanisms, result.at_bound)),
+                calibration_re=float(after[fold == "calibration"].mean()),
+                selection_re=float(after[sel].mean()),
+                selection_errors=after[sel].tolist(),
+                test_re_before=float(before[test].mean()), test_re_after=float(after[test].mean()),
+                placebo_re=float(placebo[test].mean()),
+                gain_ci=paired_interval(before[test], after[test], n_boot, seed),
+                gain_over_placebo_ci=paired_interval(placebo[test], after[test], n_boot, seed),
+                rounds=history)
