@@ -58,3 +58,14 @@ def test_adhesion_signature_is_zero_on_the_dry_soil_and_positive_on_the_wet(tmp_
     for specs in plans["tool_adhesion"][2]:
         assert {run_id(s) for s in specs if s.model_name == "friction"} == base
     assert signature_file(results, exp, "tiny").exists()
+
+
+def test_current_value_of_a_mechanism(tmp_path):
+    from soilbin.workflow.discrepancy.signatures import current_value
+
+    specs = campaign_specs(load_experiments(tiny_config(tmp_path)), "tiny")
+    assert current_value(MECHANISMS["contact_stiffness"], specs) == specs[0].base.contact.young
+    assert current_value(MECHANISMS["particle_size"], specs) == 1.0  # off: its off value
+    assert current_value(MECHANISMS["contact_damping"], specs) == 0.0  # off: its off value
+    cohesion = current_value(MECHANISMS["bond_strength"], specs)
+    assert cohesion == next(s for s in specs if s.model.law == "cohfrict").model.cohesion_scale

@@ -25,6 +25,7 @@ from ..discrepancy.diagnose import diagnose as run_diagnosis
 from ..discrepancy.diagnose import explain
 from ..discrepancy.evidence import evidence, explain_evidence
 from ..discrepancy.improve import improve as run_improvement
+from ..discrepancy.protocol import MAX_JOINT, explain_improvement
 from ..discrepancy.signatures import compute_signatures, read_signatures, signature_file
 from ..discrepancy.synth import synthesize, write_synthetic
 from ..report.document import build_report, study_summary
@@ -219,34 +220,40 @@ def calibrate(args):
     print(f"wrote {out}", file=sys.stderr)
 
 
+def _extensions(given):
+    """``--extension a+b`` arguments as tuples of mechanism names (validated)."""
+    if not given:
+        return None
+    out = [tuple(x.split("+")) for x in given]
+    for names in out:
+        unknown = sorted(set(names) - set(MECHANISMS))
+        if unknown or len(names) > MAX_JOINT:
+            raise CommandError(f"--extension {'+'.join(names)}: up to {MAX_JOINT} mechanisms "
+                               f"joined by '+'; unknown {unknown}; allowed: {sorted(MECHANISMS)}")
+    return out
+
+
 def improve(args):
-    """Diagnose, then try the catalogue's extensions; print before/after, write the JSON."""
+    """The honest-gain protocol (:mod:`..discrepancy.protocol`) on DEM runs; print the
+    candidates and the choice, write the JSON."""
     ctx = Context(args)
     measured = ctx.measured(args.measured)
-    on = [parse_condition(c, ctx.exp) for c in args.on] if args.on else None
-    try:
-        diagnosis = run_diagnosis(_diagnosis_input(ctx, args.measured))
-    except ValueError as e:  # as in diagnose: data the diagnosis cannot take
-        raise CommandError(str(e)) from None
+    extensions = _extensions(args.extension)
+    signatures = read_signatures(ctx.results, ctx.exp, ctx.preset)
+    if signatures is None:
+        raise CommandError(f"{signature_file(ctx.results, ctx.exp, ctx.preset)}: no signatures; "
+                           f"run `soilbin signatures --preset {ctx.preset}` first")
     progress = Progress()
-    result = run_improvement(ctx.exp, ctx.preset, measured, diagnosis, ctx.results, ctx.widths,
-                             ctx.config.parent, job_count(args.jobs, None), args.threads,
-                             progress.outcome, progress.phase, str(ctx.config), on,
-                             args.extension)
-    progress.close()
+    try:
+        result = run_improvement(ctx.exp, ctx.preset, measured, signatures, ctx.results,
+                                 ctx.widths, ctx.config.parent, job_count(args.jobs, None),
+                                 args.threads, progress.outcome, progress.phase,
+                                 str(ctx.config), extensions, args.candidates)
+    except ValueError as e:  # data the diagnosis or the protocol cannot take
+        raise CommandError(str(e)) from None
+    finally:
+        progress.close()
     out = Path(args.json) if args.json else ctx.folder / "improve.json"
     write_text_atomic(out, json.dumps(result, indent=1, default=float))
-    print(f"diagnosed: {' + '.join(diagnosis.verdict['effect']) or 'none'}")
-    for t in result["trials"]:
-        print(f"- {t['extension']}: {t['parameter']} = {t['value']:.4g} (calibrated on "
-              f"{len(t['calibration_conditions'])} conditions); held-out RE "
-              f"{t['re_before']:.1f} % -> {t['re_after']:.1f} % on "
-              f"{len(t['heldout_conditions'])} conditions; re-diagnosis: "
-              f"{' + '.join(t['rediagnosis']['effect']) or 'none'}")
-    for s in result.get("skipped", []):
-        print(f"- {s['extension']}: skipped ({s['reason']})")
-    if result["extension"]:
-        print(f"best: {result['extension']}")
-    else:
-        print(result["note"])
+    print(explain_improvement(result))
     print(f"wrote {out}", file=sys.stderr)

@@ -158,12 +158,11 @@ def _analysis_parsers(sub):
 
     imp = _verb_parser(sub, "improve")
     _campaign_arguments(imp, measured=True)
-    imp.add_argument("--on", action="append", default=None, metavar="TOOL/SPEED/MODEL",
-                     help="a calibration condition (repeatable; replaces the default subset; "
-                          "extensions of the cohesive model keep its conditions only)")
-    imp.add_argument("--extension", action="append", default=None, choices=sorted(MECHANISMS),
-                     help="try this catalogue extension (repeatable; replaces the catalogue's "
-                          "choice for the verdict)")
+    imp.add_argument("--extension", action="append", default=None, metavar="MECH[+MECH...]",
+                     help="calibrate this candidate (up to 4 mechanisms jointly, joined by '+'; "
+                          f"repeatable; replaces the evidence's choice): {', '.join(MECHANISMS)}")
+    imp.add_argument("--candidates", type=int, default=3,
+                     help="how many of the evidence's best hypotheses to try (default 3)")
     imp.add_argument("--json", default=None, help="where to write the result JSON")
     _execution_arguments(imp, cluster=False)
 

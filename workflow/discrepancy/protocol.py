@@ -233,8 +233,10 @@ def assess(table, signatures, simulate, chosen=None, n_candidates=N_CANDIDATES, 
     chosen_row = (winner if winner is not None
                   and winner["selection_re"] < out_placebo["selection_re"] else None)
     return dict(chosen=chosen_row, candidates=candidates,
-                protocol=dict(conditions=[dict(tool=t, speed_m_s=float(v), model=m, fold=f)
-                                          for (t, v, m), f in zip(_keys(table), fold)],
+                protocol=dict(conditions=[dict(tool=t, speed_m_s=float(v), model=m, fold=f,
+                                               simulated_N=float(sim), measured_N=float(meas))
+                                          for (t, v, m), f, sim, meas in zip(
+                                              _keys(table), fold, table.simulated_N, measured)],
                               test_re_before=float(before[test].mean()),
                               selection_re_before=float(before[sel].mean())),
                 causes=ranked.causes(), evidence=ranked.to_json(), placebo=out_placebo)
@@ -291,4 +293,43 @@ def _candidate(found, r_cal, var_cal, table, fold, simulate, rounds, seed, n_boo
                 placebo_re=float(placebo[test].mean()),
                 gain_ci=paired_interval(before[test], after[test], n_boot, seed),
                 gain_over_placebo_ci=paired_interval(placebo[test], after[test], n_boot, seed),
-                rounds=history)
+                simulated_after_N=s.tolist(), rounds=history)
+
+
+def values_text(c):
+    """The calibrated values of a candidate with their standard errors, in one line."""
+    se = c.get("uncertainty", {})
+    return ", ".join(f"{k} = {v:.4g}" + (f" +- {se[k]:.2g}" if np.isfinite(se.get(k, np.nan))
+                                         else "") for k, v in c["values"].items())
+
+
+def explain_improvement(result) -> str:
+    """The protocol's result in words, with the numbers: the folds, the candidates (values
+    with standard errors, selection and test errors, the placebo) and the choice."""
+    p, pl = result["protocol"], result["placebo"]
+    n = {f: sum(c["fold"] == f for c in p["conditions"]) for f in FOLDS}
+    top = result["causes"][0]
+    lines = [f"folds (fixed before any fit): {n['calibration']} calibration, {n['selection']} "
+             f"selection, {n['test']} test conditions; causes weighed on the first two: "
+             f"{top['mechanism']} ({top['posterior']:.2f}) first",
+             f"placebo (one factor {pl['factor']:.4g} fitted on the calibration conditions): "
+             f"selection RE {pl['selection_re']:.1f} %, test RE {pl['test_re']:.1f} % "
+             f"(before: {p['selection_re_before']:.1f} %, {p['test_re_before']:.1f} %)"]
+    for c in result["candidates"]:
+        if c["status"] != "ok":
+            why = (f"runs failed at {len(c['failed_conditions'])} conditions"
+                   if c["status"] == "failed" else f"no signature of {c['missing']}")
+            lines.append(f"- {c['mechanism']}: {c['status']} ({why}); not compared")
+            continue
+        bound = [m for m, b in c["at_bound"].items() if b]
+        lines.append(
+            f"- {c['mechanism']}: {values_text(c)}"
+            + (f" (at the end of the trust range: {', '.join(bound)})" if bound else "")
+            + f"; selection RE {c['selection_re']:.1f} %; test RE {c['test_re_before']:.1f} % "
+              f"-> {c['test_re_after']:.1f} % (gain 95 % CI [{c['gain_ci'][0]:.1f}, "
+              f"{c['gain_ci'][1]:.1f}]; placebo {c['placebo_re']:.1f} %, gain over it "
+              f"[{c['gain_over_placebo_ci'][0]:.1f}, {c['gain_over_placebo_ci'][1]:.1f}])")
+    c = result["chosen"]
+    lines.append(f"chosen: {c['mechanism']} ({values_text(c)})" if c else
+                 "chosen: none (no candidate beats the placebo on the selection conditions)")
+    return "\n".join(lines)

@@ -24,6 +24,7 @@ from ..campaign.executor import DONE, run_state
 from ..campaign.run import run_path
 from ..campaign.storage import write_text_atomic
 from ..discrepancy.diagnose import where_words
+from ..discrepancy.protocol import explain_improvement, values_text
 from ..scenario.contact_overlaps import SOFT_LIMIT
 from ..scenario.steady_window import ALPHA, DRIFT_LIMIT
 from . import figures, lab_figures
@@ -179,26 +180,46 @@ def _diagnosis_section(report, ctx):
     report.figure("residuals", "Residuals ln(S/M) against each factor (error bars: 1 sd)",
                   figures.residual_plots,
                   pd.DataFrame(data["residuals"]).rename(columns={"sd_r": "r_sd"}))
-    improve = ctx.folder / "improve.json"
-    if improve.is_file():
-        result = json.loads(improve.read_text())
-        rows = ["| extension | parameter | calibrated value | calibration conditions | held-out "
-                "RE before [%] | after [%] | re-diagnosis |", "|---|---|---|---|---|---|---|"]
-        for t in result.get("trials", []):
-            rows.append(f"| {t['extension']} | `{t['parameter']}` | {t['value']:.4g} | "
-                        f"{len(t['calibration_conditions'])} | {t['re_before']:.1f} | "
-                        f"{t['re_after']:.1f} | "
-                        f"{' + '.join(t['rediagnosis']['effect']) or 'none'} |")
-        report.text("### Model extensions: held-out relative error before and after",
-                    f"Best: **{result.get('extension')}**. RE: unsigned eq. (1) over the "
-                    f"conditions not used for calibration.", "", *rows)
-        best = next((t for t in result.get("trials", [])
-                     if t["extension"] == result.get("extension")), None)
-        if best is not None:
-            report.figure("improvement", f"Residuals before and after {best['extension']} "
-                          f"({best['parameter']} = {best['value']:.4g})", figures.improvement,
-                          pd.DataFrame(data["residuals"]), pd.DataFrame(best["residuals_after"]),
-                          [tuple(c) for c in best["calibration_conditions"]], best["extension"])
+    if data.get("causes"):
+        rows = ["| cause | parameters | posterior |", "|---|---|---|"]
+        rows += [f"| {c['mechanism']} | {', '.join(f'`{k}`' for k in c['parameters'])} | "
+                 f"{c['posterior']:.3f} |" for c in data["causes"][:8]]
+        report.text("### Causes by posterior probability",
+                    "From the signatures of the catalogue's mechanisms (`soilbin "
+                    "signatures`); see the explanation above for the values and for the "
+                    "mechanisms this design cannot tell apart.", "", *rows)
+    _improve_section(report, ctx)
+
+
+def _improve_section(report, ctx):
+    """The honest-gain protocol of ``soilbin improve``: folds, candidates, placebo, choice."""
+    path = ctx.folder / "improve.json"
+    if not path.is_file():
+        return
+    result = json.loads(path.read_text())
+    if "protocol" not in result:  # written by an earlier version
+        return
+    rows = ["| candidate | calibrated values (+- se) | selection RE [%] | test RE before "
+            "[%] | after [%] | gain 95 % CI | placebo test RE [%] |",
+            "|---|---|---|---|---|---|---|"]
+    for c in result["candidates"]:
+        if c["status"] != "ok":
+            rows.append(f"| {c['mechanism']} | {c['status']} | | | | | |")
+            continue
+        rows.append(f"| {c['mechanism']} | {values_text(c)} | {c['selection_re']:.1f} | "
+                    f"{c['test_re_before']:.1f} | {c['test_re_after']:.1f} | "
+                    f"[{c['gain_ci'][0]:.1f}, {c['gain_ci'][1]:.1f}] | {c['placebo_re']:.1f} |")
+    report.text("### Model extensions: calibrated, chosen and tested out of sample",
+                explain_improvement(result).replace("\n", "\n\n"), "", *rows)
+    chosen = result["chosen"]
+    if chosen is not None:
+        cond = pd.DataFrame(result["protocol"]["conditions"])
+        before = cond.assign(r=np.log(cond.simulated_N / cond.measured_N))
+        after = cond.assign(r=np.log(np.array(chosen["simulated_after_N"]) / cond.measured_N))
+        calibration = [(r.tool, r.speed_m_s, r.model) for r in cond.itertuples()
+                       if r.fold == "calibration"]
+        report.figure("improvement", f"Residuals before and after {chosen['mechanism']}",
+                      figures.improvement, before, after, calibration, chosen["mechanism"])
 
 
 def _lab_datasets(ctx, test):
