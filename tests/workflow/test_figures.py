@@ -352,3 +352,24 @@ def test_no_global_state_and_atomic_save(campaign, tmp_path):
     with pytest.raises(ValueError, match="draught_series"):
         figures.draught_vs_travel(ds.drop_vars("draught_series"))
     assert json.loads(str(ds.parameters.values.flat[0]))["base"]["recording"]["run_in"] == 0.05
+
+
+def test_signature_panels_one_per_mechanism(tmp_path):
+    sys.path.insert(0, str(__import__("pathlib").Path(__file__).parent))
+    from test_evidence import conditions, signatures
+
+    c = conditions()
+    ds = signatures(c, np.random.default_rng(0), names=("friction_angle", "tool_adhesion",
+                                                        "contact_damping"))
+    ds = ds.assign_coords(width_m=("condition", c.width_m.to_numpy()))
+    g = np.random.default_rng(1).normal(size=(3, len(c)))
+    ds["signature"] = (("mechanism", "condition"), g)
+    ds["signature_se"] = (("mechanism", "condition"), np.abs(g) / 10)
+    path = tmp_path / "fig" / "signatures.png"
+    fig = figures.signature_panels(ds, path)
+    check_png(fig, path)
+    shown = [ax for ax in fig.axes if ax.get_visible()]
+    assert [ax.get_title() for ax in shown] == ["friction_angle", "tool_adhesion",
+                                                "contact_damping"]
+    # a line per tool and soil model in every panel, with its error bars
+    assert all(sum(isinstance(x, ErrorbarContainer) for x in ax.containers) == 6 for ax in shown)

@@ -25,6 +25,7 @@ from ..discrepancy.diagnose import diagnose as run_diagnosis
 from ..discrepancy.diagnose import explain
 from ..discrepancy.evidence import evidence, explain_evidence
 from ..discrepancy.improve import improve as run_improvement
+from ..discrepancy.pattern import explain_pattern, pattern_table
 from ..discrepancy.protocol import MAX_JOINT, explain_improvement
 from ..discrepancy.signatures import compute_signatures, read_signatures, signature_file
 from ..discrepancy.synth import synthesize, write_synthetic
@@ -182,6 +183,11 @@ def signatures(args):
         print(f"{name}: points {', '.join(f'{v:.4g}' for v in m.value.to_numpy())}; "
               f"d ln S / du from {np.nanmin(g):+.3g} to {np.nanmax(g):+.3g} over "
               f"{np.isfinite(g).sum()} conditions")
+    try:
+        print("\n" + explain_pattern(pattern_table(
+            ds, {m: ctx.exp.models[m].law for m in ctx.exp.campaign.models})))
+    except ValueError as e:
+        print(f"\n{e}")
     print(f"wrote {signature_file(ctx.results, ctx.exp, ctx.preset)} ({ds.attrs['runs_done']} "
           f"of {ds.attrs['runs_total']} runs done)", file=sys.stderr)
     if progress.failures:

@@ -24,7 +24,10 @@ from ..campaign.executor import DONE, run_state
 from ..campaign.run import run_path
 from ..campaign.storage import write_text_atomic
 from ..discrepancy.diagnose import where_words
+from ..discrepancy.pattern import pattern_table
+from ..discrepancy.pattern import __doc__ as PATTERN_DOC
 from ..discrepancy.protocol import explain_improvement, values_text
+from ..discrepancy.signatures import read_signatures
 from ..scenario.contact_overlaps import SOFT_LIMIT
 from ..scenario.steady_window import ALPHA, DRIFT_LIMIT
 from . import figures, lab_figures
@@ -220,6 +223,32 @@ def _improve_section(report, ctx):
                        if r.fold == "calibration"]
         report.figure("improvement", f"Residuals before and after {chosen['mechanism']}",
                       figures.improvement, before, after, calibration, chosen["mechanism"])
+
+
+def _signature_section(report, ctx):
+    """The signatures of ``soilbin signatures`` and what they say of the study's pattern."""
+    signatures = read_signatures(ctx.results, ctx.exp, ctx.preset)
+    if signatures is None:
+        return
+    report.text("## Signatures of the catalogue's mechanisms",
+                "How each mechanism changes ln(draught) per unit of its search axis (log10 "
+                "of a log-scale parameter) at the campaign's value, from DEM runs at three "
+                "points on the replicate beds (`soilbin signatures`).")
+    report.figure("signatures", "Signatures d ln S / du per condition (error bars: standard "
+                  "error between beds)", figures.signature_panels, signatures)
+    laws = {m: ctx.exp.models[m].law for m in ctx.exp.campaign.models}
+    try:
+        table = pattern_table(signatures, laws)
+    except ValueError as e:
+        report.text("### The study's pattern", f"Not assessed: {e}.")
+        return
+    rows = ["| mechanism | verdict | contrast reproduced | r2 of Table 2 | best value |",
+            "|---|---|---|---|---|"]
+    rows += [f"| {r.mechanism} | {r.verdict} | {r.contrast:+.2f} | {r.r2:.2f} | "
+             f"{r.value:.4g}{' (end of trust range)' if r.at_bound else ''} |"
+             for r in table.itertuples()]
+    report.text("### The study's pattern: which mechanisms can produce it",
+                PATTERN_DOC.strip(), "", *rows)
 
 
 def _lab_datasets(ctx, test):
@@ -441,6 +470,7 @@ def build_report(ctx, measured=None):
     _calibration_section(report, ctx)
     _study_sections(report, ctx)
     _diagnosis_section(report, ctx)
+    _signature_section(report, ctx)
     _lab_section(report, ctx)
     _provenance_section(report, ctx, campaign)
     return report.write(f"soilbin {a['campaign']} {a['preset']}")

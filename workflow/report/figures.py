@@ -636,3 +636,44 @@ def improvement(before_df: pd.DataFrame, after_df: pd.DataFrame, calibration, ex
     ax.legend(loc="best")
     ax.set_title(f"{extension}: residuals before and after (shaded: calibration conditions)")
     return _finish(fig, path)
+
+
+# -- signatures: how each mechanism changes ln(draught) over the conditions -----------------
+
+@_styled
+def signature_panels(signatures: xr.Dataset, path=None) -> Figure:
+    """One small panel per mechanism of a signature dataset (:mod:`..discrepancy.signatures`):
+    the signature d ln(draught) / du [per unit of the search axis] against speed [m/s], one
+    colour per tool (by width), solid for the first soil model and dashed for the others;
+    error bars: the standard error between beds, where there are two beds or more."""
+    names = signatures.mechanism.to_numpy().astype(str)
+    if len(names) == 0:
+        raise ValueError("signature_panels: no mechanism in the dataset")
+    ncols = min(4, len(names))
+    nrows = -(-len(names) // ncols)
+    fig, axes = _figure(nrows, ncols, panel=(2.8, 2.2))
+    tool_w = dict(zip(signatures.tool.to_numpy().astype(str),
+                      signatures.width_m.to_numpy().astype(float)))
+    tools = sorted(tool_w, key=tool_w.get)
+    models = list(dict.fromkeys(signatures.model.to_numpy().astype(str)))
+    for ax, name in zip(axes.flat, names):
+        sel = signatures.sel(mechanism=name)
+        for i, tool in enumerate(tools):
+            for j, model in enumerate(models):
+                at = ((sel.tool == tool) & (sel.model == model)).to_numpy()
+                order = np.argsort(sel.speed_m_s.to_numpy()[at])
+                v = sel.speed_m_s.to_numpy()[at][order]
+                g = sel.signature.to_numpy()[at][order]
+                se = np.nan_to_num(sel.signature_se.to_numpy()[at][order])
+                ax.errorbar(v, g, yerr=se, color=f"C{i}", ls="-" if j == 0 else "--",
+                            marker="o", ms=3, capsize=2,
+                            label=f"{tool} {model}" if ax is axes.flat[0] else None)
+        ax.axhline(0.0, color="k", lw=0.6)
+        ax.set_title(name, fontsize="small")
+        ax.set_xlabel("speed [m/s]")
+    for ax in list(axes.flat)[len(names):]:
+        ax.set_visible(False)
+    for row in axes:
+        row[0].set_ylabel("d ln S / du")
+    fig.legend(loc="outside lower center", ncols=len(tools) * len(models), fontsize="small")
+    return _finish(fig, path)
