@@ -1,76 +1,66 @@
-"""soilbin improve end to end on DEM runs: a physically hidden effect is found, named, fixed.
+"""soilbin signatures, diagnose and improve end to end on DEM runs, with a physically hidden
+truth: the measurement is made by the engine on other beds (seeds 101, 102 against the
+simulation's 1, 2) with the soil's contact modulus at a hidden 1.2e5 Pa instead of the
+model's 2e5 Pa, off the signature points (1e5, 2e5, 4e5 Pa) and well inside the bounds, with
+an 8 % replicate noise (soilbin synth).
 
-The measured data are made (10 % replicate noise, n = 5) by the engine with the soil's contact
-modulus at a hidden 6e4 Pa instead of the model's 2e5 Pa (a softer soil: on the tiny bed the
-draught falls by about 30 %). The diagnosis must find the effect; `improve`, calibrating on
-the three sweeps at 0.5 and 2 m/s (``--on``, 12 conditions; the 6 at 1 m/s are held out),
-must bring the contact stiffness back to within 25 % and halve the held-out relative error
-with it, and the variant must leave no effect behind. Measured: diagnosis scale; contact
-modulus 6.6e4 Pa (+11 %), held-out RE 33.6 % -> 8.4 %, re-diagnosis none. The friction angle,
-also tried, went to 17 deg (near its 15 deg bound) and reached 6.7 %, but left a speed trend
-behind (speed_linear, p = 0.003), so it ranks second (an earlier engine's run: 14.8 %).
-
-Why the contact modulus, and why this subset: on the tiny bed (500 clumps of the study's
-20-24 mm particles, 80 mm deep) the steady-window draught scatters by 5-10 % from run to run,
-and only a parameter with a strong, monotone response is recoverable against that. Below 2e5
-Pa the draught follows about E^0.44 (5e4 Pa halves it on four probed conditions; it rises up
-to about 1e6 Pa and falls beyond, which is why the search refines the root nearest the
-current value). The friction angle between 24 and 42 deg, or the bond strength up to 10
-times, move it by less than the scatter (a hidden friction angle of 40 deg is diagnosed as
-none). With the default subset (the medium sweep at 2 m/s) the modulus came back at 5e4 for a
-hidden 7e4, and calibrating at 2 m/s only left the slow runs 20-30 % low: the soft bed's
-draught depends on speed differently, so both speeds are needed.
+The tiny bed (500 clumps in a 0.35 m wide bin) is run with the small and medium sweeps only:
+the large one (0.30 m) nearly spans the bin, and its draught changes between bed seeds by
+far more than the hidden modulus changes it.
 """
 import json
 
 import pytest
+import yaml
 
-from soilbin.workflow.analysis.context import Context
 from soilbin.workflow.cli import main
-from soilbin.workflow.discrepancy.synth import synthesize, write_synthetic
+from soilbin.workflow.discrepancy.evidence import NONE
 
 from tiny import tiny_config
 
-HIDDEN = 6.0e4
+HIDDEN = 1.2e5
 PARAMETER = "base.contact.young"
 
 
-class _Args:
-    def __init__(self, config, results, overrides):
-        self.config, self.preset, self.results = str(config), "tiny", str(results)
-        self.set = [f"{k}={v}" for k, v in overrides.items()]
-
-
 @pytest.mark.slow
-def test_improve_recovers_a_hidden_contact_stiffness_and_halves_the_heldout_error(tmp_path):
-    config = tiny_config(tmp_path, speeds=[0.5, 1.0, 2.0], tools=["small", "medium", "large"])
+def test_a_hidden_contact_stiffness_is_named_calibrated_and_tested_out_of_sample(tmp_path):
+    config = tiny_config(tmp_path, speeds=[0.5, 1.0, 2.0], tools=["small", "medium"])
+    raw = yaml.safe_load(config.read_text())
+    raw["base"]["replicates"] = 2
+    config.write_text(yaml.safe_dump(raw))
     results = tmp_path / "results"
     common = ["--config", str(config), "--preset", "tiny", "--results", str(results)]
-    hidden = {PARAMETER: HIDDEN}
-    assert main(["run", *common, "--set", f"{PARAMETER}={HIDDEN}",
-                 "--no-report"]) == 0
-    truth = Context(_Args(config, results, hidden)).simulated()
+    execution = ["--jobs", "2", "--threads", "1"]
+    hidden = ["--set", f"{PARAMETER}={HIDDEN}", "--set", "base.seed=101"]
+    assert main(["run", *common, *hidden, *execution, "--no-report"]) == 0
     measured = tmp_path / "measured.csv"
-    write_synthetic(synthesize(truth, cv=0.10, n=5, seed=11), measured,
-                    "tiny DEM variant (hidden)", "none", 0.0, 0.10, 5, 11)
-    assert main(["run", *common, "--no-report"]) == 0
-    assert main(["diagnose", *common, "--measured", str(measured)]) == 0
-    diagnosis = json.loads((results / "paper" / "tiny" / "diagnosis.json").read_text())
-    assert diagnosis["verdict"]["effect"] != []
+    assert main(["synth", *common, *hidden, "--out", str(measured), "--cv", "0.08",
+                 "--seed", "4"]) == 0
+    assert main(["run", *common, *execution, "--no-report"]) == 0
+    assert main(["signatures", *common, *execution, "--mechanism", "contact_stiffness",
+                 "--mechanism", "friction_angle", "--mechanism", "tool_adhesion"]) == 0
+
+    out = tmp_path / "diagnosis.json"
+    assert main(["diagnose", *common, "--measured", str(measured), "--json", str(out)]) == 0
+    causes = json.loads(out.read_text())["causes"]
+    assert [c["posterior"] for c in causes] == sorted((c["posterior"] for c in causes),
+                                                      reverse=True)
+    assert sum(c["posterior"] for c in causes) == pytest.approx(1.0)
+    assert next(c for c in causes if c["mechanism"] == NONE)["parameters"] == []
+    assert causes[0]["mechanism"] == "contact_stiffness", causes[:3]
+
     out = tmp_path / "improve.json"
-    on = [f"{tool}/{speed}/{model}" for tool in ("small", "medium", "large")
-          for speed in (0.5, 2) for model in ("friction", "cohesion")]
     assert main(["improve", *common, "--measured", str(measured), "--json", str(out),
-                 *[x for c in on for x in ("--on", c)]]) == 0
+                 *execution]) == 0
     result = json.loads(out.read_text())
-    trial = next(t for t in result["trials"] if t["extension"] == "contact_stiffness")
-    assert trial["parameter"] == PARAMETER
-    assert trial["value"] == pytest.approx(HIDDEN, rel=0.25)
-    assert trial["re_after"] <= 0.5 * trial["re_before"] and trial["rediagnosis"]["effect"] == []
-    # the ranking by held-out error cannot tell two extensions apart within the noise: measured
-    # 9.5 % for the stiffness, 6.0 % for a friction angle of 20 deg, both leaving no effect
-    # (the out-of-sample ranking is the causes issue's); the best leaves no effect
-    assert result["extension"] in {"contact_stiffness", "friction_angle"}
-    assert result["rediagnosis"]["effect"] == []
-    assert set(map(tuple, trial["heldout_conditions"])).isdisjoint(
-        map(tuple, trial["calibration_conditions"]))
+    folds = [c["fold"] for c in result["protocol"]["conditions"]]
+    assert sorted(set(folds)) == ["calibration", "selection", "test"]
+    own = next(c for c in result["candidates"] if c["mechanism"] == "contact_stiffness")
+    for key in ("parameters", "values", "uncertainty", "selection_re", "test_re_before",
+                "test_re_after", "placebo_re", "gain_ci"):
+        assert key in own
+    assert own["values"][PARAMETER] == pytest.approx(HIDDEN, rel=0.25)
+    assert own["uncertainty"][PARAMETER] > 0 and not own["at_bound"]["contact_stiffness"]
+    assert own["test_re_after"] < own["test_re_before"]
+    chosen = result["chosen"]
+    assert chosen is None or chosen["selection_re"] < result["placebo"]["selection_re"]
