@@ -17,9 +17,9 @@ import pandas as pd
 import pytest
 import xarray as xr
 
-from workflow.discrepancy.causes import MECHANISMS
-from workflow.discrepancy.evidence import NO_ERROR, NONE, evidence, explain_evidence
-from workflow.discrepancy.signatures import signature_points
+from soilbin.workflow.discrepancy.causes import MECHANISMS
+from soilbin.workflow.discrepancy.evidence import NO_ERROR, NONE, evidence, explain_evidence
+from soilbin.workflow.discrepancy.signatures import signature_points
 
 TOOLS = dict(small=0.10, medium=0.23, large=0.30)
 SPEEDS = (0.5, 1.0, 2.0)
@@ -82,6 +82,13 @@ def signatures(c, rng, names=tuple(CURRENT)):
                      + 0.01 * rng.standard_normal((n, BEDS)) for x in values])
         u.append([mech.to_unit(x) for x in values])
         centres.append(centre)
+    return as_signatures(c, names, ln_s, u, centres)
+
+
+def as_signatures(c, names, ln_s, u, centres):
+    """The variables of a signature file that :mod:`.evidence` reads: ``ln_s`` (mechanism,
+    point, condition, bed), ``u`` (mechanism, point), ``centres`` (mechanism,) on the
+    conditions ``c``."""
     return xr.Dataset(
         dict(ln_draught=(("mechanism", "point", "condition", "replicate"), np.array(ln_s)),
              u=(("mechanism", "point"), np.array(u)),

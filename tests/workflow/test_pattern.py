@@ -3,10 +3,10 @@ wet width contrast reproduces it, a uniform one cannot, one of the opposite sign
 import numpy as np
 import pandas as pd
 import pytest
-import xarray as xr
 
-from workflow.discrepancy.causes import MECHANISMS
-from workflow.discrepancy.pattern import TABLE_2, pattern_table, table_residuals
+from soilbin.workflow.discrepancy.causes import MECHANISMS
+from test_evidence import as_signatures
+from soilbin.workflow.discrepancy.pattern import TABLE_2, pattern_table, table_residuals
 
 LAWS = dict(friction="frict", cohesion="cohfrict")
 
@@ -28,13 +28,7 @@ def _signatures(changes):
         ln_s.append([(6.0 + g * (p - u0))[:, None] for p in points])
         u.append(points)
         centre.append(1)
-    return xr.Dataset(
-        dict(ln_draught=(("mechanism", "point", "condition", "replicate"), np.array(ln_s)),
-             u=(("mechanism", "point"), np.array(u)),
-             centre=(("mechanism",), np.array(centre))),
-        coords=dict(mechanism=list(changes), tool=("condition", c.tool.to_numpy()),
-                    model=("condition", c.model.to_numpy()),
-                    speed_m_s=("condition", c.speed_m_s.to_numpy(float))))
+    return as_signatures(c, list(changes), ln_s, u, centre)
 
 
 def test_table_residuals_are_the_studys_signed_errors():
