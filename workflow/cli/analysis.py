@@ -138,13 +138,19 @@ def diagnose(args):
         table = diagnosis_input(simulated, measured)
         result = run_diagnosis(table)
         missing, missing_text = _listed(measured_without_simulation(simulated, measured))
-        causes = evidence(table, signatures) if signatures is not None else None
     except ValueError as e:
         raise CommandError(str(e)) from None
+    try:
+        causes = evidence(table, signatures) if signatures is not None else None
+        no_causes = None
+    except ValueError as e:  # signatures of other conditions: the diagnosis stands alone
+        causes, no_causes = None, str(e)
     data = dict(result.to_json(), explanation=explain(result),
                 measured_without_simulation=missing, realisation_noise=noise)
     if causes is not None:
         data.update(causes=causes.causes(), evidence=causes.to_json())
+    elif no_causes is not None:
+        data.update(causes=None, causes_note=no_causes)
     out = Path(args.json) if args.json else ctx.folder / "diagnosis.json"
     write_text_atomic(out, json.dumps(data, indent=1))
     scores = sorted(result.effects, key=lambda e: e["bic"])[:5]
@@ -159,6 +165,8 @@ def diagnose(args):
         f"{e['name']} ({e['bic']:.1f}, {e['weight']:.2f})" for e in scores))
     if causes is not None:
         print("\n" + explain_evidence(causes))
+    elif no_causes is not None:
+        print(f"\ncauses not ranked: {no_causes}")
     else:
         print(f"\nno signatures ({signature_file(ctx.results, ctx.exp, ctx.preset)}): run "
               f"`soilbin signatures --preset {ctx.preset}` to rank the catalogue's mechanisms "
