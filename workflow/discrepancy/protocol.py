@@ -15,9 +15,10 @@ levels of them. Then:
    as surrogate of the DEM (:func:`fit`: scipy's L-BFGS-B from several starts inside the
    trust range; Laplace standard errors from the Hessian of the negative log likelihood);
    the whole matrix is then re-run by the DEM at the calibrated values, and where the DEM
-   differs from the surrogate on the calibration conditions that difference is added to the
-   surrogate and the fit repeated (at most :data:`ROUNDS` DEM verifications; the round of the
-   best calibration likelihood is kept);
+   differs from the surrogate on the calibration conditions by more than their noise (mean
+   squared departure over the variances above 1) that difference is added to the surrogate
+   and the fit repeated (at most :data:`ROUNDS` DEM verifications; the round of the best
+   calibration likelihood is kept);
 3. the placebo, one multiplicative factor fitted on the calibration conditions, is the
    baseline a real mechanism must beat;
 4. the mechanism is chosen by its relative error on the selection conditions (the simplest
@@ -280,7 +281,11 @@ def _candidate(found, r_cal, var_cal, table, fold, simulate, rounds, seed, n_boo
             best = (nll, result, s)
         # the model's departure from the surrogate's prediction at the calibrated values
         shift = sum(c.change(np.array([u]))[0][0] for c, u in zip(found, result.u))
-        correction = correction + (r_model[cal_rows] - (r_cal + correction + shift))
+        departure = r_model[cal_rows] - (r_cal + correction + shift)
+        history[-1]["departure_chi2"] = float(np.mean(departure**2 / var_cal))
+        if history[-1]["departure_chi2"] <= 1.0:  # the surrogate held within the noise
+            break
+        correction = correction + departure
     _, result, s = best
     after = condition_errors(s, table.measured_N)
     test, sel = fold == "test", fold == "selection"
