@@ -93,6 +93,19 @@ def pattern_table(signatures, laws: dict) -> pd.DataFrame:
     return pd.DataFrame(rows).sort_values("contrast", ascending=False, ignore_index=True)
 
 
+def pattern_summary() -> str:
+    """What the pattern table shows, in plain words for the report."""
+    return ("Table 2 of the study: in the wet soil the cohesive model is near the measurement "
+            "for the small and medium sweeps and 25-29 % below it for the large one. Each "
+            "mechanism is moved to the value on its signature's trust range that best "
+            "removes the table's residuals ln(1 + e/100) on this campaign's conditions "
+            "(least squares). *Contrast reproduced*: the change it then makes to ln S of "
+            "the wet large sweep less the mean of the wet small and medium ones, over the "
+            "table's own contrast (1: all of it; 0 or less: none; a uniform change has 0). "
+            f"*can* from {CAN:g}, *partly* from {PARTLY:g}, *cannot* below. *r2*: the share "
+            "of the table's sum of squares it removes.")
+
+
 def explain_pattern(table: pd.DataFrame) -> str:
     """The pattern table in words, one line per mechanism."""
     lines = ["The study's pattern (Table 2: the wet soil's large sweep 25-29 % low, the small "

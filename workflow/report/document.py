@@ -24,8 +24,7 @@ from ..campaign.executor import DONE, run_state
 from ..campaign.run import run_path
 from ..campaign.storage import write_text_atomic
 from ..discrepancy.diagnose import where_words
-from ..discrepancy.pattern import pattern_table
-from ..discrepancy.pattern import __doc__ as PATTERN_DOC
+from ..discrepancy.pattern import pattern_summary, pattern_table
 from ..discrepancy.protocol import explain_improvement, values_text
 from ..discrepancy.signatures import read_signatures
 from ..scenario.contact_overlaps import SOFT_LIMIT
@@ -248,7 +247,7 @@ def _signature_section(report, ctx):
              f"{r.value:.4g}{' (end of trust range)' if r.at_bound else ''} |"
              for r in table.itertuples()]
     report.text("### The study's pattern: which mechanisms can produce it",
-                PATTERN_DOC.strip(), "", *rows)
+                pattern_summary(), "", *rows)
 
 
 def _lab_datasets(ctx, test):
