@@ -15,8 +15,8 @@ by two numbers:
 * ``r2``: the share of the table's sum of squares that the mechanism removes;
 * ``contrast``: the part of the wet soil's width pattern it reproduces, the change it makes
   to ``ln S`` of the large sweep less the mean over the small and medium ones (cohesive model,
-  mean over the speeds), over the same contrast of the table (about -0.30): 1 reproduces it,
-  0 or less cannot. A uniform change (a bias, a friction angle that acts alike on every
+  mean over the speeds), over the contrast the table asks for (about +0.30: the large sweep
+  must rise against the others): 1 reproduces it, 0 or less cannot. A uniform change (a bias, a friction angle that acts alike on every
   tool) has 0.
 
 A mechanism *can* produce the pattern when its contrast is at least :data:`CAN` at its best
