@@ -1,0 +1,130 @@
+"""Physically hidden truths on DEM runs: the confusion table of the cause and the gain.
+
+For each mechanism and trial, the measurement is made by the engine on other beds (seed
+``101 + 10 trial``) with the mechanism moved to a hidden value drawn uniformly over its trust
+range (the signature points widened by one step, inside its bounds), at least a fifth of a
+step from every signature point; replicate noise of ``--cv`` (soilbin synth). The
+simulation is the campaign of the experiments file on its own beds, its signatures those of
+``--mechanism``. Each trial runs the protocol (:func:`soilbin.workflow.discrepancy.protocol.
+assess`) and records the hidden value, the top cause with its posterior, whether the hidden
+mechanism is named (first, or an indistinct rival of the first), its own candidate's
+calibrated value and standard error, and the test errors before, after and of the placebo
+with the interval of the gain. Rows go to ``--out`` (CSV, rewritten after every trial)::
+
+    python benchmarks/hidden_truth.py --config /tmp/ht/experiments.yaml --preset tiny \
+        --mechanism contact_stiffness --mechanism tool_adhesion --trials 5 --out ht.csv
+"""
+import argparse
+import time
+from pathlib import Path
+
+import numpy as np
+import pandas as pd
+
+from soilbin.workflow.analysis.conditions import matrix_conditions, simulated_from_campaign, \
+    tool_widths
+from soilbin.workflow.campaign.config import load_experiments
+from soilbin.workflow.campaign.dataset import campaign_dataset
+from soilbin.workflow.campaign.executor import campaign_specs, execute_campaign
+from soilbin.workflow.campaign.storage import write_text_atomic
+from soilbin.workflow.discrepancy.causes import MECHANISMS
+from soilbin.workflow.discrepancy.improve import dem_model, mechanism_overrides
+from soilbin.workflow.discrepancy.protocol import assess
+from soilbin.workflow.discrepancy.signatures import (compute_signatures, current_value,
+                                                     signature_points)
+from soilbin.workflow.discrepancy.synth import synthesize
+
+KEY = ["tool", "speed_m_s", "model"]
+
+
+def hidden_value(mech, current, rng):
+    """A value on the trust range of the mechanism's signature, a fifth of a step or more
+    from each of its points."""
+    values, _ = signature_points(mech, current)
+    u = np.array([mech.to_unit(v) for v in values])
+    low = max(mech.to_unit(mech.lower), u[0] - mech.step)
+    high = min(mech.to_unit(mech.upper), u[-1] + mech.step)
+    while True:
+        x = rng.uniform(low, high)
+        if np.min(np.abs(u - x)) >= 0.2 * mech.step:
+            return mech.from_unit(x)
+
+
+def table(simulated, truth, cv, n, seed):
+    """The diagnosis's input: the campaign's draught against the measurement of ``truth``."""
+    measured = synthesize(truth, cv=cv, n=n, seed=seed)
+    both = simulated.merge(measured[KEY + ["draught_mean_N", "draught_std_N", "n"]],
+                           on=KEY, suffixes=("", "_measured"))
+    return pd.DataFrame(dict(
+        tool=both.tool, model=both.model, width_m=both.width_m, speed_m_s=both.speed_m_s,
+        moisture_pct=both.moisture_pct, simulated_N=both.draught_mean_N,
+        simulated_se_N=both.draught_se_N.fillna(0.0), measured_N=both.draught_mean_N_measured,
+        measured_std_N=both.draught_std_N_measured, measured_n=both.n))
+
+
+def main():
+    p = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    p.add_argument("--config", required=True)
+    p.add_argument("--preset", required=True)
+    p.add_argument("--results", default=None, help="default: results/ beside the config")
+    p.add_argument("--mechanism", action="append", required=True, choices=sorted(MECHANISMS))
+    p.add_argument("--trials", type=int, default=5)
+    p.add_argument("--cv", type=float, default=0.08)
+    p.add_argument("--jobs", type=int, default=2)
+    p.add_argument("--threads", type=int, default=1)
+    p.add_argument("--out", required=True)
+    args = p.parse_args()
+    config = Path(args.config)
+    results = Path(args.results) if args.results else config.parent / "results"
+    exp = load_experiments(config)
+    widths = tool_widths(exp, config.parent)
+    models = {m: exp.models[m].law for m in exp.campaign.models}
+    start = time.time()
+    base = campaign_specs(exp, args.preset, str(config))
+    execute_campaign(base, results, config.parent, args.jobs, args.threads)
+    conditions = matrix_conditions(base, widths)
+    simulated = simulated_from_campaign(campaign_dataset(base, results), conditions)
+    signatures = compute_signatures(exp, args.preset, results, widths, config.parent, args.jobs,
+                                    args.threads, args.mechanism, where=str(config))
+    keys = list(zip(simulated.tool, simulated.speed_m_s.round(6), simulated.model))
+    simulate = dem_model(exp, args.preset, results, widths, config.parent, args.jobs,
+                         args.threads, where=str(config), keys=keys)
+    rows = []
+    for k, name in enumerate(args.mechanism):
+        mech = MECHANISMS[name]
+        for trial in range(args.trials):
+            rng = np.random.default_rng(1000 * k + trial)
+            value = hidden_value(mech, current_value(mech, base), rng)
+            overrides = {**mechanism_overrides({name: value}, models),
+                         "base.seed": 101 + 10 * trial}
+            specs = campaign_specs(exp, args.preset, str(config), overrides)
+            execute_campaign(specs, results, config.parent, args.jobs, args.threads)
+            truth = simulated_from_campaign(campaign_dataset(specs, results),
+                                            matrix_conditions(specs, widths))
+            data = table(simulated, truth, args.cv, 5, 7 + trial)
+            result = assess(data, signatures, simulate)
+            ev = result["evidence"]
+            top = result["causes"][0]
+            own = next((c for c in result["candidates"] if c["mechanism"] == name), None)
+            path = mech.parameter
+            ok = own is not None and own["status"] == "ok"
+            chosen = result["chosen"]
+            rows.append(dict(
+                mechanism=name, trial=trial, hidden=value, top=top["mechanism"],
+                top_posterior=top["posterior"],
+                named=top["mechanism"] == name or name in [d["rival"] for d in ev["indistinct"]],
+                calibrated=own["values"][path] if ok else np.nan,
+                calibrated_se=own["uncertainty"][path] if ok else np.nan,
+                chosen=chosen["mechanism"] if chosen else None,
+                test_re_before=result["protocol"]["test_re_before"],
+                test_re_after=chosen["test_re_after"] if chosen else np.nan,
+                placebo_re=result["placebo"]["test_re"],
+                gain_low=chosen["gain_ci"][0] if chosen else np.nan,
+                gain_high=chosen["gain_ci"][1] if chosen else np.nan,
+                elapsed_s=time.time() - start))
+            write_text_atomic(Path(args.out), pd.DataFrame(rows).to_csv(index=False))
+            print(rows[-1], flush=True)
+
+
+if __name__ == "__main__":
+    main()
