@@ -16,11 +16,14 @@ by two numbers:
 * ``contrast``: the part of the wet soil's width pattern it reproduces, the change it makes
   to ``ln S`` of the large sweep less the mean over the small and medium ones (cohesive model,
   mean over the speeds), over the contrast the table asks for (about +0.30: the large sweep
-  must rise against the others): 1 reproduces it, 0 or less cannot. A uniform change (a bias, a friction angle that acts alike on every
-  tool) has 0.
+  must rise against the others): 1 reproduces it, 0 or less cannot. A uniform change (a
+  bias, a friction angle that acts alike on every tool) has 0.
 
-A mechanism *can* produce the pattern when its contrast is at least :data:`CAN` at its best
-value, *partly* from :data:`PARTLY`, and *cannot* below.
+The least-squares value weighs every condition of the table, and a mechanism that helps
+the large sweep but hurts the others stays near its campaign value there; so ``reachable``
+is the largest contrast the mechanism makes anywhere on its trust range (and
+``reachable_at`` where). A mechanism *can* produce the pattern when its reachable contrast is
+at least :data:`CAN`, *partly* from :data:`PARTLY`, and *cannot* below.
 """
 import numpy as np
 import pandas as pd
@@ -64,8 +67,9 @@ def _contrast(change, conditions, laws):
 
 def pattern_table(signatures, laws: dict) -> pd.DataFrame:
     """One row per mechanism of the signature file (see the module docstring): ``mechanism``,
-    its best ``value``, whether that is at an end of its trust range (``at_bound``), ``r2``,
-    ``contrast`` (a share of the table's) and the ``verdict`` (can, partly, cannot). Raises
+    its least-squares ``value``, whether that is at an end of its trust range (``at_bound``),
+    ``r2`` and ``contrast`` there (a share of the table's), the ``reachable`` contrast and
+    where (``reachable_at``), and the ``verdict`` (can, partly, cannot). Raises
     ValueError when no condition of the signatures is one of the study's."""
     conditions = pd.DataFrame(dict(tool=signatures.tool.to_numpy().astype(str),
                                    speed_m_s=signatures.speed_m_s.to_numpy().astype(float),
@@ -84,13 +88,16 @@ def pattern_table(signatures, laws: dict) -> pd.DataFrame:
         change, _ = curve.change(grid)
         sse = np.sum((r + change) ** 2, axis=1)
         k = int(np.argmin(sse))
-        mech_contrast = _contrast(change[k], conditions, laws)
-        share = mech_contrast / target if np.isfinite(target) and target != 0 else np.nan
-        verdict = ("can" if share >= CAN else "partly" if share >= PARTLY else "cannot")
-        rows.append(dict(mechanism=name, value=MECHANISMS[name].from_unit(grid[k]),
+        shares = np.array([_contrast(x, conditions, laws) for x in change]) / target
+        j = int(np.nanargmax(shares))
+        verdict = ("can" if shares[j] >= CAN else "partly" if shares[j] >= PARTLY
+                   else "cannot")
+        mech = MECHANISMS[name]
+        rows.append(dict(mechanism=name, value=mech.from_unit(grid[k]),
                          at_bound=k in (0, len(grid) - 1), r2=1.0 - sse[k] / np.sum(r**2),
-                         contrast=share, verdict=verdict))
-    return pd.DataFrame(rows).sort_values("contrast", ascending=False, ignore_index=True)
+                         contrast=shares[k], reachable=shares[j],
+                         reachable_at=mech.from_unit(grid[j]), verdict=verdict))
+    return pd.DataFrame(rows).sort_values("reachable", ascending=False, ignore_index=True)
 
 
 def pattern_summary() -> str:
@@ -101,9 +108,10 @@ def pattern_summary() -> str:
             "removes the table's residuals ln(1 + e/100) on this campaign's conditions "
             "(least squares). *Contrast reproduced*: the change it then makes to ln S of "
             "the wet large sweep less the mean of the wet small and medium ones, over the "
-            "table's own contrast (1: all of it; 0 or less: none; a uniform change has 0). "
-            f"*can* from {CAN:g}, *partly* from {PARTLY:g}, *cannot* below. *r2*: the share "
-            "of the table's sum of squares it removes.")
+            "table's own contrast (1: all of it; 0 or less: none; a uniform change has 0), "
+            "at the least-squares value and at most anywhere on the trust range "
+            f"(*reachable*); *can* from {CAN:g} reachable, *partly* from {PARTLY:g}, *cannot* "
+            "below. *r2*: the share of the table's sum of squares it removes.")
 
 
 def explain_pattern(table: pd.DataFrame) -> str:
@@ -112,7 +120,8 @@ def explain_pattern(table: pd.DataFrame) -> str:
              "and medium near): share of its wet width contrast each mechanism reproduces at "
              "its best value, and share of the table it removes (r2):"]
     for row in table.itertuples():
-        lines.append(f"- {row.mechanism}: {row.verdict} (contrast {row.contrast:+.2f}, r2 "
-                     f"{row.r2:.2f}, at {row.value:.4g}"
+        lines.append(f"- {row.mechanism}: {row.verdict} (at most {row.reachable:+.2f} of the "
+                     f"contrast, at {row.reachable_at:.4g}; least squares: {row.contrast:+.2f}"
+                     f" and r2 {row.r2:.2f} at {row.value:.4g}"
                      + (", the end of its trust range)" if row.at_bound else ")"))
     return "\n".join(lines)

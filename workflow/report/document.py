@@ -241,11 +241,11 @@ def _signature_section(report, ctx):
     except ValueError as e:
         report.text("### The study's pattern", f"Not assessed: {e}.")
         return
-    rows = ["| mechanism | verdict | contrast reproduced | r2 of Table 2 | best value |",
-            "|---|---|---|---|---|"]
-    rows += [f"| {r.mechanism} | {r.verdict} | {r.contrast:+.2f} | {r.r2:.2f} | "
-             f"{r.value:.4g}{' (end of trust range)' if r.at_bound else ''} |"
-             for r in table.itertuples()]
+    rows = ["| mechanism | verdict | contrast reachable | at | least-squares value | "
+            "contrast there | r2 of Table 2 |", "|---|---|---|---|---|---|---|"]
+    rows += [f"| {r.mechanism} | {r.verdict} | {r.reachable:+.2f} | {r.reachable_at:.4g} | "
+             f"{r.value:.4g}{' (end of trust range)' if r.at_bound else ''} | "
+             f"{r.contrast:+.2f} | {r.r2:.2f} |" for r in table.itertuples()]
     report.text("### The study's pattern: which mechanisms can produce it",
                 pattern_summary(), "", *rows)
 
