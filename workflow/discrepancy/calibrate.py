@@ -1,4 +1,5 @@
-"""Calibration of one or two parameters of a run (``soilbin calibrate``; ``improve`` uses it).
+"""Calibration of one or two chosen parameters of a run on chosen conditions (``soilbin
+calibrate``, by hand; ``improve`` calibrates on the likelihood, :mod:`.protocol`).
 
 Objective: the mean squared log residual over the chosen conditions,
 ``J = mean_i ln(S_i / M_i)^2``, the quantity the diagnosis works on (a relative error that

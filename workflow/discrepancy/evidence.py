@@ -49,7 +49,6 @@ DISTINCT_ODDS = 3.0
 NONE = "none of these"
 NO_ERROR = "no discrepancy"
 CLASSES = ("no discrepancy", "one mechanism", "two mechanisms", NONE)
-KEY = ("tool", "speed_m_s", "model")  # how a condition of the data finds its signature
 
 
 @dataclass

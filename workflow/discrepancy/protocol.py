@@ -49,7 +49,6 @@ ROUNDS = 2  # DEM verifications of a candidate
 STARTS = 8  # starts of the optimiser
 N_CANDIDATES = 3
 N_BOOT = 2000
-KEY = ["tool", "speed_m_s", "model"]
 
 
 def folds(conditions: pd.DataFrame) -> np.ndarray:
