@@ -216,7 +216,11 @@ def calibrate(args):
                                f"(parameters with defaults: {sorted(known)})")
         lo, hi = (bounds if bounds else (known[path].lower, known[path].upper))
         log = args.log or (path in known and known[path].log and bounds is None)
-        params.append(Parameter(path, float(lo), float(hi), bool(log)))
+        # a mechanism's parameter sets what the mechanism sets (its tied and fixed keys)
+        mech = known.get(path)
+        models = tuple((m, ctx.exp.models[m].law) for m in ctx.exp.campaign.models)
+        params.append(Parameter(path, float(lo), float(hi), bool(log), mech,
+                                models if mech else ()))
     try:
         conditions = [parse_condition(c, ctx.exp) for c in args.on]
         progress = Progress()

@@ -55,12 +55,6 @@ class Parameter:
     mechanism: Optional[Mechanism] = None
     models: tuple = ()
 
-    @classmethod
-    def of(cls, mechanism, models):
-        """The parameter of ``mechanism`` in a campaign of ``models`` {name: contact law}."""
-        return cls(mechanism.parameter, mechanism.lower, mechanism.upper, mechanism.log,
-                   mechanism, tuple(models.items()))
-
     def overrides(self, value):
         """The run overrides that set the parameter to ``value``."""
         if self.mechanism is None:
