@@ -4,8 +4,8 @@ Numba's TBB pool finalizes oneTBB as the interpreter exits; with a system oneTBB
 ``tbbpool`` happened to bind to (Debian's ``libtbb12``, a dependency of Yade) that could spin
 for good after a campaign (``engine/threading_layer.py``). Each verb runs here as a user runs
 it, in a subprocess, on the tiny preset: ``run`` settles its bed in the main process and runs
-two passes on two loky workers (the case that hung), then ``simulate``, ``study`` and
-``improve``. Marked slow (it starts several subprocesses): ``.ci/run`` runs it in
+two passes on two loky workers (the case that hung), then ``simulate``, ``study``,
+``signatures`` and ``improve``. Marked slow (it starts several subprocesses): ``.ci/run`` runs it in
 its slow step and again once Yade (and with it Debian's TBB) is installed.
 """
 import json
@@ -96,13 +96,14 @@ def test_study_exits(tiny):
     _check("study", tmp, "bonds", *common, "--jobs", "2", "--threads", "1")
 
 
-def test_improve_exits(tiny):
+def test_signatures_and_improve_exit(tiny):
     tmp, common = tiny
     measured = tmp / "measured.csv"
     _check("synth", tmp, *common, "--out", str(measured), "--effect", "scale", "--magnitude",
            "-0.3", "--seed", "4")
+    execution = ["--jobs", "2", "--threads", "1"]
+    _check("signatures", tmp, *common, "--mechanism", "contact_stiffness", *execution)
     result = tmp / "improve.json"
     _check("improve", tmp, *common, "--measured", str(measured), "--extension",
-           "contact_stiffness", "--on", "medium/2/friction", "--json", str(result), "--jobs",
-           "2", "--threads", "1")
-    assert json.loads(result.read_text())["trials"]
+           "contact_stiffness", "--json", str(result), *execution)
+    assert json.loads(result.read_text())["candidates"]
