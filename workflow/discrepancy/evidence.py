@@ -40,6 +40,7 @@ from scipy.special import logsumexp
 from .causes import MECHANISMS
 from .diagnose import stated_variances
 from .effects import regressor, shapes as effect_shapes
+from .signatures import quadratic_slopes
 
 GRID = 401  # quadrature points of a single mechanism's search axis
 PAIR_GRID = 81  # per axis of a pair
@@ -91,14 +92,21 @@ class Curve:
         return per_bed.mean(axis=0), var
 
     def slope(self):
-        """d ln S / du at the campaign's point (N,), bed mean."""
-        h = 1e-6 * (self.u[-1] - self.u[0])
-        at = self.u[self.centre] + np.array([-h, h])
-        mean, _ = self.change(at)
-        return (mean[1] - mean[0]) / (2 * h)
+        """d ln S / du at the campaign's point (N,): the slope of the quadratic through the
+        bed means."""
+        slope, _ = quadratic_slopes(self.u, np.moveaxis(self.beds.mean(axis=0), 0, -1),
+                                    self.u[self.centre])
+        return slope
 
     def grid(self, n):
         return np.linspace(self.low, self.high, n)
+
+
+def signature_conditions(signatures) -> pd.DataFrame:
+    """The conditions of a signature dataset: columns tool, speed_m_s, model."""
+    return pd.DataFrame(dict(tool=signatures.tool.to_numpy().astype(str),
+                             speed_m_s=signatures.speed_m_s.to_numpy().astype(float),
+                             model=signatures.model.to_numpy().astype(str)))
 
 
 def curves(signatures, conditions: pd.DataFrame):
@@ -106,9 +114,7 @@ def curves(signatures, conditions: pd.DataFrame):
     ``conditions`` (rows matched by tool, speed and model); a mechanism without a run done on
     every bed at every point of a condition is left out, with the reason. Raises ValueError
     when a condition of the data has no signature."""
-    sig_keys = list(zip(signatures.tool.to_numpy().astype(str),
-                        signatures.speed_m_s.to_numpy().astype(float),
-                        signatures.model.to_numpy().astype(str)))
+    sig_keys = list(signature_conditions(signatures).itertuples(index=False, name=None))
     missing = [k for k in zip(conditions.tool, conditions.speed_m_s, conditions.model)
                if k not in sig_keys]
     if missing:
@@ -247,7 +253,8 @@ class Evidence:
     """Result of :func:`evidence`: the ``hypotheses`` sorted by posterior, the pairs that the
     design cannot fit as pairs (``alike``: their signatures' correlation), the mechanisms
     ``skipped`` with the reason, the ``indistinct`` rivals of the best (with the measurement
-    that would separate each), the conditions and the variance factor."""
+    that would separate each), the conditions, the variance factor and the variance of each
+    residual the hypotheses worked with (``var``, phi V: (N,))."""
 
     hypotheses: list
     alike: list
@@ -255,6 +262,7 @@ class Evidence:
     indistinct: list
     conditions: pd.DataFrame
     phi: float
+    var: np.ndarray
 
     @property
     def best(self):
@@ -322,7 +330,7 @@ def evidence(data: pd.DataFrame, signatures) -> Evidence:
     best = hyps[0]
     indistinct = [_separation(best, h, res, var) for h in hyps[1:]
                   if h.posterior > 0 and best.posterior / h.posterior < DISTINCT_ODDS]
-    return Evidence(hyps, alike, skipped, indistinct, res, phi)
+    return Evidence(hyps, alike, skipped, indistinct, res, phi, var)
 
 
 def explain_evidence(ev: Evidence, top: int = 5) -> str:

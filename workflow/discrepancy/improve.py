@@ -13,7 +13,7 @@ from ..analysis.conditions import diagnosis_input, matrix_conditions, simulated_
 from ..campaign.dataset import campaign_dataset
 from ..campaign.executor import DONE, campaign_specs, execute_campaign, run_state
 from .causes import MECHANISMS
-from .protocol import N_CANDIDATES, assess
+from .protocol import N_CANDIDATES, assess, condition_keys
 
 
 def mechanism_overrides(values, models):
@@ -39,7 +39,7 @@ def dem_model(exp, preset, results, widths, config_dir=".", jobs=1, threads=None
                if run_state(s, results) != DONE}
         sim = simulated_from_campaign(campaign_dataset(specs, results),
                                       matrix_conditions(specs, widths))
-        at = {(r.tool, round(r.speed_m_s, 6), r.model): r for r in sim.itertuples()}
+        at = dict(zip(condition_keys(sim), sim.itertuples()))
         rows = [at.get(k) if k not in bad else None for k in keys]
         return pd.DataFrame(dict(
             simulated_N=[np.nan if r is None else r.draught_mean_N for r in rows],
@@ -57,7 +57,7 @@ def improve(exp, preset, measured, signatures, results, widths, config_dir=".", 
     base = campaign_specs(exp, preset, where)
     table = diagnosis_input(simulated_from_campaign(campaign_dataset(base, results),
                                                     matrix_conditions(base, widths)), measured)
-    keys = list(zip(table.tool, table.speed_m_s.round(6), table.model))
+    keys = condition_keys(table)
     simulate = dem_model(exp, preset, results, widths, config_dir, jobs, threads, on_outcome,
                          on_phase, where, keys)
     return assess(table, signatures, simulate, extensions, n_candidates, seed=seed)

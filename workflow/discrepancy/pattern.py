@@ -29,7 +29,7 @@ import numpy as np
 import pandas as pd
 
 from .causes import MECHANISMS
-from .evidence import GRID, curves
+from .evidence import GRID, curves, signature_conditions
 
 SPEEDS = (0.5, 1.0, 2.0)
 # signed relative errors [%] of Table 2 at 0.5, 1 and 2 m/s, by tool and contact law
@@ -71,9 +71,7 @@ def pattern_table(signatures, laws: dict) -> pd.DataFrame:
     ``r2`` and ``contrast`` there (a share of the table's), the ``reachable`` contrast and
     where (``reachable_at``), and the ``verdict`` (can, partly, cannot). Raises
     ValueError when no condition of the signatures is one of the study's."""
-    conditions = pd.DataFrame(dict(tool=signatures.tool.to_numpy().astype(str),
-                                   speed_m_s=signatures.speed_m_s.to_numpy().astype(float),
-                                   model=signatures.model.to_numpy().astype(str)))
+    conditions = signature_conditions(signatures)
     r = table_residuals(conditions, laws)
     keep = np.isfinite(r)
     if not keep.any():

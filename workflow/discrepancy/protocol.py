@@ -40,7 +40,6 @@ from scipy.optimize import minimize
 from scipy.stats import qmc
 
 from .causes import MECHANISMS
-from .diagnose import stated_variances
 from .evidence import CLASSES, curves, evidence
 
 FOLDS = ("calibration", "selection", "test")
@@ -179,7 +178,8 @@ def paired_interval(before, after, n_boot=N_BOOT, seed=0):
     return [float(np.percentile(means, 2.5)), float(np.percentile(means, 97.5))]
 
 
-def _keys(table):
+def condition_keys(table):
+    """(tool, speed rounded to 1e-6 m/s, model) of each row of a condition table."""
     return list(zip(table.tool, table.speed_m_s.round(6), table.model))
 
 
@@ -206,8 +206,7 @@ def assess(table, signatures, simulate, chosen=None, n_candidates=N_CANDIDATES, 
     fold = folds(table)
     seen = fold != "test"
     ranked = evidence(table[seen], signatures)
-    res, var_stated, phi = stated_variances(table[seen])
-    var_seen = phi * var_stated
+    var_seen = ranked.var
     r_all = np.log(table.simulated_N / table.measured_N).to_numpy()
     cal = fold[seen] == "calibration"
     measured = table.measured_N.to_numpy()
@@ -236,7 +235,8 @@ def assess(table, signatures, simulate, chosen=None, n_candidates=N_CANDIDATES, 
                 protocol=dict(conditions=[dict(tool=t, speed_m_s=float(v), model=m, fold=f,
                                                simulated_N=float(sim), measured_N=float(meas))
                                           for (t, v, m), f, sim, meas in zip(
-                                              _keys(table), fold, table.simulated_N, measured)],
+                                              condition_keys(table), fold, table.simulated_N,
+                                              measured)],
                               test_re_before=float(before[test].mean()),
                               selection_re_before=float(before[sel].mean())),
                 causes=ranked.causes(), evidence=ranked.to_json(), placebo=out_placebo)
@@ -270,7 +270,7 @@ def _candidate(found, r_cal, var_cal, table, fold, simulate, rounds, seed, n_boo
         s = np.asarray(sim["simulated_N"], float)
         if not np.all(np.isfinite(s) & (s > 0)):
             bad = [dict(tool=t, speed_m_s=float(v), model=m) for (t, v, m), ok
-                   in zip(_keys(table), np.isfinite(s) & (s > 0)) if not ok]
+                   in zip(condition_keys(table), np.isfinite(s) & (s > 0)) if not ok]
             return dict(status="failed", failed_conditions=bad, values=result.values(),
                         rounds=history)
         r_model = np.log(s / table.measured_N.to_numpy())
