@@ -116,7 +116,9 @@ def data(c, rng, true_ln_change, cv=0.08, n=5):
 
 
 # hidden values over the physical range, between the signature points and beyond them, never
-# on a point: (low, high) of the draw
+# on a point, and inside the trust range (the points widened by one step): beyond it the
+# answer is a bound, which test_a_value_beyond_the_trust_range_is_flagged_as_a_bound checks;
+# (low, high) of the draw
 HIDDEN = dict(contact_stiffness=(3.2e5, 3.8e5), friction_angle=(34.0, 39.0),
               soil_metal_friction=(16.0, 22.0), tool_adhesion=(3000.0, 7000.0),
               bond_strength=(1.6, 2.6), contact_damping=(0.2, 0.35))
