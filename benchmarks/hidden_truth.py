@@ -9,7 +9,10 @@ simulation is the campaign of the experiments file on its own beds, its signatur
 assess`) and records the hidden value, the top cause with its posterior, whether the hidden
 mechanism is named (first, or an indistinct rival of the first), its own candidate's
 calibrated value and standard error, and the test errors before, after and of the placebo
-with the interval of the gain. Rows go to ``--out`` (CSV, rewritten after every trial)::
+with the interval of the gain. ``--verify surrogate`` takes the signature curves' prediction
+at the calibrated values in place of the DEM re-run of the matrix (the cause and the
+calibrated value are the same; the errors after are the surrogate's). Rows go to ``--out``
+(CSV, rewritten after every trial)::
 
     python benchmarks/hidden_truth.py --config /tmp/ht/experiments.yaml --preset tiny \
         --mechanism contact_stiffness --mechanism tool_adhesion --trials 5 --out ht.csv
@@ -28,6 +31,7 @@ from soilbin.workflow.campaign.dataset import campaign_dataset
 from soilbin.workflow.campaign.executor import campaign_specs, execute_campaign
 from soilbin.workflow.campaign.storage import write_text_atomic
 from soilbin.workflow.discrepancy.causes import MECHANISMS
+from soilbin.workflow.discrepancy.evidence import curves
 from soilbin.workflow.discrepancy.improve import dem_model, mechanism_overrides
 from soilbin.workflow.discrepancy.protocol import assess
 from soilbin.workflow.discrepancy.signatures import (compute_signatures, current_value,
@@ -62,6 +66,20 @@ def table(simulated, truth, cv, n, seed):
         measured_std_N=both.draught_std_N_measured, measured_n=both.n))
 
 
+def surrogate_model(table, signatures):
+    """``simulate({mechanism: value})`` by the signature curves on the conditions of ``table``:
+    its simulated draught times the exponential of the curves' changes at the values."""
+    found, _ = curves(signatures, table)
+
+    def simulate(values):
+        shift = sum(found[m].change([MECHANISMS[m].to_unit(v)])[0][0]
+                    for m, v in values.items())
+        return pd.DataFrame(dict(simulated_N=table.simulated_N * np.exp(shift),
+                                 simulated_se_N=table.simulated_se_N * np.exp(shift)))
+
+    return simulate
+
+
 def main():
     p = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     p.add_argument("--config", required=True)
@@ -72,6 +90,7 @@ def main():
     p.add_argument("--cv", type=float, default=0.08)
     p.add_argument("--jobs", type=int, default=2)
     p.add_argument("--threads", type=int, default=1)
+    p.add_argument("--verify", choices=("dem", "surrogate"), default="dem")
     p.add_argument("--out", required=True)
     args = p.parse_args()
     config = Path(args.config)
@@ -102,7 +121,8 @@ def main():
             truth = simulated_from_campaign(campaign_dataset(specs, results),
                                             matrix_conditions(specs, widths))
             data = table(simulated, truth, args.cv, 5, 7 + trial)
-            result = assess(data, signatures, simulate)
+            result = assess(data, signatures, simulate if args.verify == "dem"
+                            else surrogate_model(data, signatures))
             ev = result["evidence"]
             top = result["causes"][0]
             own = next((c for c in result["candidates"] if c["mechanism"] == name), None)
@@ -113,6 +133,7 @@ def main():
                 mechanism=name, trial=trial, hidden=value, top=top["mechanism"],
                 top_posterior=top["posterior"],
                 named=top["mechanism"] == name or name in [d["rival"] for d in ev["indistinct"]],
+                in_top=name in top["mechanism"].split("+"),
                 calibrated=own["values"][path] if ok else np.nan,
                 calibrated_se=own["uncertainty"][path] if ok else np.nan,
                 chosen=chosen["mechanism"] if chosen else None,

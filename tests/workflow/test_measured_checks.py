@@ -109,6 +109,9 @@ def test_a_measured_condition_the_campaign_lacks_is_listed_not_dropped(
     assert f"row {row} ({tool}, " in screen and "3 m/s)" in screen
     listed = json.loads(out.read_text())["measured_without_simulation"]
     assert [(r["row"], r["speed_m_s"]) for r in listed] == [(row, 3.0)]
+    # the preset's folder keeps its copy too, where the report reads it
+    kept = [f for f in results.rglob("diagnosis.json") if f != out]
+    assert len(kept) == 1 and kept[0].read_text() == out.read_text()
     # the table lists it too, with the same row
     assert main(["table", *_args(config, results, "--measured", str(measured))]) == 0
     assert f"- measured only (DEM): {tool} / " in capsys.readouterr().out

@@ -151,8 +151,7 @@ def diagnose(args):
         data.update(causes=causes.causes(), evidence=causes.to_json())
     elif no_causes is not None:
         data.update(causes=None, causes_note=no_causes)
-    out = Path(args.json) if args.json else ctx.folder / "diagnosis.json"
-    write_text_atomic(out, json.dumps(data, indent=1))
+    _write_json(ctx, "diagnosis.json", data, args.json)
     scores = sorted(result.effects, key=lambda e: e["bic"])[:5]
     print(explain(result))
     if int(campaign.attrs.get("replicates", 1)) < 2:
@@ -171,7 +170,6 @@ def diagnose(args):
         print(f"\nno signatures ({signature_file(ctx.results, ctx.exp, ctx.preset)}): run "
               f"`soilbin signatures --preset {ctx.preset}` to rank the catalogue's mechanisms "
               f"as causes")
-    print(f"wrote {out}", file=sys.stderr)
 
 
 def signatures(args):
@@ -233,9 +231,16 @@ def calibrate(args):
     print(result.surface.to_string(index=False, float_format=lambda v: f"{v:.4g}"))
     print("\n" + ", ".join(f"{p.path} = {v:.4g}" for p, v in zip(params, result.values))
           + f" (objective mean ln(S/M)^2 = {result.objective:.4g}; {result.how})")
-    out = Path(args.json) if args.json else ctx.folder / "calibration.json"
-    write_text_atomic(out, json.dumps(result.to_json(), indent=1, default=float))
-    print(f"wrote {out}", file=sys.stderr)
+    _write_json(ctx, "calibration.json", result.to_json(), args.json)
+
+
+def _write_json(ctx, name, data, also=None):
+    """Write ``data`` to ``name`` in the preset's results folder (where the report reads it)
+    and, when ``--json FILE`` was given, to FILE too; atomic writes."""
+    text = json.dumps(data, indent=1, default=float)
+    for out in [ctx.folder / name] + ([Path(also)] if also else []):
+        write_text_atomic(out, text)
+        print(f"wrote {out}", file=sys.stderr)
 
 
 def _extensions(given):
@@ -271,7 +276,5 @@ def improve(args):
         raise CommandError(str(e)) from None
     finally:
         progress.close()
-    out = Path(args.json) if args.json else ctx.folder / "improve.json"
-    write_text_atomic(out, json.dumps(result, indent=1, default=float))
+    _write_json(ctx, "improve.json", result, args.json)
     print(explain_improvement(result))
-    print(f"wrote {out}", file=sys.stderr)

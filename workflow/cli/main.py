@@ -136,7 +136,7 @@ def _analysis_parsers(sub):
 
     diag = _verb_parser(sub, "diagnose")
     _campaign_arguments(diag, measured=True, variant=True)
-    diag.add_argument("--json", default=None, help="where to write the diagnosis JSON")
+    diag.add_argument("--json", default=None, help="also write the diagnosis JSON to this file")
 
     sig = _verb_parser(sub, "signatures")
     _campaign_arguments(sig)
@@ -153,7 +153,7 @@ def _analysis_parsers(sub):
     cal.add_argument("--log", action="store_true", help="search on a log scale")
     cal.add_argument("--on", action="append", required=True, metavar="TOOL/SPEED/MODEL",
                      help="a calibration condition (repeatable)")
-    cal.add_argument("--json", default=None, help="where to write the calibration JSON")
+    cal.add_argument("--json", default=None, help="also write the calibration JSON to this file")
     _execution_arguments(cal, cluster=False)
 
     imp = _verb_parser(sub, "improve")
@@ -163,7 +163,7 @@ def _analysis_parsers(sub):
                           f"repeatable; replaces the evidence's choice): {', '.join(MECHANISMS)}")
     imp.add_argument("--candidates", type=int, default=3,
                      help="how many of the evidence's best hypotheses to try (default 3)")
-    imp.add_argument("--json", default=None, help="where to write the result JSON")
+    imp.add_argument("--json", default=None, help="also write the result JSON to this file")
     _execution_arguments(imp, cluster=False)
 
     study.add_argument("name", help="study name (under studies: in the experiments file)")
