@@ -24,9 +24,10 @@ from pathlib import Path
 import numpy as np
 import pandas as pd
 
-from soilbin.workflow.analysis.conditions import matrix_conditions, simulated_from_campaign, \
-    tool_widths
-from soilbin.workflow.campaign.config import load_experiments
+from soilbin.workflow.analysis.conditions import (diagnosis_input, matrix_conditions,
+                                                  simulated_from_campaign)
+from soilbin.workflow.analysis.context import Context
+from soilbin.workflow.analysis.measured import write_measured
 from soilbin.workflow.campaign.dataset import campaign_dataset
 from soilbin.workflow.campaign.executor import campaign_specs, execute_campaign
 from soilbin.workflow.campaign.storage import write_text_atomic
@@ -37,9 +38,6 @@ from soilbin.workflow.discrepancy.protocol import assess
 from soilbin.workflow.discrepancy.signatures import (compute_signatures, current_value,
                                                      signature_points)
 from soilbin.workflow.discrepancy.synth import synthesize
-
-KEY = ["tool", "speed_m_s", "model"]
-
 
 def hidden_value(mech, current, rng):
     """A value on the trust range of the mechanism's signature, a fifth of a step or more
@@ -54,16 +52,12 @@ def hidden_value(mech, current, rng):
             return mech.from_unit(x)
 
 
-def table(simulated, truth, cv, n, seed):
-    """The diagnosis's input: the campaign's draught against the measurement of ``truth``."""
-    measured = synthesize(truth, cv=cv, n=n, seed=seed)
-    both = simulated.merge(measured[KEY + ["draught_mean_N", "draught_std_N", "n"]],
-                           on=KEY, suffixes=("", "_measured"))
-    return pd.DataFrame(dict(
-        tool=both.tool, model=both.model, width_m=both.width_m, speed_m_s=both.speed_m_s,
-        moisture_pct=both.moisture_pct, simulated_N=both.draught_mean_N,
-        simulated_se_N=both.draught_se_N.fillna(0.0), measured_N=both.draught_mean_N_measured,
-        measured_std_N=both.draught_std_N_measured, measured_n=both.n))
+def measured_file(ctx, truth, cv, n, seed, path):
+    """The measurement of ``truth`` (replicate noise ``cv``, ``n`` passes) written to ``path``
+    and read back as the CLI reads a measured file."""
+    write_measured(synthesize(truth, cv=cv, n=n, seed=seed), path,
+                   dict(synthetic="true", generator="benchmarks/hidden_truth.py"))
+    return ctx.measured(path)
 
 
 def surrogate_model(table, signatures):
@@ -95,8 +89,8 @@ def main():
     args = p.parse_args()
     config = Path(args.config)
     results = Path(args.results) if args.results else config.parent / "results"
-    exp = load_experiments(config)
-    widths = tool_widths(exp, config.parent)
+    ctx = Context(argparse.Namespace(config=config, preset=args.preset, results=results))
+    exp, widths, out = ctx.exp, ctx.widths, Path(args.out)
     models = {m: exp.models[m].law for m in exp.campaign.models}
     start = time.time()
     base = campaign_specs(exp, args.preset, str(config))
@@ -120,7 +114,8 @@ def main():
             execute_campaign(specs, results, config.parent, args.jobs, args.threads)
             truth = simulated_from_campaign(campaign_dataset(specs, results),
                                             matrix_conditions(specs, widths))
-            data = table(simulated, truth, args.cv, 5, 7 + trial)
+            data = diagnosis_input(simulated, measured_file(
+                ctx, truth, args.cv, 5, 7 + trial, out.with_name(f"{out.stem}_{name}_{trial}.csv")))
             result = assess(data, signatures, simulate if args.verify == "dem"
                             else surrogate_model(data, signatures))
             ev = result["evidence"]
@@ -143,7 +138,7 @@ def main():
                 gain_low=chosen["gain_ci"][0] if chosen else np.nan,
                 gain_high=chosen["gain_ci"][1] if chosen else np.nan,
                 elapsed_s=time.time() - start))
-            write_text_atomic(Path(args.out), pd.DataFrame(rows).to_csv(index=False))
+            write_text_atomic(out, pd.DataFrame(rows).to_csv(index=False))
             print(rows[-1], flush=True)
 
 
