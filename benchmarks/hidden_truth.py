@@ -7,9 +7,10 @@ step from every signature point; replicate noise of ``--cv`` (soilbin synth). Th
 simulation is the campaign of the experiments file on its own beds, its signatures those of
 ``--mechanism``. Each trial runs the protocol (:func:`soilbin.workflow.discrepancy.protocol.
 assess`) and records the hidden value, the top cause with its posterior, whether the hidden
-mechanism is named (first, or an indistinct rival of the first), its own candidate's
-calibrated value and standard error, and the test errors before, after and of the placebo
-with the interval of the gain. ``--verify surrogate`` takes the signature curves' prediction
+mechanism is named (first, or an indistinct rival of the first) or is a member of the first
+(a pair), the calibrated value and standard error of the first candidate that holds it (alone
+or in a pair), and the test errors before, after and of the placebo with the interval of the
+gain. ``--verify surrogate`` takes the signature curves' prediction
 at the calibrated values in place of the DEM re-run of the matrix (the cause and the
 calibrated value are the same; the errors after are the surrogate's). Rows go to ``--out``
 (CSV, rewritten after every trial)::
@@ -120,7 +121,8 @@ def main():
                             else surrogate_model(data, signatures))
             ev = result["evidence"]
             top = result["causes"][0]
-            own = next((c for c in result["candidates"] if c["mechanism"] == name), None)
+            own = next((c for c in result["candidates"]  # the hidden one's, alone or paired
+                        if name in c["mechanism"].split("+")), None)
             path = mech.parameter
             ok = own is not None and own["status"] == "ok"
             chosen = result["chosen"]
@@ -129,6 +131,7 @@ def main():
                 top_posterior=top["posterior"],
                 named=top["mechanism"] == name or name in [d["rival"] for d in ev["indistinct"]],
                 in_top=name in top["mechanism"].split("+"),
+                calibrated_as=own["mechanism"] if own else None,
                 calibrated=own["values"][path] if ok else np.nan,
                 calibrated_se=own["uncertainty"][path] if ok else np.nan,
                 chosen=chosen["mechanism"] if chosen else None,

@@ -24,7 +24,6 @@ The result carries every evaluated point (the error surface the search saw) and 
 value was taken and how. At most 5 + REFINEMENTS (one parameter) or 10 (two) evaluations
 of the conditions.
 """
-import math
 from dataclasses import dataclass, field
 from itertools import product
 from typing import Optional
@@ -36,14 +35,14 @@ import xarray as xr
 from ..campaign.executor import DONE, execute_campaign, run_state
 from ..campaign.config import replicate_specs, resolve_run
 from ..campaign.run import run_path
-from .causes import Mechanism
+from .causes import Mechanism, SearchAxis
 
 GRID_1D, GRID_2D = 5, 3
 REFINEMENTS = 2  # regula falsi steps of a one-parameter search
 
 
 @dataclass(frozen=True)
-class Parameter:
+class Parameter(SearchAxis):
     """A parameter to calibrate: key path of a run, bounds, log scale; a parameter of a
     catalogue ``mechanism`` sets what the mechanism sets (its tied and fixed keys, on the
     soil models of ``models``, ((name, contact law), ...), it acts on)."""
@@ -65,13 +64,6 @@ class Parameter:
         if self.log:
             return list(np.geomspace(self.lower, self.upper, n))
         return list(np.linspace(self.lower, self.upper, n))
-
-    def to_unit(self, value):
-        """Position on the search axis (log10 for a log-scale parameter)."""
-        return math.log10(value) if self.log else float(value)
-
-    def from_unit(self, u):
-        return 10.0**u if self.log else float(u)
 
 
 @dataclass

@@ -22,8 +22,21 @@ from ..campaign.config import MODEL_SCOPE
 DIRECTIONS = ("both", "up", "down")
 
 
+class SearchAxis:
+    """The search axis of a parameter with a ``log`` flag: log10 of the value on a log scale,
+    the value itself otherwise."""
+
+    def to_unit(self, value: float) -> float:
+        """Position on the search axis."""
+        return math.log10(value) if self.log else float(value)
+
+    def from_unit(self, u: float) -> float:
+        """The value at search-axis position ``u``."""
+        return 10.0**u if self.log else float(u)
+
+
 @dataclass(frozen=True)
-class Mechanism:
+class Mechanism(SearchAxis):
     """A mechanism: the key path ``parameter`` of a run that sets it (and the paths ``tied``
     to it, set to the same value; ``fixed`` {path: value} set first while it acts), its
     search bounds and scale (``log``: log10), its neutral value ``off`` when the parameter is
@@ -71,13 +84,6 @@ class Mechanism:
             return changes
         return {f"{MODEL_SCOPE}{m}.{k}": v for m, law in models.items() if self.acts_on(law)
                 for k, v in changes.items()}
-
-    def to_unit(self, value: float) -> float:
-        """Position on the search axis (log10 for a log-scale parameter)."""
-        return math.log10(value) if self.log else float(value)
-
-    def from_unit(self, u: float) -> float:
-        return 10.0**u if self.log else float(u)
 
     def levels(self, current: float) -> tuple:
         """The two values beside ``current`` at which the signature is taken: one step to
