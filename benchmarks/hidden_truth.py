@@ -3,7 +3,7 @@
 For each mechanism and trial, the measurement is made by the engine on other beds (seed
 ``101 + 10 trial``) with the mechanism moved to a hidden value drawn uniformly over its trust
 range (the signature points widened by one step, inside its bounds), at least a fifth of a
-step from every signature point; replicate noise of ``--cv`` (soilbin synth). The
+step from every signature point; one measured pass per bed with a gamma noise of ``--cv``. The
 simulation is the campaign of the experiments file on its own beds, its signatures those of
 ``--mechanism``. Each trial runs the protocol (:func:`soilbin.workflow.discrepancy.protocol.
 assess`) and records the hidden value, the top cause with its posterior, whether the hidden
@@ -13,17 +13,24 @@ or in a pair), and the test errors before, after and of the placebo with the int
 gain. ``--verify surrogate`` takes the signature curves' prediction
 at the calibrated values in place of the DEM re-run of the matrix (the cause and the
 calibrated value are the same; the errors after are the surrogate's). Rows go to ``--out``
-(CSV, rewritten after every trial)::
+(CSV, rewritten after every trial; the measured files beside it), and the per-mechanism
+counts with every row to ``benchmarks/results/hidden_truth.jsonl`` at the end::
 
-    python benchmarks/hidden_truth.py --config /tmp/ht/experiments.yaml --preset tiny \
-        --mechanism contact_stiffness --mechanism tool_adhesion --trials 5 --out ht.csv
+    python benchmarks/hidden_truth.py --config smoke/experiments.yaml --preset smoke \
+        --mechanism soil_metal_friction --mechanism contact_damping --trials 5 \
+        --verify surrogate --out ht/ht.csv --label "..."
 """
 import argparse
+import datetime
+import json
+import socket
 import time
 from pathlib import Path
 
 import numpy as np
 import pandas as pd
+
+from results_log import record
 
 from soilbin.workflow.analysis.conditions import (diagnosis_input, matrix_conditions,
                                                   simulated_from_campaign)
@@ -38,7 +45,6 @@ from soilbin.workflow.discrepancy.improve import dem_model, mechanism_overrides
 from soilbin.workflow.discrepancy.protocol import assess
 from soilbin.workflow.discrepancy.signatures import (compute_signatures, current_value,
                                                      signature_points)
-from soilbin.workflow.discrepancy.synth import synthesize
 
 def hidden_value(mech, current, rng):
     """A value on the trust range of the mechanism's signature, a fifth of a step or more
@@ -53,11 +59,25 @@ def hidden_value(mech, current, rng):
             return mech.from_unit(x)
 
 
-def measured_file(ctx, truth, cv, n, seed, path):
-    """The measurement of ``truth`` (replicate noise ``cv``, ``n`` passes) written to ``path``
-    and read back as the CLI reads a measured file."""
-    write_measured(synthesize(truth, cv=cv, n=n, seed=seed), path,
-                   dict(synthetic="true", generator="benchmarks/hidden_truth.py"))
+def measured_file(ctx, ds, conditions, cv, seed, path):
+    """The measurement of the truth campaign ``ds`` on ``conditions``, written to ``path`` and
+    read back as the CLI reads a measured file: one pass per truth bed, its draught times a
+    gamma factor of mean 1 and coefficient of variation ``cv``, so that the measured mean and
+    std carry the soil's bed-to-bed scatter as a soil-bin series over fresh soil does."""
+    rng = np.random.default_rng(seed)
+    rows = []
+    for r in conditions.itertuples():
+        beds = ds.draught_mean_replicate.sel(tool=r.tool, speed=r.speed_m_s,
+                                             model=r.model).to_numpy()
+        beds = beds[np.isfinite(beds)]
+        passes = beds * rng.gamma(1.0 / cv**2, cv**2, len(beds))
+        rows.append(dict(tool=r.tool, width_m=r.width_m, speed_m_s=r.speed_m_s,
+                         moisture_pct=r.moisture_pct, depth_m=r.depth_m,
+                         draught_mean_N=passes.mean(), draught_std_N=passes.std(ddof=1),
+                         n=len(passes)))
+    write_measured(pd.DataFrame(rows), path,
+                   dict(synthetic="true", generator="benchmarks/hidden_truth.py",
+                        note="one pass per bed of a DEM truth campaign"))
     return ctx.measured(path)
 
 
@@ -87,6 +107,7 @@ def main():
     p.add_argument("--threads", type=int, default=1)
     p.add_argument("--verify", choices=("dem", "surrogate"), default="dem")
     p.add_argument("--out", required=True)
+    p.add_argument("--label", default="")
     args = p.parse_args()
     config = Path(args.config)
     results = Path(args.results) if args.results else config.parent / "results"
@@ -113,10 +134,9 @@ def main():
                          "base.seed": 101 + 10 * trial}
             specs = campaign_specs(exp, args.preset, str(config), overrides)
             execute_campaign(specs, results, config.parent, args.jobs, args.threads)
-            truth = simulated_from_campaign(campaign_dataset(specs, results),
-                                            matrix_conditions(specs, widths))
             data = diagnosis_input(simulated, measured_file(
-                ctx, truth, args.cv, 5, 7 + trial, out.with_name(f"{out.stem}_{name}_{trial}.csv")))
+                ctx, campaign_dataset(specs, results), conditions, args.cv, 7 + trial,
+                out.with_name(f"{out.stem}_{name}_{trial}.csv")))
             result = assess(data, signatures, simulate if args.verify == "dem"
                             else surrogate_model(data, signatures))
             ev = result["evidence"]
@@ -143,6 +163,24 @@ def main():
                 elapsed_s=time.time() - start))
             write_text_atomic(out, pd.DataFrame(rows).to_csv(index=False))
             print(rows[-1], flush=True)
+    record("hidden_truth", dict(
+        label=args.label, preset=args.preset, verify=args.verify, host=socket.gethostname(),
+        date=datetime.datetime.now().isoformat(timespec="seconds"), trials=args.trials,
+        wall_s=round(time.time() - start, 1), per_mechanism=summary(pd.DataFrame(rows)),
+        rows=json.loads(pd.DataFrame(rows).drop(columns="elapsed_s").to_json(orient="records"))))
+
+
+def summary(frame):
+    """Per hidden mechanism: trials, how often it ranks first, is named (first or an
+    indistinct rival of the first) or is in the first (a pair), and how often its calibrated
+    value lies within 25 % of the hidden one."""
+    out = {}
+    for name, t in frame.groupby("mechanism", sort=False):
+        close = (t.calibrated - t.hidden).abs() <= 0.25 * t.hidden.abs()
+        out[name] = dict(trials=len(t), first=int((t.top == name).sum()),
+                         named=int(t.named.sum()), in_first=int(t.in_top.sum()),
+                         within_25_pct=int(close.sum()))
+    return out
 
 
 if __name__ == "__main__":

@@ -17,7 +17,8 @@ import pytest
 
 from soilbin.workflow.analysis.analytic import DRY_SAND, WET_SAND, predict_draught
 from soilbin.workflow.discrepancy.causes import CAUSES
-from soilbin.workflow.discrepancy.diagnose import COLUMNS, diagnose, explain
+from soilbin.workflow.discrepancy.diagnose import (COLUMNS, _moderate_simulated, diagnose,
+                                                   explain)
 from soilbin.workflow.discrepancy.effects import EFFECTS
 
 from hidden import DEPTH, REPLICATES, TRIALS, confusion, named, run_trials
@@ -213,3 +214,25 @@ def test_unknown_simulated_spread_may_be_empty():
     data = measure({}, np.random.default_rng(1)).assign(simulated_se_N=np.nan)
     assert list(data.columns) == list(COLUMNS)
     assert diagnose(data).verdict["effect"] == []
+
+
+def test_simulated_variances_of_three_beds_are_moderated_towards_their_common_level():
+    """18 conditions with one true relative variance per bed (cv 12 %), each estimated from 3
+    beds (2 degrees of freedom, chi-square scatter): the moderated variances of the mean lie
+    nearer the truth than the raw ones (mean squared log error), 99 % of them stay above 0.15
+    of it where 1 % of the raw ones fall below 0.02 (three beds that agree by chance), and the
+    median stays at the truth within the sampling error of 18 x 2000 draws; infinite dof and
+    unknown (0) variances are kept, and fewer than three conditions to pool are left alone."""
+    rng = np.random.default_rng(4)
+    k, true = 3, 0.12**2 / 3  # beds, true variance of the mean
+    raw = true * rng.chisquare(k - 1, (2000, 18)) / (k - 1)
+    dof = np.full(18, k - 1.0)
+    mod = _moderate_simulated(raw, dof)
+    assert np.mean(np.log(mod / true) ** 2) < 0.5 * np.mean(np.log(raw / true) ** 2)
+    assert np.quantile(mod, 0.01) > 0.15 * true and np.quantile(raw, 0.01) < 0.02 * true
+    assert np.median(mod) == pytest.approx(true, rel=0.05)
+    dof[:2], raw[:, 2] = np.inf, 0.0
+    kept = _moderate_simulated(raw[:1], dof)[0]
+    assert np.array_equal(kept[:3], raw[0, :3]) and not np.allclose(kept[3:], raw[0, 3:])
+    few = np.array([np.inf] * 16 + [2.0, 2.0])
+    assert np.array_equal(_moderate_simulated(raw[:1], few), raw[:1])

@@ -17,8 +17,12 @@ import pandas as pd
 import pytest
 import xarray as xr
 
+from scipy.stats import multivariate_normal
+
+from soilbin.workflow.analysis.conditions import common_bed_variance
 from soilbin.workflow.discrepancy.causes import MECHANISMS
-from soilbin.workflow.discrepancy.evidence import NO_ERROR, NONE, evidence, explain_evidence
+from soilbin.workflow.discrepancy.evidence import (NO_ERROR, NONE, _gauss, evidence,
+                                                   explain_evidence)
 from soilbin.workflow.discrepancy.signatures import signature_points
 
 TOOLS = dict(small=0.10, medium=0.23, large=0.30)
@@ -98,11 +102,16 @@ def as_signatures(c, names, ln_s, u, centres):
                     speed_m_s=("condition", c.speed_m_s.to_numpy(float))))
 
 
-def data(c, rng, true_ln_change, cv=0.08, n=5):
+def data(c, rng, true_ln_change, cv=0.08, n=5, bed_effect=0.0):
     """The diagnosis's table: the simulation (mean and standard error over BEDS beds of the
-    campaign) and measurements of the truth on other beds, replicates with gamma noise."""
+    campaign, each bed with its own error of every condition, of sd ``bed_effect``, beside the
+    scatter of each run) and measurements of the truth on other beds, replicates with gamma
+    noise."""
     ln_s = np.log(base_draught(c))
-    sim = np.exp(ln_s[:, None] + 0.03 * rng.standard_normal((len(c), BEDS)))
+    ln_sim = ln_s[:, None] + 0.03 * rng.standard_normal((len(c), BEDS))
+    if bed_effect:
+        ln_sim = ln_sim + bed_effect * rng.standard_normal(BEDS)
+    sim = np.exp(ln_sim)
     truth = np.exp(ln_s + true_ln_change + 0.03 * rng.standard_normal(len(c)))
     shape = 1.0 / cv**2
     reps = rng.gamma(shape, truth[:, None] / shape, size=(len(c), n))
@@ -112,6 +121,7 @@ def data(c, rng, true_ln_change, cv=0.08, n=5):
     out["measured_N"] = reps.mean(axis=1)
     out["measured_std_N"] = reps.std(axis=1, ddof=1)
     out["measured_n"] = n
+    out["simulated_common_var"] = common_bed_variance(np.log(sim))
     return out
 
 
@@ -215,3 +225,45 @@ def test_a_condition_without_a_signature_is_refused():
     sig = signatures(c, rng).isel(condition=slice(1, None))
     with pytest.raises(ValueError, match="no signature of the conditions"):
         evidence(data(c, rng, np.zeros(len(c))), sig)
+
+
+def test_the_rank_one_density_is_the_multivariate_normal():
+    rng = np.random.default_rng(11)
+    r, var = rng.normal(0, 0.1, (3, 18)), rng.uniform(0.002, 0.01, (3, 18))
+    for common in (0.0, 0.004):
+        dense = [multivariate_normal(np.zeros(18), np.diag(v) + common).logpdf(x)
+                 for x, v in zip(r, var)]
+        assert np.allclose(_gauss(r, var, common), dense, rtol=1e-12, atol=1e-9)
+
+
+def test_the_common_bed_variance_is_that_of_the_beds_shared_error():
+    """Two-way data ln S_ib = mu_i + a_b + e_ib (a_b sd 0.1 over 3 beds, e sd 0.07, 18
+    conditions with their own levels): the estimate of var(a) / K is unbiased within the
+    sampling error of 4000 draws, and 0 on average within it without a bed effect."""
+    rng = np.random.default_rng(12)
+
+    def draw(sd_bed):
+        return [common_bed_variance(rng.normal(0, sd_bed, 3) + rng.normal(0, 0.07, (18, 3))
+                                    + rng.normal(0, 1.0, (18, 1))) for _ in range(4000)]
+
+    shared = np.array(draw(0.1))
+    assert abs(shared.mean() - 0.01 / 3) < 3 * shared.std() / np.sqrt(len(shared)) + 2e-4
+    assert np.mean(draw(0.0)) < 2e-4
+    assert common_bed_variance(np.zeros((1, 3))) == 0.0 == common_bed_variance(np.ones((5, 1)))
+
+
+def test_a_common_error_of_the_simulated_beds_is_no_discrepancy():
+    """The simulation's beds each err alike on every condition (sd 0.12, as the smoke beds'
+    +0.03, +0.09, -0.12 on all 18 conditions) and nothing else is wrong: with the variance the
+    conditions share, the evidence reads the level as the beds' and ranks no discrepancy first
+    in 3 of 4 trials (15 of 20 on these seeds); weighing the conditions as independent, it
+    takes the beds' common error for a cause in 9 of 20."""
+    first, independent, trials = 0, 0, 4 * TRIALS
+    for seed in range(trials):
+        rng = np.random.default_rng(90 + seed)
+        c = conditions()
+        d = data(c, rng, np.zeros(len(c)), bed_effect=0.12)
+        sig = signatures(c, rng)
+        first += evidence(d, sig).best.name == NO_ERROR
+        independent += evidence(d.drop(columns="simulated_common_var"), sig).best.name == NO_ERROR
+    assert first >= 0.75 * trials and first >= independent + 3, (first, independent)

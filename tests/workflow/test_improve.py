@@ -64,3 +64,12 @@ def test_a_hidden_contact_stiffness_is_named_calibrated_and_tested_out_of_sample
     assert own["test_re_after"] < own["test_re_before"]
     chosen = result["chosen"]
     assert chosen is None or chosen["selection_re"] < result["placebo"]["selection_re"]
+    # the report's section a reviewer checks: cause, evidence, calibrated values, the gain
+    # against the placebo, from this measured file
+    assert main(["report", *common, "--measured", str(measured)]) == 0
+    md = (results / "paper" / "tiny" / "report.md").read_text()
+    section = md[md.index("### Model extensions"):]
+    assert f"Made from the measured file {measured}" in section
+    assert "placebo (one factor" in section and "| contact_stiffness |" in section
+    assert "gain over placebo 95 % CI" in section and "chosen:" in section
+    assert "### Causes by posterior probability" in md

@@ -78,3 +78,22 @@ def test_validity_tables_warn_of_soft_contacts_and_of_a_window_that_is_not_stead
     assert "| large |" not in md and "Warning: soft" not in md
     assert "not steady** in 1 of 1 conditions" in md
     assert md.count("Left out: 1 of the 2 conditions, not done.") == 2
+
+
+def test_the_diagnosis_is_shown_only_beside_the_measured_file_it_was_made_from(
+        tiny_campaign, tmp_path):
+    config, results = tiny_campaign
+    args = ["--config", str(config), "--preset", "tiny", "--results", str(results)]
+    measured, other = tmp_path / "m.csv", tmp_path / "other.csv"
+    assert main(["synth", *args, "--out", str(measured), "--effect", "scale",
+                 "--magnitude", "0.3"]) == 0
+    other.write_text("# copy: yes\n" + measured.read_text())  # the same rows, another file
+    assert main(["diagnose", *args, "--measured", str(measured)]) == 0
+    md = results / "paper" / "tiny" / "report.md"
+    assert main(["report", *args, "--measured", str(measured)]) == 0
+    text = md.read_text()
+    assert f"Made from the measured file {measured}" in text and "Verdict: effect" in text
+    assert main(["report", *args, "--measured", str(other)]) == 0
+    text = md.read_text()
+    assert f"was made from another measured file ({measured})" in text
+    assert "Verdict: effect" not in text

@@ -3,7 +3,8 @@
 Every table has one row per condition with columns ``tool``, ``model``, ``width_m`` [m],
 ``speed_m_s`` [m/s], ``moisture_pct`` [%], ``depth_m`` [m]; simulated tables add
 ``draught_mean_N``, ``draught_std_N`` and ``draught_se_N`` [N] (the standard error of the
-mean; 0 for a deterministic model).
+mean; 0 for a deterministic model) and ``draught_common_var`` (the variance of ln of the mean
+that every condition shares through the common replicate beds: :func:`common_bed_variance`).
 """
 import math
 
@@ -40,16 +41,39 @@ def matrix_conditions(specs, widths) -> pd.DataFrame:
 
 
 def simulated_from_campaign(ds, conditions: pd.DataFrame) -> pd.DataFrame:
-    """``conditions`` with the campaign dataset's draught (rows of runs not done dropped) and
-    its ``non_stationary`` flag (-1 unknown, 0 steady, 1 not steady; -1 in a dataset without
-    it)."""
+    """``conditions`` with the campaign dataset's draught (rows of runs not done dropped), its
+    ``non_stationary`` flag (-1 unknown, 0 steady, 1 not steady; -1 in a dataset without it)
+    and the common bed variance of the conditions done on every bed."""
     out = conditions.copy()
     for column, var in (("draught_mean_N", "draught_mean"), ("draught_std_N", "draught_std"),
                         ("draught_se_N", "draught_se"), ("draught_se_dof", "draught_se_dof"),
                         ("non_stationary", "non_stationary")):
         out[column] = [float(ds[var].sel(tool=r.tool, speed=r.speed_m_s, model=r.model))
                        if var in ds else -1.0 for r in conditions.itertuples()]
+    out["draught_common_var"] = 0.0
+    if "draught_mean_replicate" in ds:
+        beds = np.array([ds.draught_mean_replicate.sel(tool=r.tool, speed=r.speed_m_s,
+                                                        model=r.model).to_numpy()
+                         for r in conditions.itertuples()], float).reshape(len(conditions), -1)
+        whole = np.all(np.isfinite(beds) & (beds > 0), axis=1)
+        out["draught_common_var"] = common_bed_variance(np.log(beds[whole]))
     return out[np.isfinite(out.draught_mean_N)].reset_index(drop=True)
+
+
+def common_bed_variance(ln_beds: np.ndarray) -> float:
+    """The variance of ln of a K-bed mean draught that every condition shares, from ``ln_beds``
+    (N, K): ln draught of N conditions on the same K beds. The two-way model ``ln S_ib = mu_i +
+    a_b + e_ib`` (a bed effect a_b ~ N(0, tau^2) common to the conditions, e_ib independent) by
+    the method of moments, ``tau^2 = max(0, (MS_beds - MS_error) / N)``; returns ``tau^2 / K``
+    (0 with fewer than 2 beds or 2 conditions)."""
+    n, k = ln_beds.shape
+    if n < 2 or k < 2:
+        return 0.0
+    d = ln_beds - ln_beds.mean(axis=1, keepdims=True)
+    bed = d.mean(axis=0)  # (K,) the beds' effects, less their mean
+    ms_beds = n * np.sum(bed**2) / (k - 1)
+    ms_error = np.sum((d - bed) ** 2) / ((n - 1) * (k - 1))
+    return float(max(0.0, (ms_beds - ms_error) / n) / k)
 
 
 def analytic_soil(model):
@@ -88,6 +112,7 @@ def diagnosis_input(simulated: pd.DataFrame, measured) -> pd.DataFrame:
         simulated_N=joined.draught_mean_N, simulated_se_N=joined.draught_se_N.fillna(0.0),
         simulated_se_dof=joined.get("draught_se_dof", np.inf),
         simulated_non_stationary=joined.get("non_stationary", -1.0),
+        simulated_common_var=joined.get("draught_common_var", 0.0),
         measured_N=joined.measured_N, measured_std_N=joined.measured_std_N,
         measured_n=joined.measured_n, measured_n_kind=joined.measured_n_kind))
 

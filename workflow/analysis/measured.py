@@ -42,6 +42,7 @@ File format::
   :data:`KEY_DECIMALS` decimals (SI units).
 """
 import csv
+import hashlib
 import io
 import math
 import os
@@ -114,6 +115,12 @@ class MeasuredData:
     def synthetic(self) -> bool:
         """Whether the file says ``# synthetic: true``."""
         return self.metadata.get("synthetic", "").strip().lower() == "true"
+
+    def provenance(self) -> dict:
+        """``{"file", "sha256"}`` of the file (its path and the digest of its bytes): what a
+        result made from it records, so that a report can tell whether it is this file's."""
+        return dict(file=str(self.path),
+                    sha256=hashlib.sha256(Path(self.path).read_bytes()).hexdigest())
 
 
 class _Problem(Exception):

@@ -146,7 +146,8 @@ def diagnose(args):
     except ValueError as e:  # signatures of other conditions: the diagnosis stands alone
         causes, no_causes = None, str(e)
     data = dict(result.to_json(), explanation=explain(result),
-                measured_without_simulation=missing, realisation_noise=noise)
+                measured_without_simulation=missing, realisation_noise=noise,
+                measured=measured.provenance())
     if causes is not None:
         data.update(causes=causes.causes(), evidence=causes.to_json())
     elif no_causes is not None:
@@ -276,5 +277,5 @@ def improve(args):
         raise CommandError(str(e)) from None
     finally:
         progress.close()
-    _write_json(ctx, "improve.json", result, args.json)
+    _write_json(ctx, "improve.json", dict(result, measured=measured.provenance()), args.json)
     print(explain_improvement(result))

@@ -5,7 +5,10 @@ with the variance ``var_r = c_M / n_M + (se_S / S)^2`` (delta method): c_M the r
 (s_M / M)^2 of the n_M replicates, se_S the standard error of the simulated mean (0 if unknown).
 The c_M are empirical-Bayes moderated (Smyth 2004, the limma method): with 2 to 4 degrees of
 freedom a sample variance is too noisy to weight by (weights 1 / s^2 then let a few conditions
-decide), so each is shrunk towards a common value as far as the spread of the c_M allows.
+decide), so each is shrunk towards a common value as far as the spread of the c_M allows. So
+are the simulated variances that have finite degrees of freedom (se_S from k replicate beds
+or k batch means: the relative variance k (se_S / S)^2 with k - 1 degrees of freedom), among
+themselves: three beds that happen to agree must not make one condition decide.
 
 Candidates (:func:`.effects.shapes`: the fixed shapes, the additive ``offset`` and one
 ``tool=<name>`` per tool; regressors ``x`` of :func:`.effects.regressor`): ``none`` (r = 0),
@@ -175,6 +178,20 @@ def _residuals(data: pd.DataFrame) -> pd.DataFrame:
     return out
 
 
+def _moderate_simulated(var, dof):
+    """The simulated variances of the mean ``var`` (S, N), moderated (:func:`_moderate`) over
+    the conditions whose ``dof`` (N,) are finite: the relative variance of one bed or batch,
+    ``(dof + 1) var`` with ``dof`` degrees of freedom, shrunk, and divided back. Conditions
+    with infinite dof or a variance of 0 (unknown) keep theirs; fewer than three conditions
+    to pool are left as they are."""
+    out = np.array(var, float, ndmin=2)
+    use = np.isfinite(dof) & np.all(out > 0, axis=0)
+    if use.sum() >= 3:
+        k = dof[use] + 1.0
+        out[:, use] = _moderate(out[:, use] * k, dof[use]) / k
+    return out
+
+
 def _trigamma_inverse(y):
     """x with trigamma(x) = y (y > 0), by Newton's method from 0.5 + 1 / y (Smyth 2004)."""
     x = 0.5 + 1.0 / y
@@ -308,7 +325,8 @@ def _samples(res, n_boot, seed):
     """Residuals and weights 1 / var_r (1 + n_boot, N): the observed row, then zero-mean null
     samples with the observed (moderated) variances as the truth and redrawn replicate
     variances, moderated again; a simulated variance with finite degrees of freedom (the
-    replicate beds, or the batch means of one run) is redrawn too (chi-square)."""
+    replicate beds, or the batch means of one run) is moderated, redrawn (chi-square) and
+    moderated again too."""
     rng = np.random.default_rng(seed)
     dof = res.dof.to_numpy()
     n, sim = res.n.to_numpy(), res.var_simulated.to_numpy()
@@ -316,21 +334,30 @@ def _samples(res, n_boot, seed):
     s2 = truth * rng.chisquare(dof, (n_boot, len(res))) / dof
     sim_dof = res.dof_simulated.to_numpy()
     finite = np.isfinite(sim_dof)
+    sim = _moderate_simulated(sim[None], sim_dof)[0]
     redrawn = np.broadcast_to(sim, (n_boot, len(res))).copy()
     redrawn[:, finite] *= rng.chisquare(sim_dof[finite], (n_boot, finite.sum())) / sim_dof[finite]
-    var = np.vstack([truth / n + sim, _moderate(s2, dof) / n + redrawn])
+    var = np.vstack([truth / n + sim,
+                     _moderate(s2, dof) / n + _moderate_simulated(redrawn, sim_dof)])
     r = rng.standard_normal((n_boot, len(res))) * np.sqrt(var[0])
     return np.vstack([res.r.to_numpy(), r]), 1.0 / var
 
 
-def stated_variances(data: pd.DataFrame):
+def stated_variances(data: pd.DataFrame, common=0.0):
     """``(res, var, phi)`` of the diagnosis of ``data``: the residual table (``r`` = ln(S/M)
     and the condition columns, :data:`COLUMNS` validated), the variance of each r (N,) (the
     moderated measurement variance plus the simulated one) and the variance factor of the
     largest model the data allow (RSS_w / (N - p), floored at 1 when the stated variances
-    hold their level): ``phi var`` is the variance every model of the residuals works with."""
+    hold their level): ``phi var`` is the variance every model of the residuals works with.
+
+    ``common`` > 0 is a part of the variances that every r shares (capped at 0.9 of the
+    smallest; the value taken is ``res.attrs["common_var"]``): ``var`` is then the independent
+    rest, and phi the factor of that rest (the largest model's intercept takes the shared
+    error, so its RSS_w weighs the independent scatter alone)."""
     res = _residuals(data)
-    fits = _Fits(res, *_samples(res, 1, 0))
+    r, w = _samples(res, 1, 0)
+    res.attrs["common_var"] = float(min(common, 0.9 / w[0].max()))
+    fits = _Fits(res, r, 1.0 / (1.0 / w - res.attrs["common_var"]))
     shapes = tuple(_alike(fits, tuple(s for s in fits.shapes if fits.full_rank(("scale", s)))))
     return res, 1.0 / fits.w[0], float(_phi_ref(fits, _reference(fits, shapes))[0])
 
@@ -819,7 +846,8 @@ def _verdict(fits, order, steps, terms, beta, ci, scored, groups):
 def _method(n, m, alpha, n_boot, seed):
     return (
         f"Residuals r = ln(S/M) for {n} conditions, variance c_M/n_M + (se_S/S)^2 with the "
-        "replicates' relative variances c_M moderated by empirical Bayes (Smyth 2004). "
+        "replicates' relative variances c_M, and the simulated ones of the replicate beds, "
+        "moderated by empirical Bayes (Smyth 2004). "
         f"{m} candidate models (none, scale, each shape with an intercept, each set of two or "
         "three shapes; regressors of soilbin.workflow.discrepancy.effects, unit range) fitted by "
         "weighted least squares with a common variance factor estimated by maximum "

@@ -2,10 +2,14 @@
 catalogue, of pairs of them, of no discrepancy and of "none of these", given the residuals of
 the diagnosis and the signatures measured by DEM runs (:mod:`.signatures`).
 
-Data: ``r_i = ln(S_i / M_i)`` over the N conditions with variance ``phi V_i``
-(:func:`.diagnose.stated_variances`: V_i the moderated measurement variance plus the simulated
-one, phi the variance factor of the diagnosis's largest model, at least 1 when the stated
-variances hold their level).
+Data: ``r_i = ln(S_i / M_i)`` over the N conditions with the covariance ``diag(phi V_i) + C 1
+1^T`` (:func:`.diagnose.stated_variances`): C the variance that the simulated means share
+through their common replicate beds (``simulated_common_var``, :func:`..analysis.conditions.
+common_bed_variance`: a bed that happens to be dense raises every condition alike, which reads
+as a scale, not as N independent pieces of evidence for one), V_i the rest of the moderated
+measurement variance plus the simulated one, phi the variance factor of the diagnosis's
+largest model on those, at least 1 when the stated variances hold their level. Below, ``phi
+V_i`` stands for this covariance.
 
 Mechanism m set to u on its search axis changes ln S_i by ``D_mi(u)``: the quadratic through
 the bed-mean ln S at its three signature points, less its value at the campaign's point, and
@@ -146,10 +150,15 @@ def curves(signatures, conditions: pd.DataFrame):
     return out, skipped
 
 
-def _gauss(r, var):
-    """Gaussian log density of the residuals ``r`` (..., N) with variances ``var``, summed
-    over the conditions."""
-    return -0.5 * np.sum(r**2 / var + np.log(2 * np.pi * var), axis=-1)
+def _gauss(r, var, common=0.0):
+    """Gaussian log density of the residuals ``r`` (..., N) with covariance ``diag(var) +
+    common 1 1^T`` (``var`` (..., N), ``common`` >= 0 one variance shared by every condition),
+    by the rank-one (Sherman-Morrison) update of the diagonal."""
+    out = np.sum(r**2 / var + np.log(2 * np.pi * var), axis=-1)
+    if common > 0:
+        s1, sr = np.sum(1.0 / var, axis=-1), np.sum(r / var, axis=-1)
+        out = out - common * sr**2 / (1.0 + common * s1) + np.log1p(common * s1)
+    return -0.5 * out
 
 
 def _log_mean(loglik, axes):
@@ -162,7 +171,7 @@ def _log_mean(loglik, axes):
     return float(logsumexp(loglik, b=weights))
 
 
-def _generic_log_evidence(conditions, r, var):
+def _generic_log_evidence(conditions, r, var, common):
     """Log marginal likelihood of "none of these": the equal mixture of the generic shapes
     and the lack of fit (module docstring)."""
     columns = {s: regressor(s, conditions) for s in effect_shapes(conditions)}
@@ -174,11 +183,11 @@ def _generic_log_evidence(conditions, r, var):
         x = np.column_stack(cols)
         if np.linalg.matrix_rank(x) < x.shape[1]:
             continue
-        cov = np.diag(var) + TAU**2 * x @ x.T
+        cov = np.diag(var) + TAU**2 * x @ x.T + common
         sign, logdet = np.linalg.slogdet(cov)
         out.append(-0.5 * (r @ np.linalg.solve(cov, r) + logdet + len(r) * np.log(2 * np.pi)))
     generic = float(logsumexp(out) - np.log(len(out)))
-    lack = float(_gauss(r, var + TAU**2))
+    lack = float(_gauss(r, var + TAU**2, common))
     return float(np.logaddexp(generic, lack) - np.log(2))
 
 
@@ -216,10 +225,10 @@ def _estimate(mech, grid, weights):
                 trust_range=[mech.from_unit(grid[0]), mech.from_unit(grid[-1])])
 
 
-def _single(curve, r, var):
+def _single(curve, r, var, common):
     grid = curve.grid(GRID)
     mean, dvar = curve.change(grid)
-    loglik = _gauss(r + mean, var + dvar)
+    loglik = _gauss(r + mean, var + dvar, common)
     w = np.exp(loglik - loglik.max())
     w /= w.sum()
     h = Hypothesis(curve.name, (curve.name,), CLASSES[1], _log_mean(loglik, [grid]),
@@ -228,11 +237,11 @@ def _single(curve, r, var):
     return h
 
 
-def _pair(a, b, r, var):
+def _pair(a, b, r, var, common):
     ga, gb = a.grid(PAIR_GRID), b.grid(PAIR_GRID)
     ma, va = a.change(ga)
     mb, vb = b.change(gb)
-    loglik = _gauss(r + ma[:, None] + mb[None], var + va[:, None] + vb[None])
+    loglik = _gauss(r + ma[:, None] + mb[None], var + va[:, None] + vb[None], common)
     w = np.exp(loglik - loglik.max())
     w /= w.sum()
     wa, wb = w.sum(axis=1), w.sum(axis=0)
@@ -297,15 +306,29 @@ def _separation(a, b, conditions, var):
                 lab_tests=sorted(labs[0] ^ labs[1]))
 
 
+def _common_variance(data):
+    """The variance that every residual shares: the data's ``simulated_common_var`` (0
+    without it)."""
+    if "simulated_common_var" not in data.columns:
+        return 0.0
+    given = pd.to_numeric(data.simulated_common_var, errors="coerce").to_numpy(float)
+    if not np.all(np.isfinite(given) & (given >= 0)) or np.ptp(given) > 0:
+        raise ValueError(f"evidence: simulated_common_var must be one finite value >= 0 for "
+                         f"every condition (the campaign's beds); got {sorted(set(given))}")
+    return float(given[0])
+
+
 def evidence(data: pd.DataFrame, signatures) -> Evidence:
     """The posterior of every explanation of the residuals of ``data`` (the diagnosis's input
     table) by the mechanisms whose signatures the dataset ``signatures`` holds: see the
     module docstring."""
-    res, var_stated, phi = stated_variances(data)
-    var = phi * var_stated
+    res, var_stated, phi = stated_variances(data, _common_variance(data))
+    common = res.attrs["common_var"]
+    independent = phi * var_stated
+    var = independent + common
     r = res.r.to_numpy()
     found, skipped = curves(signatures, res)
-    singles = [_single(c, r, var) for c in found.values()]
+    singles = [_single(c, r, independent, common) for c in found.values()]
     w = 1.0 / var
     slopes = {n: c.slope() for n, c in found.items()}
     alike, pairs = [], []
@@ -314,10 +337,10 @@ def evidence(data: pd.DataFrame, signatures) -> Evidence:
         if not np.isfinite(rho) or abs(rho) >= PAIR_CORRELATION:
             alike.append(dict(mechanisms=[a, b], correlation=rho))
         else:
-            pairs.append(_pair(found[a], found[b], r, var))
-    hyps = [Hypothesis(NO_ERROR, (), CLASSES[0], float(_gauss(r, var)),
+            pairs.append(_pair(found[a], found[b], r, independent, common))
+    hyps = [Hypothesis(NO_ERROR, (), CLASSES[0], float(_gauss(r, independent, common)),
                        prediction=np.zeros_like(r)),
-            Hypothesis(NONE, (), CLASSES[3], _generic_log_evidence(res, r, var),
+            Hypothesis(NONE, (), CLASSES[3], _generic_log_evidence(res, r, independent, common),
                        prediction=-r)] + singles + pairs
     sizes = {k: sum(h.kind == k for h in hyps) for k in CLASSES}
     for h in hyps:

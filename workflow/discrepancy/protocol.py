@@ -307,23 +307,34 @@ def values_text(c):
                                          else "") for k, v in c["values"].items())
 
 
-def explain_improvement(result) -> str:
-    """The protocol's result in words, with the numbers: the folds, the candidates (values
-    with standard errors, selection and test errors, the placebo) and the choice."""
+def improvement_header(result) -> list:
+    """The protocol's folds and its placebo, in words (two lines)."""
     p, pl = result["protocol"], result["placebo"]
     n = {f: sum(c["fold"] == f for c in p["conditions"]) for f in FOLDS}
     top = result["causes"][0]
-    lines = [f"folds (fixed before any fit): {n['calibration']} calibration, {n['selection']} "
-             f"selection, {n['test']} test conditions; causes weighed on the first two: "
-             f"{top['mechanism']} ({top['posterior']:.2f}) first",
-             f"placebo (one factor {pl['factor']:.4g} fitted on the calibration conditions): "
-             f"selection RE {pl['selection_re']:.1f} %, test RE {pl['test_re']:.1f} % "
-             f"(before: {p['selection_re_before']:.1f} %, {p['test_re_before']:.1f} %)"]
+    return [f"folds (fixed before any fit): {n['calibration']} calibration, {n['selection']} "
+            f"selection, {n['test']} test conditions; causes weighed on the first two: "
+            f"{top['mechanism']} ({top['posterior']:.2f}) first",
+            f"placebo (one factor {pl['factor']:.4g} fitted on the calibration conditions): "
+            f"selection RE {pl['selection_re']:.1f} %, test RE {pl['test_re']:.1f} % "
+            f"(before: {p['selection_re_before']:.1f} %, {p['test_re_before']:.1f} %)"]
+
+
+def chosen_text(result) -> str:
+    """The protocol's choice in words."""
+    c = result["chosen"]
+    return (f"chosen: {c['mechanism']} ({values_text(c)})" if c else
+            "chosen: none (no candidate beats the placebo on the selection conditions)")
+
+
+def explain_improvement(result) -> str:
+    """The protocol's result in words, with the numbers: the folds, the candidates (values
+    with standard errors, selection and test errors, the placebo) and the choice."""
+    lines = improvement_header(result)
     for c in result["candidates"]:
         if c["status"] != "ok":
-            why = (f"runs failed at {len(c['failed_conditions'])} conditions"
-                   if c["status"] == "failed" else f"no signature of {c['missing']}")
-            lines.append(f"- {c['mechanism']}: {c['status']} ({why}); not compared")
+            lines.append(f"- {c['mechanism']}: {c['status']} ({why_not_compared(c)}); "
+                         f"not compared")
             continue
         bound = [m for m, b in c["at_bound"].items() if b]
         lines.append(
@@ -333,7 +344,12 @@ def explain_improvement(result) -> str:
               f"-> {c['test_re_after']:.1f} % (gain 95 % CI [{c['gain_ci'][0]:.1f}, "
               f"{c['gain_ci'][1]:.1f}]; placebo {c['placebo_re']:.1f} %, gain over it "
               f"[{c['gain_over_placebo_ci'][0]:.1f}, {c['gain_over_placebo_ci'][1]:.1f}])")
-    c = result["chosen"]
-    lines.append(f"chosen: {c['mechanism']} ({values_text(c)})" if c else
-                 "chosen: none (no candidate beats the placebo on the selection conditions)")
+    lines.append(chosen_text(result))
     return "\n".join(lines)
+
+
+def why_not_compared(c) -> str:
+    """Why a candidate that is not ``ok`` was left out of the comparison."""
+    if c["status"] == "failed":
+        return f"runs failed at {len(c['failed_conditions'])} conditions"
+    return f"no signature of {c['missing']}"

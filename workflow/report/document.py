@@ -25,7 +25,8 @@ from ..campaign.run import run_path
 from ..campaign.storage import write_text_atomic
 from ..discrepancy.diagnose import where_words
 from ..discrepancy.pattern import pattern_summary, pattern_table
-from ..discrepancy.protocol import explain_improvement, values_text
+from ..discrepancy.protocol import (chosen_text, improvement_header, values_text,
+                                    why_not_compared)
 from ..discrepancy.signatures import read_signatures
 from ..scenario.contact_overlaps import SOFT_LIMIT
 from ..scenario.steady_window import ALPHA, DRIFT_LIMIT
@@ -33,6 +34,7 @@ from . import figures, lab_figures
 
 CALIBRATION = ("medium", 2.0, "cohesion")  # the study calibrated on the medium sweep at 2 m/s
 FLAG_WORDS = {-1: "-", 0: "no", 1: "yes"}  # the campaign's non_stationary flag (-1: not run)
+VERDICT_KEYS = ("effect", "estimate", "interval", "p_value", "model", "cause")  # in the text
 
 
 class Report:
@@ -169,16 +171,36 @@ def _tornado_table(ds):
                              high=[np.nanmax(y) - base]))
 
 
-def _diagnosis_section(report, ctx):
+def _made_from(data, measured, path, verb):
+    """Whether the result ``data`` (of ``path``, written by ``soilbin <verb>``) was made from
+    the report's ``measured`` data, and the line that says from which file it was made."""
+    made = data.get("measured")
+    if made is None:
+        return True, f"Measured data of `{path.name}`: not recorded (an earlier version)."
+    if measured is not None and made["sha256"] != measured.provenance()["sha256"]:
+        return False, (f"`{path.name}` was made from another measured file ({made['file']}) "
+                       f"than this report's ({measured.path}): not shown; run `soilbin "
+                       f"{verb} --measured {measured.path}` to have it here.")
+    return True, f"Made from the measured file {made['file']} (sha256 {made['sha256'][:12]})."
+
+
+def _diagnosis_section(report, ctx, measured):
     path = ctx.folder / "diagnosis.json"
     if not path.is_file():
         return
     data = json.loads(path.read_text())
+    same, source = _made_from(data, measured, path, "diagnose")
+    if not same:
+        report.text("## Diagnosis: what the simulation gets wrong", source)
+        _improve_section(report, ctx, measured)
+        return
     v = data["verdict"]
-    report.text("## Diagnosis: what the simulation gets wrong", data.get("explanation", ""),
+    report.text("## Diagnosis: what the simulation gets wrong", source, "",
+                data.get("explanation", ""),
                 *_misfit_lines(v.get("lack_of_fit")), *_outlier_lines(v.get("outliers")),
                 "", f"Scatter between beds: {data.get('realisation_noise', 'not recorded')}.",
-                "", f"Verdict (JSON): `{json.dumps(v)}`")
+                "", "Verdict: " + ", ".join(f"{k} `{json.dumps(v.get(k))}`" for k in VERDICT_KEYS)
+                + f" (the whole verdict: `{path.name}`).")
     report.figure("residuals", "Residuals ln(S/M) against each factor (error bars: 1 sd)",
                   figures.residual_plots,
                   pd.DataFrame(data["residuals"]).rename(columns={"sd_r": "r_sd"}))
@@ -190,10 +212,10 @@ def _diagnosis_section(report, ctx):
                     "From the signatures of the catalogue's mechanisms (`soilbin "
                     "signatures`); see the explanation above for the values and for the "
                     "mechanisms this design cannot tell apart.", "", *rows)
-    _improve_section(report, ctx)
+    _improve_section(report, ctx, measured)
 
 
-def _improve_section(report, ctx):
+def _improve_section(report, ctx, measured):
     """The honest-gain protocol of ``soilbin improve``: folds, candidates, placebo, choice."""
     path = ctx.folder / "improve.json"
     if not path.is_file():
@@ -201,18 +223,30 @@ def _improve_section(report, ctx):
     result = json.loads(path.read_text())
     if "protocol" not in result:  # written by an earlier version
         return
+    same, source = _made_from(result, measured, path, "improve")
+    if not same:
+        report.text("### Model extensions: calibrated, chosen and tested out of sample", source)
+        return
     rows = ["| candidate | calibrated values (+- se) | selection RE [%] | test RE before "
-            "[%] | after [%] | gain 95 % CI | placebo test RE [%] |",
-            "|---|---|---|---|---|---|---|"]
+            "[%] | after [%] | gain 95 % CI | placebo test RE [%] | gain over placebo 95 % CI |",
+            "|---|---|---|---|---|---|---|---|"]
     for c in result["candidates"]:
         if c["status"] != "ok":
-            rows.append(f"| {c['mechanism']} | {c['status']} | | | | | |")
+            rows.append(f"| {c['mechanism']} | {c['status']}: {why_not_compared(c)}; not "
+                        f"compared | | | | | | |")
             continue
-        rows.append(f"| {c['mechanism']} | {values_text(c)} | {c['selection_re']:.1f} | "
-                    f"{c['test_re_before']:.1f} | {c['test_re_after']:.1f} | "
-                    f"[{c['gain_ci'][0]:.1f}, {c['gain_ci'][1]:.1f}] | {c['placebo_re']:.1f} |")
+        bound = [m for m, b in c["at_bound"].items() if b]
+        rows.append(f"| {c['mechanism']} | {values_text(c)}"
+                    + (f" (end of trust range: {', '.join(bound)})" if bound else "")
+                    + f" | {c['selection_re']:.1f} | {c['test_re_before']:.1f} | "
+                    f"{c['test_re_after']:.1f} | [{c['gain_ci'][0]:.1f}, {c['gain_ci'][1]:.1f}]"
+                    f" | {c['placebo_re']:.1f} | [{c['gain_over_placebo_ci'][0]:.1f}, "
+                    f"{c['gain_over_placebo_ci'][1]:.1f}] |")
     report.text("### Model extensions: calibrated, chosen and tested out of sample",
-                explain_improvement(result).replace("\n", "\n\n"), "", *rows)
+                source, "", *[line + "\n" for line in improvement_header(result)],
+                "Gain = test RE before - after, paired over the test conditions (bootstrap "
+                "95 % interval); relative errors in %.", "", *rows, "",
+                f"**{chosen_text(result)}**")
     chosen = result["chosen"]
     if chosen is not None:
         cond = pd.DataFrame(result["protocol"]["conditions"])
@@ -468,7 +502,7 @@ def build_report(ctx, measured=None):
                 *stationarity_lines(campaign))
     _calibration_section(report, ctx)
     _study_sections(report, ctx)
-    _diagnosis_section(report, ctx)
+    _diagnosis_section(report, ctx, measured)
     _signature_section(report, ctx)
     _lab_section(report, ctx)
     _provenance_section(report, ctx, campaign)
