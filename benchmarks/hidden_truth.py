@@ -8,11 +8,13 @@ simulation is the campaign of the experiments file on its own beds, its signatur
 ``--mechanism``. Each trial runs the protocol (:func:`soilbin.workflow.discrepancy.protocol.
 assess`) and records the hidden value, the top cause with its posterior, whether the hidden
 mechanism is named (first, or an indistinct rival of the first) or is a member of the first
-(a pair), the calibrated value and standard error of the first candidate that holds it (alone
-or in a pair), and the test errors before, after and of the placebo with the interval of the
-gain. ``--verify surrogate`` takes the signature curves' prediction
-at the calibrated values in place of the DEM re-run of the matrix (the cause and the
-calibrated value are the same; the errors after are the surrogate's). Rows go to ``--out``
+(a pair), the evidence's estimate of it (posterior mean and 95 % interval on the calibration
+and selection conditions, in the first hypothesis that holds it), the calibrated value and
+standard error of the first candidate that holds it (alone or in a pair; fitted on the
+calibration conditions), and the test errors before, after and of the placebo with the
+interval of the gain. ``--verify surrogate`` takes the signature curves' prediction at the
+calibrated values in place of the DEM re-run of the matrix (the cause and the calibrated
+value are the same; the errors after are the surrogate's). Rows go to ``--out``
 (CSV, rewritten after every trial; the measured files beside it), and the per-mechanism
 counts with every row to ``benchmarks/results/hidden_truth.jsonl`` at the end::
 
@@ -144,6 +146,7 @@ def main():
             own = next((c for c in result["candidates"]  # the hidden one's, alone or paired
                         if name in c["mechanism"].split("+")), None)
             path = mech.parameter
+            cause = next(d for d in ev["details"] if name in d["estimates"])  # first holding it
             ok = own is not None and own["status"] == "ok"
             chosen = result["chosen"]
             rows.append(dict(
@@ -151,6 +154,9 @@ def main():
                 top_posterior=top["posterior"],
                 named=top["mechanism"] == name or name in [d["rival"] for d in ev["indistinct"]],
                 in_top=name in top["mechanism"].split("+"),
+                estimated_as=cause["mechanism"], estimate=cause["estimates"][name]["value"],
+                estimate_low=cause["estimates"][name]["low"],
+                estimate_high=cause["estimates"][name]["high"],
                 calibrated_as=own["mechanism"] if own else None,
                 calibrated=own["values"][path] if ok else np.nan,
                 calibrated_se=own["uncertainty"][path] if ok else np.nan,
@@ -176,10 +182,13 @@ def summary(frame):
     value lies within 25 % of the hidden one."""
     out = {}
     for name, t in frame.groupby("mechanism", sort=False):
-        close = (t.calibrated - t.hidden).abs() <= 0.25 * t.hidden.abs()
+        def close(value):
+            return int(((value - t.hidden).abs() <= 0.25 * t.hidden.abs()).sum())
+
         out[name] = dict(trials=len(t), first=int((t.top == name).sum()),
                          named=int(t.named.sum()), in_first=int(t.in_top.sum()),
-                         within_25_pct=int(close.sum()))
+                         calibrated_within_25_pct=close(t.calibrated),
+                         estimate_within_25_pct=close(t.estimate))
     return out
 
 
