@@ -1,12 +1,14 @@
 """soilbin signatures, diagnose and improve end to end on DEM runs, with a physically hidden
-truth: the measurement is made by the engine on other beds (seeds 101, 102 against the
-simulation's 1, 2) with the soil's contact modulus at a hidden 1.2e5 Pa instead of the
+truth: the measurement is made by the engine on other beds (seeds 101-103 against the
+simulation's 1-3) with the soil's contact modulus at a hidden 1.2e5 Pa instead of the
 model's 2e5 Pa, off the signature points (1e5, 2e5, 4e5 Pa) and well inside the bounds, with
 an 8 % replicate noise (soilbin synth).
 
 The tiny bed (500 clumps in a 0.35 m wide bin) is run with the small and medium sweeps only:
 the large one (0.30 m) nearly spans the bin, and its draught changes between bed seeds by
-far more than the hidden modulus changes it.
+far more than the hidden modulus changes it. Three beds, not two: with the beds' variances
+moderated and their common error taken as one (the evidence's covariance), two beds leave the
+hidden modulus behind "no discrepancy" (posterior 0.50 against 0.25 on these seeds).
 """
 import json
 
@@ -26,7 +28,7 @@ PARAMETER = "base.contact.young"
 def test_a_hidden_contact_stiffness_is_named_calibrated_and_tested_out_of_sample(tmp_path):
     config = tiny_config(tmp_path, speeds=[0.5, 1.0, 2.0], tools=["small", "medium"])
     raw = yaml.safe_load(config.read_text())
-    raw["base"]["replicates"] = 2
+    raw["base"]["replicates"] = 3
     config.write_text(yaml.safe_dump(raw))
     results = tmp_path / "results"
     common = ["--config", str(config), "--preset", "tiny", "--results", str(results)]
