@@ -42,7 +42,7 @@ from soilbin.workflow.campaign.dataset import campaign_dataset
 from soilbin.workflow.campaign.executor import campaign_specs, execute_campaign
 from soilbin.workflow.campaign.storage import write_text_atomic
 from soilbin.workflow.discrepancy.causes import MECHANISMS
-from soilbin.workflow.discrepancy.evidence import curves
+from soilbin.workflow.discrepancy.evidence import curves, trust_range
 from soilbin.workflow.discrepancy.improve import dem_model, mechanism_overrides
 from soilbin.workflow.discrepancy.protocol import assess
 from soilbin.workflow.discrepancy.signatures import (compute_signatures, current_value,
@@ -53,8 +53,7 @@ def hidden_value(mech, current, rng):
     from each of its points."""
     values, _ = signature_points(mech, current)
     u = np.array([mech.to_unit(v) for v in values])
-    low = max(mech.to_unit(mech.lower), u[0] - mech.step)
-    high = min(mech.to_unit(mech.upper), u[-1] + mech.step)
+    low, high = trust_range(mech, u)
     while True:
         x = rng.uniform(low, high)
         if np.min(np.abs(u - x)) >= 0.2 * mech.step:

@@ -113,6 +113,14 @@ def signature_conditions(signatures) -> pd.DataFrame:
                              model=signatures.model.to_numpy().astype(str)))
 
 
+def trust_range(mech, u):
+    """``(low, high)`` on the search axis where a mechanism's curve through its signature
+    points ``u`` (3,) is trusted: the points' span widened by one step each way, inside the
+    mechanism's bounds."""
+    return (max(mech.to_unit(mech.lower), u[0] - mech.step),
+            min(mech.to_unit(mech.upper), u[-1] + mech.step))
+
+
 def curves(signatures, conditions: pd.DataFrame):
     """``({mechanism: Curve}, {mechanism: reason})`` of the signature dataset on the data's
     ``conditions`` (rows matched by tool, speed and model); a mechanism without a run done on
@@ -143,10 +151,7 @@ def curves(signatures, conditions: pd.DataFrame):
             skipped[name] = f"runs not done or failed at {', '.join(bad)}"
             continue
         u = signatures.u.to_numpy()[m]
-        step = mech.step
-        low = max(mech.to_unit(mech.lower), u[0] - step)
-        high = min(mech.to_unit(mech.upper), u[-1] + step)
-        out[name] = Curve(name, u, centre, beds[whole], low, high)
+        out[name] = Curve(name, u, centre, beds[whole], *trust_range(mech, u))
     return out, skipped
 
 

@@ -192,7 +192,6 @@ def _diagnosis_section(report, ctx, measured):
     same, source = _made_from(data, measured, path, "diagnose")
     if not same:
         report.text("## Diagnosis: what the simulation gets wrong", source)
-        _improve_section(report, ctx, measured)
         return
     v = data["verdict"]
     report.text("## Diagnosis: what the simulation gets wrong", source, "",
@@ -212,7 +211,6 @@ def _diagnosis_section(report, ctx, measured):
                     "From the signatures of the catalogue's mechanisms (`soilbin "
                     "signatures`); see the explanation above for the values and for the "
                     "mechanisms this design cannot tell apart.", "", *rows)
-    _improve_section(report, ctx, measured)
 
 
 def _improve_section(report, ctx, measured):
@@ -503,6 +501,7 @@ def build_report(ctx, measured=None):
     _calibration_section(report, ctx)
     _study_sections(report, ctx)
     _diagnosis_section(report, ctx, measured)
+    _improve_section(report, ctx, measured)
     _signature_section(report, ctx)
     _lab_section(report, ctx)
     _provenance_section(report, ctx, campaign)
