@@ -256,8 +256,8 @@ def test_a_common_error_of_the_simulated_beds_is_no_discrepancy():
     """The simulation's beds each err alike on every condition (sd 0.12, as the smoke beds'
     +0.03, +0.09, -0.12 on all 18 conditions) and nothing else is wrong: with the variance the
     conditions share, the evidence reads the level as the beds' and ranks no discrepancy first
-    in 3 of 4 trials (15 of 20 on these seeds); weighing the conditions as independent, it
-    takes the beds' common error for a cause in 9 of 20."""
+    in 3 of 4 trials, and in at least 3 more than when it weighs the conditions as
+    independent (then it takes the beds' common error for a cause)."""
     first, independent, trials = 0, 0, 4 * TRIALS
     for seed in range(trials):
         rng = np.random.default_rng(90 + seed)

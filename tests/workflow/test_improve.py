@@ -8,7 +8,7 @@ The tiny bed (500 clumps in a 0.35 m wide bin) is run with the small and medium 
 the large one (0.30 m) nearly spans the bin, and its draught changes between bed seeds by
 far more than the hidden modulus changes it. Three beds, not two: with the beds' variances
 moderated and their common error taken as one (the evidence's covariance), two beds leave the
-hidden modulus behind "no discrepancy" (posterior 0.50 against 0.25 on these seeds).
+hidden modulus behind "no discrepancy".
 """
 import json
 
