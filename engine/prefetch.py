@@ -15,7 +15,6 @@ from numba.core import cgutils
 from numba.extending import intrinsic
 
 from .jit import INLINE
-from .vec import JIT
 
 _READ, _KEEP_IN_ALL_CACHES, _DATA_CACHE = 0, 3, 1
 

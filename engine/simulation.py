@@ -350,6 +350,15 @@ class Simulation:
         """Restart the cumulative energy terms of :meth:`energy` from zero."""
         self._energy.totals[:] = 0.0
 
+    def energy_totals(self):
+        """A copy of the cumulative energy terms (the ledger's totals, (N_ENERGY,) [J]): what
+        a checkpoint keeps of the simulation beside its scene."""
+        return self._energy.totals.copy()
+
+    def restore_energy_totals(self, totals):
+        """Continue the cumulative energy terms from :meth:`energy_totals` of a saved run."""
+        self._energy.totals[:] = totals
+
     @property
     def bonds_created(self):
         return int(self.scene.counters[C_BONDS_CREATED])

@@ -8,7 +8,7 @@ receives ``-Mb``, body b ``+Mb``. The moment acts while the contact is bonded, o
 """
 from numba import njit
 
-from ..jit import INLINE, JIT
+from ..jit import INLINE
 from ..materials import ETA_ROLL
 from ..state import H_ROLL
 from ..vec import dot, scale, sub

@@ -7,7 +7,7 @@ acts when the rolling moment does.
 """
 from numba import njit
 
-from ..jit import INLINE, JIT
+from ..jit import INLINE
 from ..materials import ETA_TWIST
 from ..state import H_TWIST
 from ..vec import dot, scale

@@ -214,12 +214,35 @@ class Settling(Strict):
     deposition_friction_deg: Optional[Annotated[float, Field(ge=0, lt=90)]] = None
 
 
+FRAME_FIELDS = ("velocity", "angular_velocity", "coordination")
+
+
+class Frames(Strict):
+    """Frames of a pass (``recording.frames``; off when absent): every ``interval`` [s] of
+    simulated time (rounded to whole sampling intervals; the first frame is the placed bed at
+    the start of the pass) the pose of every clump (position and orientation quaternion,
+    float32) and the tool's origin, with ``fields`` beside them; ``region`` ``[x0, x1, y0, y1,
+    z0, z1]`` [m] keeps the clumps whose centre lies in that box when the pass starts."""
+
+    interval: PositiveFloat
+    region: Optional[tuple[float, float, float, float, float, float]] = None
+    fields: list[Literal[FRAME_FIELDS]] = ["velocity", "coordination"]
+
+    @field_validator("region")
+    @classmethod
+    def _ordered(cls, region):
+        if region is not None and not all(region[2 * i] < region[2 * i + 1] for i in range(3)):
+            raise ValueError(f"region {list(region)}: need x0 < x1, y0 < y1, z0 < z1 [m]")
+        return region
+
+
 class Recording(Strict):
     sample_interval: PositiveFloat = 0.005  # s
     run_in: NonNegFloat = 0.3  # m of travel before the steady window
     end_margin: NonNegFloat = 0.1  # m of travel after it
     front_clearance: NonNegFloat = 0.05  # m between the bin's start wall and the tool
     sections: list[Annotated[float, Field(gt=0, lt=1)]] = [0.35, 0.5, 0.65]  # x / length
+    frames: Optional[Frames] = None
 
 
 class Base(Strict):
@@ -681,16 +704,21 @@ def _with_mesh_digest(tool, where):
 
 
 def set_path(tree: dict, key: str, value):
-    """Set ``tree[a][b][c] = value`` for ``key = "a.b.c"`` (the path must exist)."""
+    """Set ``tree[a][b][c] = value`` for ``key = "a.b.c"`` (the path must exist; a block
+    that is off, None, becomes one)."""
     parts = key.split(".")
     node = tree
+    created = False
     for i, p in enumerate(parts[:-1]):
+        if isinstance(node, dict) and p in node and node[p] is None:
+            node[p] = {}  # an optional block that is off (its schema validates the result)
+            created = True
         if not isinstance(node, dict) or p not in node:
             raise ConfigError(f"parameter path {key!r}: no key {p!r} at "
                               f"{'.'.join(parts[:i]) or 'top level'}; allowed: "
                               f"{sorted(node) if isinstance(node, dict) else []}")
         node = node[p]
-    if not isinstance(node, dict) or parts[-1] not in node:
+    if not isinstance(node, dict) or (parts[-1] not in node and not created):
         raise ConfigError(f"parameter path {key!r}: no key {parts[-1]!r}; allowed: "
                           f"{sorted(node) if isinstance(node, dict) else []}")
     node[parts[-1]] = value
@@ -716,13 +744,20 @@ def get_path(tree: dict, key: str):
 REPLICATES_KEY = "base.replicates"  # an override of the bed count makes no variant
 
 
+def qualified_key(key: str) -> str:
+    """``key`` with ``base.`` in front when it starts with a key of the base model
+    (``recording.frames.interval`` is ``base.recording.frames.interval``)."""
+    return f"base.{key}" if key.partition(".")[0] in Base.model_fields else key
+
+
 def parse_overrides(items, replicates=None) -> dict:
-    """``["base.contact.young=1e6", ...]`` -> ``{"base.contact.young": 1e6}`` (YAML values);
-    ``replicates`` (``--replicates K``) sets :data:`REPLICATES_KEY`."""
+    """``["base.contact.young=1e6", ...]`` -> ``{"base.contact.young": 1e6}`` (YAML values;
+    keys of the base model may leave out ``base.``); ``replicates`` (``--replicates K``) sets
+    :data:`REPLICATES_KEY`."""
     out = {} if replicates is None else {REPLICATES_KEY: replicates}
     for item in items or []:
         key, sep, value = item.partition("=")
-        if not sep or not key:
+        if not sep or not key.strip():
             raise CommandError(f"--set {item!r}: expected KEY.PATH=VALUE")
-        out[key.strip()] = yaml.safe_load(value)
+        out[qualified_key(key.strip())] = yaml.safe_load(value)
     return out

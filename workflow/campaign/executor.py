@@ -29,7 +29,7 @@ from soilbin.engine import SimulationDiverged
 
 from ..scenario.bed import bed_key, settled_bed
 from .config import REPLICATES_KEY, Experiments, RunSpec, replicate_specs, resolve_run
-from .run import bed_cache, execute_run, run_id, run_path
+from .run import bed_cache, execute_run, progress_path, run_id, run_path
 from .storage import is_complete, write_text_atomic
 
 DONE, FAILED, PENDING = "done", "failed", "pending"
@@ -183,9 +183,9 @@ def execute_campaign(specs, results="results", config_dir=".", jobs=1, threads=N
 
     ``jobs`` worker processes (loky; None: :func:`local_jobs`) with ``threads`` Numba threads
     each (default: the cores shared out), or the Dask cluster at ``scheduler`` (``jobs`` then
-    caps the tasks in flight, -1 for all workers). ``on_phase(name, n)`` announces a phase of
-    ``n`` tasks, ``on_outcome(outcome_or_None)`` reports each finished task (None for a
-    settled bed).
+    caps the tasks in flight, -1 for all workers). ``on_phase(name, n[, records])`` announces
+    a phase of ``n`` tasks (the runs' phase with the paths of their live progress records),
+    ``on_outcome(outcome_or_None)`` reports each finished task (None for a settled bed).
     """
     results = str(results)
     # slowest runs first (their step count goes as 1 / speed): the last task to start is a
@@ -215,7 +215,7 @@ def execute_campaign(specs, results="results", config_dir=".", jobs=1, threads=N
                 on_outcome(None)
     with _backend(jobs, threads, scheduler) as parallel:
         if on_phase:
-            on_phase("runs", len(todo))
+            on_phase("runs", len(todo), [progress_path(s, results) for s in todo])
         outcomes = []
         for outcome in parallel(delayed(run_worker)(s.model_dump(mode="json"), results,
                                                     str(config_dir), threads) for s in todo):

@@ -8,11 +8,14 @@ from soilbin.engine import ENGINE_VERSION
 
 from ..scenario import CODE_DIGEST as SCENARIO_DIGEST
 from ..scenario.bed import settled_bed
+from ..scenario.checkpoint import Checkpoint
 from ..scenario.tool_pass import run_pass, tool_geometry
 from .config import drop_none
+from .live import RunProgress
 from .storage import pass_dataset, write_atomic
 
 RESULTS = Path("results")
+CHECKPOINT_EVERY = 60.0  # s of wall time between two checkpoints of a pass
 
 
 def physics_parameters(spec) -> dict:
@@ -43,17 +46,47 @@ def bed_cache(results=RESULTS) -> Path:
     return Path(results) / ".beds"
 
 
-def execute_run(spec, results=RESULTS, config_dir=".", on_settle=None, on_pass=None):
-    """Settle (or load) the bed, run the pass, write the netCDF; returns (path, dataset)."""
+def checkpoint_path(spec, results=RESULTS) -> Path:
+    """The checkpoint of a pass in progress, beside its run file."""
+    return run_path(spec, results).with_suffix(".checkpoint.npz")
+
+
+def progress_path(spec, results=RESULTS) -> Path:
+    """The live progress record of a run in flight (:mod:`.live`), beside its run file."""
+    return run_path(spec, results).with_suffix(".progress.json")
+
+
+def execute_run(spec, results=RESULTS, config_dir=".", on_settle=None, on_pass=None,
+                checkpoint_every=CHECKPOINT_EVERY):
+    """Settle (or load) the bed, run the pass (resuming from its checkpoint, written every
+    ``checkpoint_every`` s of wall time; None: none), write the netCDF; returns (path,
+    dataset). ``on_pass(fraction, steps)`` follows the pass, beside its live progress
+    record."""
     t0 = time.perf_counter()
     scene, bed = settled_bed(spec.base, bed_cache(results), on_settle)
     vertices, triangles = tool_geometry(spec.tool, config_dir)
-    result = run_pass(scene, spec.base, spec.model, vertices, triangles, spec.speed, on_pass)
     rid = run_id(spec)
+    checkpoint = (None if checkpoint_every is None
+                  else Checkpoint(checkpoint_path(spec, results), rid, checkpoint_every))
+    record = RunProgress(progress_path(spec, results),
+                         f"{spec.tool_name} {spec.speed:g} m/s {spec.model_name}")
+
+    def progress(fraction, steps):
+        record(fraction, steps)
+        if on_pass is not None:
+            on_pass(fraction, steps)
+
+    try:
+        result = run_pass(scene, spec.base, spec.model, vertices, triangles, spec.speed,
+                          progress, checkpoint)
+    finally:
+        record.remove()
     attrs = dict(bed.as_attrs(), tool=spec.tool_name, model=spec.model_name, speed=spec.speed,
                  preset=spec.preset, campaign=spec.campaign, seed=spec.base.seed,
                  run_wall_time=time.perf_counter() - t0)
     ds = pass_dataset(result, spec.model_dump(mode="json"), rid, attrs)
     path = run_path(spec, results)
     write_atomic(ds, path)
+    if checkpoint is not None:
+        checkpoint.remove()
     return path, ds

@@ -36,7 +36,8 @@ def _read_variables(path=_VARIABLES_CSV):
 VARIABLES = _read_variables()
 
 
-RUN_FORMAT = 5  # of the run files: what they record; a file of another format is not done
+RUN_FORMAT = 6  # of the run files: what they record; a file of another format is not done
+FRAME_ENCODING = dict(zlib=True, complevel=4, shuffle=True)  # the frames: compressed
 
 
 PROJECT = Path(__file__).resolve().parents[2]  # the folder that holds engine/ and workflow/
@@ -118,6 +119,11 @@ def pass_dataset(result, params: dict, run_id: str, extra_attrs=None):
         dict(
             draught=("sample", r.draught), lateral_force=("sample", r.force[:, 1]),
             vertical_force=("sample", r.force[:, 2]),
+            **{f"tool_torque_{a}": ("sample", r.torque[:, i]) for i, a in enumerate("xyz")},
+            tool_vertices=(("tool_vertex", "xyz"), r.tool_vertices),
+            tool_triangles=(("tool_triangle", "corner"), r.tool_triangles.astype(np.int32)),
+            tool_origin_start=("xyz", r.tool_origin_start),
+            tool_origin_end=("xyz", r.tool_origin_end),
             **{k: ("sample", v) for k, v in r.energy.items()},
             **{f"{kind}_overlap_p95": ("sample", v) for kind, v in r.overlap_p95.items()},
             bonds_broken=("sample", r.bonds_broken),
@@ -130,6 +136,9 @@ def pass_dataset(result, params: dict, run_id: str, extra_attrs=None):
         coords=dict(time=("sample", r.time), travel=("sample", r.travel),
                     section_x=("section", r.sections_x), profile_y=("y", r.profile_y)),
     )
+    for name, (dims, values) in (r.frames or {}).items():
+        ds[name] = (dims, values)
+        ds[name].encoding.update(FRAME_ENCODING)
     for name in list(ds.data_vars) + list(ds.coords):
         ds[name].attrs.update(VARIABLES.get(name, {}))
     attrs = {k: (float(v) if isinstance(v, (float, np.floating)) else v)

@@ -1,4 +1,4 @@
-"""Handlers of the campaign verbs: demo, simulate, run, status, validate. A user error is
+"""Handlers of the campaign verbs: demo, simulate, run, status, export, validate. A user error is
 raised as :class:`~..campaign.config.CommandError` or ``ConfigError`` (exit status 2)."""
 import sys
 import time
@@ -6,8 +6,17 @@ from pathlib import Path
 
 from tqdm import tqdm
 
-from ..campaign.config import CommandError, load_experiments, parse_overrides, resolve_run
-from ..campaign.dataset import campaign_file, campaign_is_current, write_campaign_dataset
+from ..campaign.config import (
+    CommandError,
+    load_experiments,
+    parse_overrides,
+    resolve_run,
+)
+from ..campaign.dataset import (
+    campaign_file,
+    campaign_is_current,
+    write_campaign_dataset,
+)
 from ..campaign.executor import (
     DONE,
     campaign_specs,
@@ -17,8 +26,10 @@ from ..campaign.executor import (
     run_state,
     variant_name,
 )
+from ..campaign.live import describe, read_progress
 from ..campaign.progress import Progress, job_count
-from ..campaign.run import execute_run, run_path
+from ..campaign.run import CHECKPOINT_EVERY, execute_run, progress_path, run_path
+from ..interop.vtk_export import NoFrames, export_vtk
 from ..scenario.demo import run_demo
 from . import analysis
 
@@ -31,22 +42,29 @@ def demo(args):
 
 def simulate(args):
     exp = load_experiments(args.config)
+    if args.checkpoint_every is not None and args.checkpoint_every < 0:
+        raise CommandError(f"--checkpoint-every: {args.checkpoint_every}; allowed: seconds >= 0 "
+                           "(0: after every sample)")
     try:
         spec = resolve_run(exp, args.preset or exp.default_preset, args.tool, args.speed,
-                           args.model, where=args.config)
+                           args.model, parse_overrides(args.set), where=args.config)
     except KeyError as e:
         raise CommandError(str(e)) from None
-    settle_bar = tqdm(desc="settling bed", unit="step", leave=False)
+    target = spec.base.settling
+    settle_bar = tqdm(desc="settling bed", unit="step", total=target.max_steps, leave=False)
     pass_bar = tqdm(total=100, desc="tool pass", unit="%")
 
     def on_settle(steps, unbalanced):
         settle_bar.update(steps - settle_bar.n)
-        settle_bar.set_postfix(unbalanced=f"{unbalanced:.4f}")
+        settle_bar.set_postfix_str(f"unbalanced force {unbalanced:.4f} -> "
+                                   f"{target.unbalanced_force:g}")
 
-    def on_pass(fraction):
+    def on_pass(fraction, steps):
         pass_bar.update(round(100 * fraction) - pass_bar.n)
 
-    path, ds = execute_run(spec, args.results, Path(args.config).parent, on_settle, on_pass)
+    every = CHECKPOINT_EVERY if args.checkpoint_every is None else args.checkpoint_every
+    path, ds = execute_run(spec, args.results, Path(args.config).parent, on_settle, on_pass,
+                           every)
     settle_bar.close()
     pass_bar.close()
     a = ds.attrs
@@ -111,10 +129,42 @@ def status(args):
     counts = {}
     for s in specs:
         state = run_state(s, args.results)
+        live = read_progress(progress_path(s, args.results)) if state != DONE else None
+        if live is not None:
+            state, detail = "running", describe(live)
+        else:
+            detail = (run_path(s, args.results) if state == DONE
+                      else failure_reason(s, args.results))
         counts[state] = counts.get(state, 0) + 1
-        detail = run_path(s, args.results) if state == DONE else failure_reason(s, args.results)
         print(f"{state:8s} {label(s):28s} {detail}")
     print(", ".join(f"{n} {state}" for state, n in sorted(counts.items())))
+    return 0
+
+
+def _region(text):
+    """``--region`` ``X0,X1,Y0,Y1,Z0,Z1`` [m] as six floats, or None."""
+    if text is None:
+        return None
+    try:
+        box = [float(v) for v in text.split(",")]
+    except ValueError:
+        box = []
+    if len(box) != 6 or not all(box[2 * i] < box[2 * i + 1] for i in range(3)):
+        raise CommandError(f"--region {text!r}: expected six numbers X0,X1,Y0,Y1,Z0,Z1 [m] "
+                           "with X0 < X1, Y0 < Y1, Z0 < Z1")
+    return box
+
+
+def export(args):
+    if not Path(args.run).is_file():
+        raise CommandError(f"export: {args.run}: no such run file")
+    if args.every < 1:
+        raise CommandError(f"--every: {args.every}; allowed: a whole number >= 1")
+    try:
+        out = export_vtk(args.run, args.out, args.every, _region(args.region))
+    except (NoFrames, OSError, KeyError) as e:
+        raise CommandError(f"export: {e}") from None
+    print(f"wrote {out}/particles.pvd and {out}/tool.pvd (open them in ParaView)")
     return 0
 
 

@@ -66,6 +66,12 @@ def build_parser():
     sim.add_argument("--speed", type=float, required=True, help="speed [m/s]")
     sim.add_argument("--model", required=True, help="soil model name from experiments.yaml")
     _campaign_arguments(sim)
+    sim.add_argument("--set", action="append", metavar="KEY.PATH=VALUE",
+                     help="override a parameter of the run (repeatable; base keys may leave out "
+                          "'base.', e.g. recording.frames.interval=0.05)")
+    sim.add_argument("--checkpoint-every", type=float, default=None, metavar="SECONDS",
+                     help="wall time between checkpoints of the pass (default 60; 0: after "
+                          "every sample); a rerun resumes from the last one")
 
     run = _verb_parser(sub, "run")
     _campaign_arguments(run, matrix=True, variant=True)
@@ -74,6 +80,16 @@ def build_parser():
 
     status = _verb_parser(sub, "status")
     _campaign_arguments(status, matrix=True)
+
+    export = _verb_parser(sub, "export")
+    export.add_argument("format", choices=["vtk"], help="the file format")
+    export.add_argument("run", help="a run file (netCDF) with frames")
+    export.add_argument("--every", type=int, default=1, metavar="N",
+                        help="every N-th frame (default 1: all)")
+    export.add_argument("--region", default=None, metavar="X0,X1,Y0,Y1,Z0,Z1",
+                        help="only the spheres inside this box [m]")
+    export.add_argument("--out", default=None, metavar="DIR",
+                        help="output folder (default: <run>_vtk beside the run file)")
 
     _analysis_parsers(sub)
 

@@ -27,10 +27,10 @@ import numpy as np
 from soilbin.engine import Material, Simulation
 from soilbin.engine.mesh import distances_to_mesh, make_mesh
 from soilbin.engine.scene import remove_bodies
-from soilbin.engine.state import ACTIVE
 
 from .bed import GRAVITY, surface_height, wall_material
 from .contact_overlaps import KINDS, OverlapHistogram, sample_p95
+from .frames import FrameRecorder, coordination_numbers
 from .pass_energy import ENERGY_SERIES, STATE_TERMS, energy_scalars
 from .steady_window import in_window, stationarity
 from .stl import read_stl
@@ -110,6 +110,7 @@ class PassResult:
     time: np.ndarray
     travel: np.ndarray
     force: np.ndarray  # (n, 3) mean force on the tool [N]
+    torque: np.ndarray  # (n, 3) mean torque on the tool about its origin [N m]
     energy: dict  # ENERGY_SERIES name -> (n,) [J], cumulative from the start of the pass
     overlap_p95: dict  # KINDS -> (n,) 95th percentile of the relative overlaps at the sample
     bonds_broken: np.ndarray
@@ -121,20 +122,15 @@ class PassResult:
     # per clump after the pass: x, y, z, dz, radius (of the equal-volume sphere) [m], coordination
     particles: dict = field(default_factory=dict)
     scalars: dict = field(default_factory=dict)
+    tool_vertices: np.ndarray = None  # (nv, 3) the tool mesh in its own frame [m]
+    tool_triangles: np.ndarray = None  # (nt, 3) vertex indices
+    tool_origin_start: np.ndarray = None  # (3,) the tool frame's origin at the start [m]
+    tool_origin_end: np.ndarray = None  # (3,) and at the end of the pass [m]
+    frames: dict = None  # run-file variables of the frames (:mod:`.frames`), if recorded
 
     @property
     def draught(self):
         return -self.force[:, 0]
-
-
-def coordination_numbers(scene):
-    """Sphere-sphere contacts per body (n_bodies,), in current body order."""
-    lst = scene.pairs
-    n = lst.n[0]
-    active = (lst.flags[:n] & ACTIVE) != 0
-    body = scene.spheres.body
-    ends = np.concatenate([body[lst.a[:n][active]], body[lst.b[:n][active]]])
-    return np.bincount(ends, minlength=scene.n_bodies)
 
 
 def _profiles(scene, xs, y_edges, half_width):
@@ -185,17 +181,57 @@ def prepare_pass(scene, base, model, vertices, triangles, speed):
     return scene, placement
 
 
-def run_pass(scene, base, model, vertices, triangles, speed, progress=None):
-    """Drag the tool through the settled bed ``scene``; returns a :class:`PassResult`.
+class PassLog:
+    """What a pass has recorded so far, and the references it keeps (SI): the series per
+    sample, the pooled overlaps, the frames, and the state before the first sample. Turns into
+    arrays and back (:meth:`state`, :meth:`restored`) for the pass's checkpoints."""
 
-    ``progress(fraction_done)`` is called after every sample.
-    """
-    t0 = time.perf_counter()
-    rec = base.recording
-    scene, place = prepare_pass(scene, base, model, vertices, triangles, speed)
-    c = base.contact
-    sim = Simulation(scene, timestep_factor=base.timestep_factor, gravity=GRAVITY, damping=0.0,
-                     always_use_moment_law=c.rolling_on_frictional)
+    SERIES = ("time", "travel", "force", "torque", "broken")
+
+    def __init__(self, refs, frames=None):
+        self.refs = refs  # name -> array: placement, e0, profiles, start positions...
+        self.series = {name: [] for name in self.SERIES}
+        self.energy = {k: [] for k in ENERGY_SERIES}
+        self.overlap_p95 = {kind: [] for kind in KINDS}
+        self.overlaps = {kind: OverlapHistogram() for kind in KINDS}
+        self.frames = frames
+
+    @property
+    def samples(self):
+        return len(self.series["time"])
+
+    def state(self, sim):
+        out = {f"ref.{k}": np.asarray(v) for k, v in self.refs.items()}
+        out.update({f"series.{k}": np.asarray(v, float) for k, v in self.series.items()})
+        out.update({f"energy.{k}": np.asarray(v, float) for k, v in self.energy.items()})
+        out.update({f"p95.{k}": np.asarray(v, float) for k, v in self.overlap_p95.items()})
+        for kind, h in self.overlaps.items():
+            out.update({f"hist.{kind}.{k}": np.asarray(v) for k, v in vars(h).items()})
+        if self.frames is not None:
+            out.update({f"frames.{k}": v for k, v in self.frames.state().items()})
+        out["energy_totals"] = sim.energy_totals()
+        return out
+
+    @classmethod
+    def restored(cls, state, frames=None):
+        def group(prefix):
+            return {k[len(prefix):]: v for k, v in state.items() if k.startswith(prefix)}
+
+        log = cls({k: v[()] if v.ndim == 0 else v for k, v in group("ref.").items()}, frames)
+        log.series = {k: list(v) for k, v in group("series.").items()}
+        log.energy = {k: list(v) for k, v in group("energy.").items()}
+        log.overlap_p95 = {k: list(v) for k, v in group("p95.").items()}
+        for kind, h in log.overlaps.items():
+            for name, value in group(f"hist.{kind}.").items():
+                setattr(h, name, value if value.ndim else value[()].item())
+        if frames is not None:
+            frames.restore(group("frames."))
+        return log
+
+
+def _start_pass(sim, scene, base, model, vertices, place):
+    """Bond the soil (cohesive model) and the adhesive surfaces, zero the energy ledger and
+    take the references of the pass; returns its :class:`PassLog` references."""
     first_step = sim.iteration
     sim.run(1)  # lists, contacts with the placed tool
     bonds = sim.set_cohesion_now() if model.law == "cohfrict" else 0
@@ -203,65 +239,132 @@ def run_pass(scene, base, model, vertices, triangles, speed, progress=None):
         sim.set_adhesion_now()  # the soil's wall contacts (the tool's bonded as they formed)
     sim.reset_energy()
     e0 = sim.energy()
-    width = tool_width(vertices)
     half = base.particles.scaled()[2]
-    y_edges = np.arange(0.0, base.bin.width + 1e-12, 2.0 * half)
-    xs = np.asarray(rec.sections) * base.bin.length
-    before = _profiles(scene, xs, y_edges, half)
-    order = scene.body_order()
-    z0 = scene.bodies.pos[order, 2].copy()
-    y0 = scene.bodies.pos[order, 1].copy()
-    x0 = scene.bodies.pos[order, 0].copy()
+    xs = np.asarray(base.recording.sections) * base.bin.length
+    start = scene.bodies.pos[scene.body_order()]
+    return dict(place, first_step=first_step, bonds=bonds, x_start=scene.mesh.origin[0],
+                profile_before=_profiles(scene, xs, _profile_edges(base), half),
+                start_position=start.copy(), **{f"e0_{k}": v for k, v in e0.items()},
+                wall_time=0.0, resumes=0)
+
+
+def _profile_edges(base):
+    return np.arange(0.0, base.bin.width + 1e-12, base.particles.scaled()[2] * 2.0)
+
+
+def run_pass(scene, base, model, vertices, triangles, speed, progress=None, checkpoint=None):
+    """Drag the tool through the settled bed ``scene``; returns a :class:`PassResult`.
+
+    ``progress(fraction_done, steps_done)`` is called after every sample. With a
+    :class:`~.checkpoint.Checkpoint`, the pass resumes from its file when there is a valid one
+    (``scene`` is then not used) and writes it as it goes (:mod:`.checkpoint`).
+    """
+    t0 = time.perf_counter()
+    rec = base.recording
+    resumed = checkpoint.load() if checkpoint is not None else None
+    if resumed is not None:
+        scene, state = resumed
+    else:
+        scene, place = prepare_pass(scene, base, model, vertices, triangles, speed)
+    c = base.contact
+    sim = Simulation(scene, timestep_factor=base.timestep_factor, gravity=GRAVITY, damping=0.0,
+                     always_use_moment_law=c.rolling_on_frictional)
     steps_per_sample = max(1, int(round(rec.sample_interval / sim.dt)))
-    n_samples = int(np.ceil(place["travel"] / (speed * sim.dt * steps_per_sample)))
-    mesh = scene.mesh
-    out = dict(time=[], travel=[], force=[], broken=[])
-    energy = {k: [] for k in ENERGY_SERIES}
-    x_start = mesh.origin[0]
-    window_end = place["travel"] - rec.end_margin
-    overlaps = {kind: OverlapHistogram() for kind in KINDS}
-    overlap_p95 = {kind: [] for kind in KINDS}
-    for i in range(n_samples):
-        mesh.impulse[:] = 0.0
-        sim.run(steps_per_sample)
-        mesh = sim.scene.mesh
-        elapsed = steps_per_sample * sim.dt
-        mean_force = mesh.impulse[:3] / elapsed
-        e = sim.energy()
-        check_health(sim.scene, base, mean_force, e["kinetic"], e["tool_work"])
-        out["time"].append(sim.time)
-        out["travel"].append(mesh.origin[0] - x_start)
-        out["force"].append(mean_force.copy())
-        out["broken"].append(sim.bonds_broken)
-        for name, term in ENERGY_SERIES.items():
-            energy[name].append(e[term] - e0[term] if term in STATE_TERMS else e[term])
-        soil, _, tool = sim.relative_overlaps()
-        for kind, relative in zip(KINDS, (soil, tool)):
-            overlap_p95[kind].append(sample_p95(relative))
-            if in_window(out["travel"][-1], rec.run_in, window_end):
-                overlaps[kind].add(relative)
-        if progress is not None:
-            progress((i + 1) / n_samples)
-    travel = np.array(out["travel"])
-    steady = in_window(travel, rec.run_in, window_end)
+    frames = None
+    if resumed is not None:
+        if rec.frames is not None:
+            frames = FrameRecorder(scene, rec.frames, steps_per_sample * sim.dt)
+        log = PassLog.restored(state, frames)
+        log.refs["resumes"] = int(log.refs["resumes"]) + 1
+        sim.restore_energy_totals(state["energy_totals"])
+    else:
+        log = PassLog(_start_pass(sim, scene, base, model, vertices, place))
+        if rec.frames is not None:
+            log.frames = frames = FrameRecorder(scene, rec.frames, steps_per_sample * sim.dt)
+            frames.record(scene, sim.time)
+    refs = log.refs
+    e0 = {k[3:]: float(v) for k, v in refs.items() if k.startswith("e0_")}
+    n_samples = int(np.ceil(refs["travel"] / (speed * sim.dt * steps_per_sample)))
+    window_end = refs["travel"] - rec.end_margin
+    if checkpoint is not None:
+        checkpoint.watch()
+    try:
+        for i in range(log.samples, n_samples):
+            _sample(sim, base, log, steps_per_sample, e0, window_end)
+            if frames is not None and frames.due(i):
+                frames.record(sim.scene, sim.time)
+            if progress is not None:
+                progress((i + 1) / n_samples, sim.iteration - int(refs["first_step"]))
+            if checkpoint is not None and i + 1 < n_samples and checkpoint.due():
+                refs["wall_time"] = float(refs["wall_time"]) + time.perf_counter() - t0
+                t0 = time.perf_counter()
+                checkpoint.save(sim.scene, log.state(sim))
+    finally:
+        if checkpoint is not None:
+            checkpoint.release()
+    refs["wall_time"] = float(refs["wall_time"]) + time.perf_counter() - t0
+    return _pass_result(sim, base, vertices, triangles, log, steps_per_sample)
+
+
+def _sample(sim, base, log, steps_per_sample, e0, window_end):
+    """Run one sampling interval and record it in ``log``."""
+    rec = base.recording
+    mesh = sim.scene.mesh
+    mesh.impulse[:] = 0.0
+    sim.run(steps_per_sample)
+    mesh = sim.scene.mesh
+    elapsed = steps_per_sample * sim.dt
+    mean_load = mesh.impulse / elapsed
+    e = sim.energy()
+    check_health(sim.scene, base, mean_load[:3], e["kinetic"], e["tool_work"])
+    travel = mesh.origin[0] - float(log.refs["x_start"])
+    for name, value in zip(PassLog.SERIES, (sim.time, travel, mean_load[:3].copy(),
+                                            mean_load[3:].copy(), sim.bonds_broken)):
+        log.series[name].append(value)
+    for name, term in ENERGY_SERIES.items():
+        log.energy[name].append(e[term] - e0[term] if term in STATE_TERMS else e[term])
+    soil, _, tool = sim.relative_overlaps()
+    for kind, relative in zip(KINDS, (soil, tool)):
+        log.overlap_p95[kind].append(sample_p95(relative))
+        if in_window(travel, rec.run_in, window_end):
+            log.overlaps[kind].add(relative)
+
+
+def _pass_result(sim, base, vertices, triangles, log, steps_per_sample):
+    """The :class:`PassResult` of a finished pass."""
+    rec, scene, refs = base.recording, sim.scene, log.refs
+    e0 = {k[3:]: float(v) for k, v in refs.items() if k.startswith("e0_")}
+    travel = np.array(log.series["travel"], float)
+    force = np.array(log.series["force"], float)
+    steady = in_window(travel, rec.run_in, float(refs["travel"]) - rec.end_margin)
+    half = base.particles.scaled()[2]
+    y_edges = _profile_edges(base)
+    xs = np.asarray(rec.sections) * base.bin.length
     after = _profiles(scene, xs, y_edges, half)
     order = scene.body_order()
-    dz = scene.bodies.pos[order, 2] - z0
+    start = refs["start_position"]
+    x0, y0, z0 = start[:, 0], start[:, 1], start[:, 2]
     final = scene.bodies.pos[order]
+    dz = final[:, 2] - z0
     radius = np.cbrt(3.0 * scene.bodies.mass[order] / (4.0 * np.pi * base.particles.density))
     particles = dict(x=final[:, 0], y=final[:, 1], z=final[:, 2], dz=dz, radius=radius,
                      coordination=coordination_numbers(scene)[order])
+    mesh = scene.mesh
+    width = tool_width(vertices)
     cy = mesh.origin[1] + 0.5 * (vertices[:, 1].max() + vertices[:, 1].min())
-    path = ((np.abs(y0 - cy) < width / 2) & (x0 > x_start) & (x0 < mesh.origin[0])
-            & (z0 > place["surface_height"] - base.depth - 2 * half))
-    draught = -np.array(out["force"])[:, 0]
+    surface = float(refs["surface_height"])
+    path = ((np.abs(y0 - cy) < width / 2) & (x0 > float(refs["x_start"])) & (x0 < mesh.origin[0])
+            & (z0 > surface - base.depth - 2 * half))
+    draught = -force[:, 0]
+    energy = {k: np.array(v, float) for k, v in log.energy.items()}
     scalars = dict(
-        surface_height=place["surface_height"], travel_total=place["travel"],
-        removed_clumps=place["removed_clumps"], removed_mass=place["removed_mass"],
-        bonds_created=bonds, bonds_broken=sim.bonds_broken, adhesions_formed=sim.adhesions_formed,
-        adhesions_broken=sim.adhesions_broken, steps=sim.iteration - first_step,
-        dt=sim.dt,
-        steps_per_sample=steps_per_sample, wall_time=time.perf_counter() - t0,
+        surface_height=surface, travel_total=float(refs["travel"]),
+        removed_clumps=int(refs["removed_clumps"]), removed_mass=float(refs["removed_mass"]),
+        bonds_created=int(refs["bonds"]), bonds_broken=sim.bonds_broken,
+        adhesions_formed=sim.adhesions_formed, adhesions_broken=sim.adhesions_broken,
+        steps=sim.iteration - int(refs["first_step"]), dt=sim.dt,
+        steps_per_sample=steps_per_sample, wall_time=float(refs["wall_time"]),
+        resumes=int(refs["resumes"]),
         draught_mean=float(draught[steady].mean()) if steady.any() else np.nan,
         draught_std=float(draught[steady].std(ddof=1)) if steady.sum() > 1 else np.nan,
         draught_n=int(steady.sum()), tool_width=width,
@@ -272,12 +375,18 @@ def run_pass(scene, base, model, vertices, triangles, speed, progress=None):
         uplift_n=int(path.sum()),
         **energy_scalars(energy, e0["kinetic"], float(travel[-1])),
         **stationarity([(travel[steady], draught[steady])]),
-        **{k: v for kind in KINDS for k, v in overlaps[kind].summary(kind).items()},
+        **{k: v for kind in KINDS for k, v in log.overlaps[kind].summary(kind).items()},
     )
-    return PassResult(time=np.array(out["time"]), travel=travel, force=np.array(out["force"]),
-                      energy={k: np.array(v) for k, v in energy.items()},
-                      overlap_p95={k: np.array(v) for k, v in overlap_p95.items()},
-                      bonds_broken=np.array(out["broken"]), steady=steady,
+    return PassResult(time=np.array(log.series["time"], float), travel=travel, force=force,
+                      torque=np.array(log.series["torque"], float),
+                      energy=energy,
+                      overlap_p95={k: np.array(v, float) for k, v in log.overlap_p95.items()},
+                      bonds_broken=np.array(log.series["broken"], np.int64), steady=steady,
                       profile_y=0.5 * (y_edges[1:] + y_edges[:-1]), sections_x=xs,
-                      profile_before=before, profile_after=after, particles=particles,
-                      scalars=scalars)
+                      profile_before=refs["profile_before"], profile_after=after,
+                      particles=particles, scalars=scalars,
+                      tool_vertices=np.asarray(vertices, float),
+                      tool_triangles=np.asarray(triangles, np.int64),
+                      tool_origin_start=np.asarray(refs["tool_origin"], float),
+                      tool_origin_end=mesh.origin.copy(),
+                      frames=log.frames.variables() if log.frames is not None else None)
