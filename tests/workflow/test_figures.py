@@ -195,6 +195,61 @@ def test_coordination_view(campaign, tmp_path):
     assert surface[0] - surface[1] == pytest.approx(0.08)  # the tiny preset's depth
 
 
+def panel_pixels(fig, path, ax):
+    """The RGB pixels (int array) of the PNG at ``path`` of ``fig`` inside ``ax``'s box."""
+    with Image.open(path) as img:
+        rgb = np.asarray(img.convert("RGB")).astype(int)
+    h, w, _ = rgb.shape
+    box = ax.get_position()  # figure fractions, y up
+    return rgb[int((1 - box.y1) * h):int((1 - box.y0) * h), int(box.x0 * w):int(box.x1 * w)]
+
+
+def test_bed_view(campaign, tmp_path):
+    _, runs = campaign
+    run = runs["medium", "cohesion", 2.0]
+    path = out(tmp_path, "bed")
+    fig = figures.bed_view(run, path)
+    check_png(fig, path)
+    view, section, colorbar = fig.axes
+    assert view.name == "3d"
+    assert (view.get_xlabel(), view.get_ylabel(), view.get_zlabel()) == (
+        "x along the travel [m]", "y across [m]", "z height [m]")
+    assert (section.get_xlabel(), section.get_ylabel()) == ("y across the bin [m]",
+                                                            "z height [m]")
+    assert colorbar.get_ylabel() == "vertical displacement dz [mm]"
+    assert "medium / cohesion at 2 m/s" in fig.get_suptitle()
+    clumps, tool = view.collections
+    n = run.sizes["particle"]
+    assert len(clumps.get_offsets()) == n and f"({n} clumps)" in view.get_title()
+    dz_mm = 1e3 * run.particle_dz.values.astype(float)
+    np.testing.assert_allclose(np.sort(clumps.get_array()), np.sort(dz_mm))
+    assert clumps.norm.vmin == pytest.approx(-clumps.norm.vmax)  # diverging, centred on 0
+    assert clumps.norm.vmax == pytest.approx(np.percentile(np.abs(dz_mm), 98))
+    diameter = np.sort(np.sqrt(clumps.get_sizes()))  # marker size [pt] grows with the radius
+    np.testing.assert_allclose(diameter / np.sort(run.particle_radius.values), diameter[0]
+                               / np.sort(run.particle_radius.values)[0], rtol=1e-5)
+    assert 0 < len(tool.get_paths()) <= run.sizes["tool_triangle"]
+    ranges = [np.ptp(view.get_xlim()), np.ptp(view.get_ylim()), np.ptp(view.get_zlim())]
+    aspect = np.asarray(view.get_box_aspect())
+    np.testing.assert_allclose(aspect / aspect[0], np.divide(ranges, ranges[0]), rtol=1e-6)
+    x_mid = 0.6 / 2  # the tiny bin is 0.6 m long
+    slab = np.abs(run.particle_x.values - x_mid) < 0.04
+    (cut,) = section.collections
+    assert len(cut.get_offsets()) == slab.sum() > 0
+    assert f"({slab.sum()} clumps)" in section.get_title()
+    # not blank: in the 3-D panel, clumps cover the panes (non-white) and both lifted (red)
+    # and sunk (blue) clumps show. Measured on this run: 39 % non-white, 4.8 % red, 3.1 %
+    # blue; the same panel without clumps: 10 % non-white (panes, grid, labels), 0 % of
+    # either colour; with dz = 0 everywhere: 0 % of either colour.
+    rgb = panel_pixels(fig, path, view)
+    assert (rgb.min(axis=2) < 235).mean() > 0.2
+    assert ((rgb[..., 0] - rgb[..., 2]) > 60).mean() > 0.01  # red: lifted
+    assert ((rgb[..., 2] - rgb[..., 0]) > 60).mean() > 0.01  # blue: sunk
+    with pytest.raises(ValueError, match=r"missing \['tool_vertices', 'tool_triangles', "
+                                         r"'tool_origin_end'\]"):
+        figures.bed_view(run.drop_vars(["tool_vertices", "tool_triangles", "tool_origin_end"]))
+
+
 def study(values, tools=("medium", "small"), wall=True, labels=None):
     v = np.asarray(values, float)
     n, m = len(v), len(tools)

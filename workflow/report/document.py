@@ -2,9 +2,9 @@
 
 It gathers what a campaign produced: the relative-error table (when measured data are
 given), the figures (draught against travel, means against measurements, the error heat map,
-surface profiles and the coordination view of the calibration run, the studies' curves and
-tornado charts), the validity of the runs (contact overlaps, a steady window that is steady),
-the diagnosis when one was made, and the provenance of every run.
+surface profiles, the coordination view and the 3-D bed view of the calibration run, the
+studies' curves and tornado charts), the validity of the runs (contact overlaps, a steady
+window that is steady), the diagnosis when one was made, and the provenance of every run.
 """
 import base64
 import json
@@ -134,6 +134,10 @@ def _calibration_section(report, ctx):
                   "(the study's figs 9-10)", figures.surface_profiles, run)
     report.figure("coordination", "The bin after the pass coloured by coordination number "
                   "(the study's figs 15-16)", figures.coordination_view, run)
+    report.figure("bed_view", "The bed and the tool at the end of the pass, every clump "
+                  "coloured by its vertical displacement during the pass (red: lifted, blue: "
+                  "sunk; mm): a 3-D view and a cross-section through the furrow at the bin's "
+                  "middle", figures.bed_view, run)
 
 
 def _study_sections(report, ctx):

@@ -14,6 +14,7 @@ function                    input                                  study's figur
 :func:`relative_error_heatmap`  ``RelativeErrors`` or its dataset  Table 2
 :func:`surface_profiles`    one run file                           figs 9-10
 :func:`coordination_view`   one run file                           figs 15-16
+:func:`bed_view`            one run file                           (3-D view of a pass)
 :func:`sensitivity_curve`   a study dataset (dims value, tool)     (sec. 6)
 :func:`tornado`             OAT (low, high) or Morris effects      (sec. 6)
 :func:`residual_plots`      residuals ln(S/M) per condition        (sec. 6.1)
@@ -30,8 +31,11 @@ import pandas as pd
 import xarray as xr
 from matplotlib.backends.backend_agg import FigureCanvasAgg
 from matplotlib.collections import EllipseCollection
+from matplotlib.cm import ScalarMappable
 from matplotlib.colors import Normalize
 from matplotlib.figure import Figure
+from mpl_toolkits.mplot3d import proj3d
+from mpl_toolkits.mplot3d.art3d import Poly3DCollection
 
 from ..analysis.measured import KEY_DECIMALS
 from ..analysis.relerror import RelativeErrors, to_dataset
@@ -426,6 +430,141 @@ def coordination_view(run_ds: xr.Dataset, path=None, slab=0.05) -> Figure:
         ax.grid(False)
     fig.colorbar(coll, ax=list(axes), label="coordination number [1]")
     fig.suptitle(_run_title(run_ds, "coordination number"))
+    return _finish(fig, path)
+
+
+# -- the bed and the tool at the end of a pass ----------------------------------------------
+
+VIEW = dict(elev=35.0, azim=-60.0)  # from above, in front of the tool and beside its furrow
+DZ_CMAP = "coolwarm"  # diverging; its centre (no displacement) a light grey that shows on white
+DZ_PERCENTILE = 98.0  # colour limits: +- this percentile of |dz| (a few flung clumps beyond)
+TOOL_FACE, TOOL_EDGE = "#8a96a3", "0.25"  # steel grey
+
+
+def _tool_triangles(run_ds):
+    """The tool mesh in the world frame at the end of the pass: (triangle, corner, xyz) [m]."""
+    vertices = np.asarray(run_ds.tool_vertices.transpose("tool_vertex", "xyz").values, float)
+    corners = np.asarray(run_ds.tool_triangles.transpose("tool_triangle", "corner").values, int)
+    return (vertices + np.asarray(run_ds.tool_origin_end.values, float))[corners]
+
+
+def _below(polygons, z_cut):
+    """The parts of the planar ``polygons`` (each (n, 3) [m]) at or below height ``z_cut``
+    [m] (Sutherland-Hodgman against one plane); the polygons wholly above are dropped."""
+    kept = []
+    for polygon in polygons:
+        part = []
+        for a, b in zip(polygon, np.roll(polygon, -1, axis=0)):
+            if a[2] <= z_cut:
+                part.append(a)
+            if (a[2] - z_cut) * (b[2] - z_cut) < 0:  # the edge crosses the plane
+                part.append(a + (b - a) * (z_cut - a[2]) / (b[2] - a[2]))
+        if len(part) >= 3:
+            kept.append(np.array(part))
+    return kept
+
+
+def _dz_norm(dz_mm):
+    """A colour scale symmetric about 0 [mm], +- the :data:`DZ_PERCENTILE` of |dz|."""
+    finite = np.abs(dz_mm[np.isfinite(dz_mm)])
+    limit = float(np.percentile(finite, DZ_PERCENTILE)) if finite.size else 0.0
+    return Normalize(-max(limit, 1e-3), max(limit, 1e-3))
+
+
+def _points_per_metre(ax, centre):
+    """Typographic points per metre of data at ``centre`` on a 3-D axes (orthographic), along
+    the screen's horizontal; valid once the figure's layout is done."""
+    azim = np.deg2rad(ax.azim)
+    step = 0.01 * np.array([-np.sin(azim), np.cos(azim), 0.0])  # 1 cm in the screen's plane
+    ends = np.array([centre, centre + step])
+    xs, ys, _ = proj3d.proj_transform(ends[:, 0], ends[:, 1], ends[:, 2], ax.get_proj())
+    pixels = np.diff(ax.transData.transform(np.column_stack([xs, ys])), axis=0)
+    return float(np.hypot(*pixels[0])) / 0.01 * 72.0 / ax.figure.dpi
+
+
+@_styled
+def bed_view(run_ds: xr.Dataset, path=None, slab=0.04) -> Figure:
+    """The bed and the tool at the end of the pass, coloured by vertical displacement [mm].
+
+    ``run_ds``: a run file with per-clump ``particle_x``, ``particle_y``, ``particle_z`` [m]
+    (dim particle), ``particle_dz`` [m] (height after the pass minus before), optionally
+    ``particle_radius`` [m] (:func:`_clump_radius`), and the tool mesh: ``tool_vertices``
+    (tool_vertex, xyz) [m] in the tool frame, ``tool_triangles`` (tool_triangle, corner)
+    vertex indices and ``tool_origin_end`` (xyz) [m], the frame's origin at the end of the
+    pass. Left: a 3-D view (orthographic, equal aspect) of every clump, a marker of about its
+    equivalent diameter, and of the tool, drawn over the clumps (half opaque) so that its
+    part in the soil stays visible; its shank is cut one working depth above the highest
+    clump (the view's top). Right: the cross-section (y-z) of the clumps within
+    ``slab`` [m] of the bin's middle x, a furrow the tool has passed through, with the tool's
+    lateral extent, the surface before the pass and the working depth. Colour: dz on a
+    diverging colormap centred on 0, limits +- the 98th percentile of |dz| (beyond it: the
+    end colours). No clump is left out.
+    """
+    _require(run_ds.variables, ("particle_x", "particle_y", "particle_z", "particle_dz",
+                                "tool_vertices", "tool_triangles", "tool_origin_end"),
+             "run dataset")
+    p = _parameters(run_ds.attrs.get("parameters", ""))
+    x, y, z = (np.asarray(run_ds[f"particle_{k}"].values, float) for k in "xyz")
+    dz = 1e3 * np.asarray(run_ds.particle_dz.values, float)
+    r = _clump_radius(run_ds, p)
+    norm, cmap = _dz_norm(dz), matplotlib.colormaps[DZ_CMAP]
+    rmax = float(r.max()) if r.size else 0.0
+    length = _get(p, "base", "bin", "length", default=float(np.max(x, initial=0) + rmax))
+    width = _get(p, "base", "bin", "width", default=float(np.max(y, initial=0) + rmax))
+    depth = _get(p, "base", "depth")
+    shank = float(depth) if depth is not None else 0.1  # of the shank shown above the bed [m]
+    bed_top = float(np.max(z + r, initial=float(run_ds.attrs.get("surface_height", 0.0))))
+    tool = _below(_tool_triangles(run_ds), bed_top + shank)
+    corners = np.concatenate(tool) if tool else np.zeros((1, 3))
+    low = np.minimum(corners.min(axis=0), 0.0)
+    high = np.maximum(corners.max(axis=0), [length, width, bed_top])
+    high = np.maximum(high, low + 1e-3)  # never a flat box (an empty bed)
+
+    fig = Figure(figsize=(10.5, 4.6), layout="constrained")
+    fig.get_layout_engine().set(wspace=0.1)  # room for the 3-D z label beside the section
+    FigureCanvasAgg(fig)
+    grid = fig.add_gridspec(1, 2, width_ratios=[1.7, 1.0])
+    ax3 = fig.add_subplot(grid[0], projection="3d", proj_type="ortho", computed_zorder=False)
+    cut = fig.add_subplot(grid[1])
+    ax3.set(xlim=(low[0], high[0]), ylim=(low[1], high[1]), zlim=(low[2], high[2]),
+            xlabel="x along the travel [m]", ylabel="y across [m]", zlabel="z height [m]",
+            title=f"bed and tool at the end of the pass ({x.size} clumps)")
+    ax3.set_box_aspect(tuple(high - low), zoom=1.05)  # equal aspect: a metre is a metre
+    ax3.view_init(**VIEW)
+    ax3.zaxis.labelpad = 0  # closer to its axis: clear of the section
+
+    centre_x = 0.5 * length
+    inside = np.abs(x - centre_x) < slab
+    back = np.argsort(-np.abs(x[inside] - centre_x))  # the nearest to the plane drawn last
+    _circles(cut, y[inside][back], z[inside][back], r[inside][back], dz[inside][back], norm,
+             cmap)
+    band = _tool_band(run_ds)
+    for yb in band or ():
+        cut.axvline(yb, color="k", ls="--", lw=0.8, label="tool width" if yb == band[0] else None)
+    surface = run_ds.attrs.get("surface_height")
+    if surface is not None:
+        cut.axhline(float(surface), color="k", ls="-.", lw=0.8, label="surface before")
+        if depth is not None:
+            cut.axhline(float(surface) - float(depth), color="k", ls=":", lw=0.8,
+                        label="working depth")
+    if band or surface is not None:
+        cut.legend(loc="lower left", frameon=True, framealpha=0.8)
+    cut_top = float(np.max(z[inside] + r[inside], initial=0.0))
+    cut.set(xlim=(0, width), ylim=(0, 1.05 * max(cut_top, float(surface or 0.0), 1e-3)),
+            aspect="equal", xlabel="y across the bin [m]", ylabel="z height [m]",
+            title=f"cross-section |x - {centre_x:.3f} m| < {slab:g} m ({int(inside.sum())} "
+                  "clumps)")
+    cut.grid(False)
+    fig.colorbar(ScalarMappable(norm, cmap), ax=[ax3, cut], extend="both", shrink=0.8,
+                 label="vertical displacement dz [mm]")
+    fig.suptitle(_run_title(run_ds, "vertical displacement of the bed"))
+
+    fig.canvas.draw()  # the layout, before the markers are sized from it (cheap: no clumps yet)
+    size = 2.0 * r * _points_per_metre(ax3, 0.5 * (low + high))  # marker diameter [pt]
+    ax3.scatter(x, y, z, s=size ** 2, c=dz, cmap=cmap, norm=norm, linewidths=0,
+                depthshade=True, zorder=1)
+    ax3.add_collection3d(Poly3DCollection(tool, facecolors=TOOL_FACE, edgecolors=TOOL_EDGE,
+                                          linewidths=0.3, alpha=0.55, zorder=2))
     return _finish(fig, path)
 
 
