@@ -1,18 +1,20 @@
 """Handlers of the analysis verbs: synth, table, study, report, diagnose, signatures,
-calibrate, improve."""
+calibrate, improve, compare."""
 import json
 import sys
 from pathlib import Path
 
 import numpy as np
+import xarray as xr
 
+from ..analysis.compare import CONDITION, compare_campaigns
 from ..analysis.conditions import (
     diagnosis_input,
     measured_without_simulation,
     simulated_from_campaign,
 )
 from ..analysis.context import CommandError, Context
-from ..analysis.relerror import compare, to_markdown, write_csv, write_netcdf
+from ..analysis.relerror import compare as relative_errors, to_markdown, write_csv, write_netcdf
 from ..analysis.study import study_dataset, study_specs
 from ..campaign.config import ConfigError, load_experiments
 from ..campaign.dataset import REALISATION_UNKNOWN, campaign_file
@@ -61,7 +63,7 @@ def table(args):
     simulated = ctx.simulated()
     measured = ctx.measured(args.measured)
     try:
-        errors = compare(simulated, measured, ctx.analytic(), labels=("DEM", "analytic"))
+        errors = relative_errors(simulated, measured, ctx.analytic(), labels=("DEM", "analytic"))
     except ValueError as e:
         raise CommandError(str(e)) from None
     text = to_markdown(errors)
@@ -279,3 +281,36 @@ def improve(args):
         progress.close()
     _write_json(ctx, "improve.json", dict(result, measured=measured.provenance()), args.json)
     print(explain_improvement(result))
+
+
+def open_campaign(path, what):
+    """The campaign dataset at ``path`` (``what`` names the option in errors)."""
+    path = Path(path)
+    if not path.is_file():
+        raise CommandError(f"{what}: {path}: no such file")
+    try:
+        with xr.open_dataset(path, engine="netcdf4") as ds:
+            ds = ds.load()
+    except (OSError, ValueError) as e:
+        raise CommandError(f"{what}: {path}: not a netCDF file ({e})") from None
+    missing = [v for v in ("draught_mean", "draught_se") if v not in ds]
+    if missing or not set(CONDITION) <= set(ds.dims):
+        raise CommandError(f"{what}: {path}: not a campaign dataset (needs draught_mean and "
+                           f"draught_se on dimensions {', '.join(CONDITION)}; a campaign.nc "
+                           "of `soilbin run`)")
+    return ds
+
+
+def check_tolerances(rtol, sigma):
+    for flag, value in (("--rtol", rtol), ("--sigma", sigma)):
+        if not value >= 0:
+            raise CommandError(f"{flag}: {value}; allowed: a number >= 0")
+
+
+def compare(args):
+    """Compare campaign B with the baseline A; exit 1 when a condition differs."""
+    check_tolerances(args.rtol, args.sigma)
+    result = compare_campaigns(open_campaign(args.a, "A"), open_campaign(args.b, "B"),
+                               args.rtol, args.sigma)
+    print(f"A = {args.a}\nB = {args.b}\n{result.text()}")
+    return 1 if result.differs else 0

@@ -96,6 +96,9 @@ def _campaign_specs(args, exp):
 
 
 def run(args):
+    if args.baseline is not None:
+        analysis.check_tolerances(args.rtol, args.sigma)
+        analysis.open_campaign(args.baseline, "--baseline")  # before hours of runs
     matrix, specs = _campaign_specs(args, load_experiments(args.config))
     try:
         jobs = job_count(args.jobs, args.scheduler)
@@ -121,6 +124,10 @@ def run(args):
     if not args.no_report and len(failures) < len(matrix):
         args.measured = None
         analysis.report(args)
+    if args.baseline is not None:
+        args.a, args.b = args.baseline, str(path)
+        if analysis.compare(args):
+            return 1
     return 1 if failures else 0
 
 

@@ -46,6 +46,13 @@ def _execution_arguments(p, cluster=True):
                        help="address of a dask.distributed scheduler (e.g. tcp://host:8786)")
 
 
+def _tolerance_arguments(p):
+    p.add_argument("--rtol", type=float, default=0.0,
+                   help="relative tolerance on the mean draught (default 0)")
+    p.add_argument("--sigma", type=float, default=2.0,
+                   help="tolerance in standard errors of the difference (default 2)")
+
+
 def build_parser():
     parser = argparse.ArgumentParser(
         prog="soilbin",
@@ -77,6 +84,10 @@ def build_parser():
     _campaign_arguments(run, matrix=True, variant=True)
     _execution_arguments(run)
     run.add_argument("--no-report", action="store_true", help="do not write the report")
+    run.add_argument("--baseline", default=None, metavar="FILE",
+                     help="then compare the campaign with this baseline campaign.nc (exit 1 "
+                          "when a condition differs; see `soilbin compare`)")
+    _tolerance_arguments(run)
 
     status = _verb_parser(sub, "status")
     _campaign_arguments(status, matrix=True)
@@ -181,6 +192,11 @@ def _analysis_parsers(sub):
                      help="how many of the evidence's best hypotheses to try (default 3)")
     imp.add_argument("--json", default=None, help="also write the result JSON to this file")
     _execution_arguments(imp, cluster=False)
+
+    comp = _verb_parser(sub, "compare")
+    comp.add_argument("a", metavar="A.nc", help="the baseline campaign dataset")
+    comp.add_argument("b", metavar="B.nc", help="the campaign dataset to check")
+    _tolerance_arguments(comp)
 
     study.add_argument("name", help="study name (under studies: in the experiments file)")
     _campaign_arguments(study)
