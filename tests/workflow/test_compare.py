@@ -82,3 +82,13 @@ def test_run_with_a_baseline(tiny_campaign, tmp_path, capsys):
     assert main([*options, "--baseline", str(same)]) == 0
     assert main([*options, "--baseline", str(moved)]) == 1
     assert "DIFFERS" in capsys.readouterr().out
+
+
+def test_conditions_the_baseline_did_not_finish_are_not_compared(tiny_campaign):
+    """A baseline of a subset of the matrix (NaN elsewhere) checks only its own conditions."""
+    ds = _campaign(tiny_campaign)
+    subset = ds.copy(deep=True)
+    subset["draught_mean"].loc[dict(tool="small")] = np.nan
+    result = compare_campaigns(subset, _moved(ds, 0.0))
+    assert not result.differs and result.skipped == 4 and len(result.table) == 4
+    assert "4 conditions of the matrix not in the baseline" in result.text()

@@ -4,7 +4,8 @@ For every condition (tool, speed, model) of the baseline ``A``, the difference o
 draughts ``d = B - A`` [N] is set against its standard error ``se = sqrt(se_A^2 + se_B^2)``
 (the two means' ``draught_se``, independent estimates) and against the baseline's level. A
 condition *differs* when ``|d|`` exceeds both ``rtol |A|`` and ``sigma se``; a condition of A
-that B lacks or did not finish differs too. With ``rtol = sigma = 0`` any difference counts
+that B lacks or did not finish differs too; conditions A did not finish (a campaign of a
+subset of the matrix) are not compared. With ``rtol = sigma = 0`` any difference counts
 (a bit-identical rerun is expected).
 """
 from dataclasses import dataclass
@@ -23,6 +24,7 @@ class Comparison:
     table: pd.DataFrame
     rtol: float
     sigma: float
+    skipped: int = 0  # conditions of the matrix the baseline did not finish (not compared)
 
     @property
     def differs(self):
@@ -41,6 +43,8 @@ class Comparison:
                      f"{self.sigma:g} standard errors" if n else
                      f"all {len(t)} conditions agree within rtol {self.rtol:g} or "
                      f"{self.sigma:g} standard errors")
+        if self.skipped:
+            lines[-1] += f" ({self.skipped} conditions of the matrix not in the baseline)"
         return "\n".join(lines)
 
 
@@ -56,14 +60,12 @@ def compare_campaigns(a: xr.Dataset, b: xr.Dataset, rtol=0.0, sigma=2.0) -> Comp
     if rtol < 0 or sigma < 0:
         raise ValueError(f"rtol {rtol}, sigma {sigma}: allowed values are >= 0")
     left, right = _conditions(a), _conditions(b)
-    rows = []
+    rows, skipped = [], 0
     for key, base in left.iterrows():
         row = dict(zip(CONDITION, key), a=base.draught_mean, a_se=base.draught_se)
         other = right.loc[key] if key in right.index else None
         if not np.isfinite(base.draught_mean):
-            row.update(b=np.nan, b_se=np.nan, diff=np.nan, z=np.nan, differs=True,
-                       verdict="not finished in A")
-            rows.append(row)
+            skipped += 1  # not in the baseline (a campaign of a subset of the matrix)
             continue
         if other is None or not np.isfinite(other.draught_mean):
             row.update(b=np.nan, b_se=np.nan, diff=np.nan, z=np.nan, differs=True,
@@ -77,4 +79,6 @@ def compare_campaigns(a: xr.Dataset, b: xr.Dataset, rtol=0.0, sigma=2.0) -> Comp
         row.update(b=other.draught_mean, b_se=other.draught_se, diff=diff, z=z,
                    differs=bool(differs), verdict="DIFFERS" if differs else "ok")
         rows.append(row)
-    return Comparison(pd.DataFrame(rows), float(rtol), float(sigma))
+    if not rows:
+        raise ValueError("the baseline has no finished condition to compare")
+    return Comparison(pd.DataFrame(rows), float(rtol), float(sigma), skipped)

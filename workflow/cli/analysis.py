@@ -310,7 +310,10 @@ def check_tolerances(rtol, sigma):
 def compare(args):
     """Compare campaign B with the baseline A; exit 1 when a condition differs."""
     check_tolerances(args.rtol, args.sigma)
-    result = compare_campaigns(open_campaign(args.a, "A"), open_campaign(args.b, "B"),
-                               args.rtol, args.sigma)
+    try:
+        result = compare_campaigns(open_campaign(args.a, "A"), open_campaign(args.b, "B"),
+                                   args.rtol, args.sigma)
+    except ValueError as e:
+        raise CommandError(f"compare: A = {args.a}: {e}") from None
     print(f"A = {args.a}\nB = {args.b}\n{result.text()}")
     return 1 if result.differs else 0
