@@ -40,7 +40,7 @@ def _read_vtu(path):
 def test_exported_spheres_are_the_engine_spheres(tiny, tmp_path):
     """A frame of a moving scene, exported and read back by VTK: one point per sphere, at the
     engine's sphere position to float32 precision (the poses are stored as float32; 1e-6 m is
-    100 times their rounding at 1 m and 1e-4 of a radius), with the engine's radii exactly."""
+    10 times their rounding at 1 m and 1e-4 of a radius), with the engine's radii in float32."""
     tmp, _, exp = tiny
     spec = resolve_run(exp, "tiny", "medium", 2.0, "cohesion")
     scene, _ = settled_bed(spec.base, tmp / "beds")
@@ -63,7 +63,8 @@ def test_exported_spheres_are_the_engine_spheres(tiny, tmp_path):
     spheres = sc.sphere_order()
     assert points.shape == (sc.n_spheres, 3) and cells == sc.n_spheres
     np.testing.assert_allclose(points, sc.spheres.pos[spheres], rtol=0, atol=1e-6)
-    np.testing.assert_array_equal(arrays["radius"], sc.spheres.radius[spheres])
+    np.testing.assert_array_equal(arrays["radius"],
+                                  sc.spheres.radius[spheres].astype(np.float32))
     np.testing.assert_array_equal(arrays["clump_id"],
                                   sc.bodies.ident[sc.spheres.body[spheres]])
     assert np.abs(np.asarray(sc.bodies.quat)[:, 1:]).max() > 1e-3  # the clumps are turned

@@ -3,7 +3,8 @@ spheres and one for the tool, each series indexed by a ``.pvd`` file (ParaView's
 
 Written through meshio (binary, zlib-compressed XML VTU): a light, pure-Python writer of VTK's
 XML formats; VTK's own writer would bring a 100 MB wheel to a run file's users for the same
-files, and pyevtk writes no mesh cells for the tool. The spheres are points with a ``vertex``
+files, and pyevtk writes no mesh cells for the tool. Floating-point data are written as
+float32, the precision of the recorded poses. The spheres are points with a ``vertex``
 cell each and the point data ``radius`` [m], ``clump_id``, ``velocity`` [m/s] (of the
 material point at the sphere's centre when the angular velocity was recorded, else of the
 clump's centre), ``displacement`` [m] since the first frame and ``coordination`` (sphere-sphere
@@ -54,6 +55,11 @@ def _point_data(ds, frame, positions, start):
     return data
 
 
+def _single(values):
+    """Floating-point data as float32 (the frames' own precision), the rest unchanged."""
+    return values.astype(np.float32) if values.dtype.kind == "f" else values
+
+
 def _in_region(points, region):
     lo, hi = np.asarray(region[0::2]), np.asarray(region[1::2])
     return np.all((points >= lo) & (points <= hi), axis=1)
@@ -95,8 +101,8 @@ def export_vtk(run_file, out=None, every=1, region=None):
         n = int(np.count_nonzero(keep)) if region is not None else len(points)
         name = f"particles_{k:05d}.vtu"
         meshio.write(out / name, meshio.Mesh(
-            points[keep], [("vertex", np.arange(n, dtype=np.int64)[:, None])],
-            point_data={key: value[keep] for key, value in data.items()}),
+            points[keep].astype(np.float32), [("vertex", np.arange(n, dtype=np.int64)[:, None])],
+            point_data={key: _single(value[keep]) for key, value in data.items()}),
             binary=True, compression="zlib")
         particles.append((t, name))
         name = f"tool_{k:05d}.vtu"
