@@ -17,14 +17,14 @@ base:
     ratios: {pair: 0.05, triangle: 0.90, tetrahedron: 0.05}
     mass_rule: union            # true union volume (Yade's default double-counts overlaps)
   contact:
-    young: 2.0e5                # Pa, Yade's "young"
+    young: 2.0e+5                # Pa, Yade's "young"
     poisson: 0.4                # Yade's "poisson" = ks/kn
     friction_angle_deg: 30.0
     eta_roll: 0.001             # rolling friction (both models)
     eta_twist: -1.0             # negative: no twisting cap
     rolling_on_frictional: true
-  walls: {young: 2.0e5, poisson: 0.4, friction_angle_deg: 30.0}
-  tool_material: {young: 2.0e5, poisson: 0.4, friction_angle_deg: 30.0}
+  walls: {young: 2.0e+5, poisson: 0.4, friction_angle_deg: 30.0}
+  tool_material: {young: 2.0e+5, poisson: 0.4, friction_angle_deg: 30.0}
   settling: {damping: 0.8, unbalanced_force: 0.001, max_steps: 200000, check_every: 500}
   recording:
     sample_interval: 0.005      # s between force samples (each the mean over the interval)
@@ -55,7 +55,7 @@ tools:
 
 models:
   friction: {law: frict, moisture_pct: 2}
-  cohesion: {law: cohfrict, normal_cohesion: 2.0e3, shear_cohesion: 1.0e3, moisture_pct: 15}
+  cohesion: {law: cohfrict, normal_cohesion: 2.0e+3, shear_cohesion: 1.0e+3, moisture_pct: 15}
 
 measured:                       # SYNTHETIC example data made by `soilbin synth`: see data/README.md
   file: data/example_measured_{preset}.csv
@@ -69,7 +69,7 @@ campaign:
 studies:                        # soilbin study NAME; preset: smoke unless --preset is given
   young_modulus:                # one at a time, log-spaced 5e4 .. 1e7 Pa (dt ~ 1/sqrt(E))
     parameter: base.contact.young
-    values: [5.0e4, 1.0e5, 2.0e5, 5.0e5, 1.0e6, 3.0e6, 1.0e7]
+    values: [5.0e+4, 1.0e+5, 2.0e+5, 5.0e+5, 1.0e+6, 3.0e+6, 1.0e+7]
     tools: [small, medium, large]
     speeds: [2.0]
     models: [cohesion]
@@ -88,7 +88,7 @@ studies:                        # soilbin study NAME; preset: smoke unless --pre
   screening:                    # global Morris screening: trajectories x (factors + 1) runs
     method: morris
     factors:
-      young: {parameter: base.contact.young, lower: 5.0e4, upper: 1.0e7, log: true}
+      young: {parameter: base.contact.young, lower: 5.0e+4, upper: 1.0e+7, log: true}
       clump_members: {parameter: base.particles.ratios, lower: 1.0, upper: 4.0,
                       transform: mean_members}   # mean spheres per clump
       friction_angle: {parameter: base.contact.friction_angle_deg, lower: 20.0, upper: 40.0}
@@ -105,7 +105,7 @@ labtests:                       # soilbin labtest shear | repose: on a preset's 
   shear:                        # a cubical triaxial cell of frictionless planes
     size: 0.44                  # m: 10 particle diameters square
     count: 1000                 # clumps settled in it: a specimen about as high as wide
-    confining_stresses: [3.0e3, 6.0e3, 9.0e3]   # Pa: the overburden at 0.15 m, up to 4x
+    confining_stresses: [3.0e+3, 6.0e+3, 9.0e+3]   # Pa: the overburden at 0.15 m, up to 4x
     strain_rate: 0.1            # 1/s, axial (an inertial number well below 1e-2: quasi-static)
     axial_strain: 0.45          # the soft Table 1 contacts peak late in the test
     replicates: 2               # specimens per stress, on the beds of seeds seed, seed + 1

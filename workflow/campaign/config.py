@@ -8,6 +8,7 @@ what is allowed.
 import copy
 import hashlib
 import math
+import tomllib
 from pathlib import Path
 from typing import Annotated, Any, Literal, Optional, Union
 
@@ -28,8 +29,45 @@ class ConfigError(ValueError):
     """A configuration file is invalid; the message names file, key path and allowed values."""
 
 
+UNITS = tomllib.loads(Path(__file__).with_name("units.toml").read_text())
+
+
+def field_units(cls, name):
+    """The units of field ``name`` of schema class ``cls`` (:data:`UNITS`), or None."""
+    for klass in cls.__mro__:
+        unit = UNITS.get(klass.__name__, {}).get(name)
+        if unit is not None:
+            return unit
+    return None
+
+
+def _schema_units(schema, cls):
+    """The JSON schema of ``cls`` with each property's ``units``."""
+    for name, prop in schema.get("properties", {}).items():
+        unit = field_units(cls, name)
+        if unit is not None:
+            prop["units"] = unit
+
+
+def parameter_table(model, prefix=""):
+    """``[(key path, value, units)]`` of every leaf of a schema instance ``model`` (nested
+    blocks walked, lists and dicts as values; units None where the table has none)."""
+    rows = []
+    for name in type(model).model_fields:
+        value = getattr(model, name)
+        path = f"{prefix}{name}"
+        if isinstance(value, BaseModel):
+            rows.extend(parameter_table(value, f"{path}."))
+        else:
+            if isinstance(value, dict):
+                value = {k: v.model_dump(mode="json") if isinstance(v, BaseModel) else v
+                         for k, v in value.items()}
+            rows.append((path, value, field_units(type(model), name)))
+    return rows
+
+
 class Strict(BaseModel):
-    model_config = ConfigDict(extra="forbid", frozen=True)
+    model_config = ConfigDict(extra="forbid", frozen=True, json_schema_extra=_schema_units)
 
 
 class BinSize(Strict):
@@ -748,6 +786,23 @@ def qualified_key(key: str) -> str:
     """``key`` with ``base.`` in front when it starts with a key of the base model
     (``recording.frames.interval`` is ``base.recording.frames.interval``)."""
     return f"base.{key}" if key.partition(".")[0] in Base.model_fields else key
+
+
+def parse_condition(text, exp, flag="--on"):
+    """``"medium/2/cohesion"`` -> ``("medium", 2.0, "cohesion")``, the names checked against
+    ``exp``; a ValueError names ``flag`` and the allowed names."""
+    parts = text.split("/")
+    try:
+        if len(parts) != 3:
+            raise ValueError
+        tool, speed, model = parts[0], float(parts[1]), parts[2]
+    except ValueError:
+        raise ValueError(f"{flag} {text!r}: expected TOOL/SPEED/MODEL, e.g. medium/2/cohesion"
+                         ) from None
+    if tool not in exp.tools or model not in exp.models:
+        raise ValueError(f"{flag} {text!r}: tools {sorted(exp.tools)}, soil models "
+                         f"{sorted(exp.models)}")
+    return tool, speed, model
 
 
 def parse_overrides(items, replicates=None) -> dict:

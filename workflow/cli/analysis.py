@@ -1,7 +1,6 @@
 """Handlers of the analysis verbs: synth, table, study, report, diagnose, signatures,
 calibrate, improve, compare."""
 import json
-import sys
 from pathlib import Path
 
 import numpy as np
@@ -14,14 +13,16 @@ from ..analysis.conditions import (
     simulated_from_campaign,
 )
 from ..analysis.context import CommandError, Context
-from ..analysis.relerror import compare as relative_errors, to_markdown, write_csv, write_netcdf
+from ..analysis.relerror import compare as relative_errors
+from ..analysis.relerror import to_markdown, write_csv, write_netcdf
 from ..analysis.study import study_dataset, study_specs
-from ..campaign.config import ConfigError, load_experiments
+from ..campaign.config import ConfigError, load_experiments, parse_condition
 from ..campaign.dataset import REALISATION_UNKNOWN, campaign_file
 from ..campaign.executor import execute_campaign
 from ..campaign.progress import Progress, job_count
 from ..campaign.storage import write_atomic, write_text_atomic
-from ..discrepancy.calibrate import Parameter, calibrate as run_calibration, parse_condition
+from ..discrepancy.calibrate import Parameter
+from ..discrepancy.calibrate import calibrate as run_calibration
 from ..discrepancy.causes import MECHANISMS
 from ..discrepancy.diagnose import diagnose as run_diagnosis
 from ..discrepancy.diagnose import explain
@@ -32,6 +33,7 @@ from ..discrepancy.protocol import MAX_JOINT, explain_improvement
 from ..discrepancy.signatures import compute_signatures, read_signatures, signature_file
 from ..discrepancy.synth import synthesize, write_synthetic
 from ..report.document import build_report, study_summary
+from .logs import log
 
 
 def synth(args):
@@ -52,7 +54,7 @@ def synth(args):
         raise CommandError(str(e)) from None
     write_synthetic(rows, args.out, source, args.effect, args.magnitude, args.cv, args.n,
                     args.seed)
-    print(f"wrote {args.out}: {len(rows)} synthetic conditions from the {source}; hidden "
+    log.info(f"wrote {args.out}: {len(rows)} synthetic conditions from the {source}; hidden "
           f"effect {args.effect} ({args.magnitude:g}), replicate cv {args.cv:g}, n = {args.n}, "
           f"seed {args.seed}")
 
@@ -72,7 +74,7 @@ def table(args):
     write_csv(errors, stem.with_suffix(".csv"))
     write_netcdf(errors, stem.with_suffix(".nc"))
     print(text)
-    print(f"\nwrote {stem}.md, .csv and .nc", file=sys.stderr)
+    log.info(f"\nwrote {stem}.md, .csv and .nc")
 
 
 def study(args):
@@ -99,7 +101,7 @@ def study(args):
     path = campaign_file(args.results, [specs[0][1]]).parent / "studies" / f"{args.name}.nc"
     write_atomic(ds, path)
     print(study_summary(ds))
-    print(f"\nwrote {path}", file=sys.stderr)
+    log.info(f"\nwrote {path}")
     if progress.failures:
         raise CommandError(f"{len(progress.failures)} runs of the study failed: " + "; ".join(
             f"{f.label}: {f.reason}" for f in progress.failures))
@@ -112,7 +114,7 @@ def report(args):
     if args.measured or (ctx.exp.measured is not None and ctx.measured_path(None).is_file()):
         measured = ctx.measured(args.measured)
     md, html = build_report(ctx, measured)
-    print(f"report: {md}\n        {html}")
+    log.info(f"report: {md}\n        {html}")
 
 
 def _diagnosis_input(ctx, given):
@@ -158,8 +160,8 @@ def diagnose(args):
     scores = sorted(result.effects, key=lambda e: e["bic"])[:5]
     print(explain(result))
     if int(campaign.attrs.get("replicates", 1)) < 2:
-        print(f"\nwarning: the scatter between beds is {noise}; a common error of the one bed "
-              f"reads as a bias (scale) here")
+        log.warning(f"\nwarning: the scatter between beds is {noise}; a common error of the one "
+                    f"bed reads as a bias (scale) here")
     if missing:
         print(f"\nnot diagnosed, the campaign lacks them: {len(missing)} measured conditions of "
               f"{measured.path}: {missing_text}")
@@ -197,8 +199,8 @@ def signatures(args):
             ds, {m: ctx.exp.models[m].law for m in ctx.exp.campaign.models})))
     except ValueError as e:
         print(f"\n{e}")
-    print(f"wrote {signature_file(ctx.results, ctx.exp, ctx.preset)} ({ds.attrs['runs_done']} "
-          f"of {ds.attrs['runs_total']} runs done)", file=sys.stderr)
+    log.info(f"wrote {signature_file(ctx.results, ctx.exp, ctx.preset)} "
+             f"({ds.attrs['runs_done']} of {ds.attrs['runs_total']} runs done)")
     if progress.failures:
         raise CommandError(f"{len(progress.failures)} signature runs failed: " + "; ".join(
             f"{f.label}: {f.reason}" for f in progress.failures))
@@ -243,7 +245,7 @@ def _write_json(ctx, name, data, also=None):
     text = json.dumps(data, indent=1, default=float)
     for out in [ctx.folder / name] + ([Path(also)] if also else []):
         write_text_atomic(out, text)
-        print(f"wrote {out}", file=sys.stderr)
+        log.info(f"wrote {out}")
 
 
 def _extensions(given):

@@ -1,6 +1,5 @@
 """Handlers of the campaign verbs: demo, simulate, run, status, export, validate. A user error is
 raised as :class:`~..campaign.config.CommandError` or ``ConfigError`` (exit status 2)."""
-import sys
 import time
 from pathlib import Path
 
@@ -32,6 +31,7 @@ from ..campaign.run import CHECKPOINT_EVERY, execute_run, progress_path, run_pat
 from ..interop.vtk_export import NoFrames, export_vtk
 from ..scenario.demo import run_demo
 from . import analysis
+from .logs import log
 
 
 def demo(args):
@@ -72,7 +72,10 @@ def simulate(args):
           f"{a['draught_mean']:.2f} +- {a['draught_std']:.2f} N (steady window, "
           f"n = {a['draught_n']} samples of {a['steps_per_sample'] * a['dt']:.4f} s); "
           f"{a['n_clumps']} clumps, {a['removed_clumps']} removed at placement, bonds broken "
-          f"{a['bonds_broken']} of {a['bonds_created']}; {a['wall_time']:.1f} s\nwrote {path}")
+          f"{a['bonds_broken']} of {a['bonds_created']}; {a['wall_time']:.1f} s")
+    if a.get("resumes"):
+        log.info("the pass resumed from a checkpoint (%d time(s))", a["resumes"])
+    log.info("wrote %s", path)
     return 0
 
 
@@ -116,11 +119,11 @@ def run(args):
         path = write_campaign_dataset(matrix, args.results, Path(args.config).read_text(),
                                       variant, args.overrides)
     done = len(outcomes) - len(failures)
-    print(f"campaign {specs[0].campaign!r}, preset {specs[0].preset!r}: {len(specs)} runs; "
-          f"{len(specs) - len(outcomes)} already done, {done} run now, {len(failures)} failed "
-          f"({time.perf_counter() - t0:.1f} s)\ncampaign dataset: {path}")
+    log.info(f"campaign {specs[0].campaign!r}, preset {specs[0].preset!r}: {len(specs)} runs; "
+             f"{len(specs) - len(outcomes)} already done, {done} run now, {len(failures)} "
+             f"failed ({time.perf_counter() - t0:.1f} s)\ncampaign dataset: {path}")
     for f in failures:
-        print(f"failed: {f.label}: {f.reason}", file=sys.stderr)
+        log.error(f"failed: {f.label}: {f.reason}")
     if not args.no_report and len(failures) < len(matrix):
         args.measured = None
         analysis.report(args)
@@ -171,7 +174,7 @@ def export(args):
         out = export_vtk(args.run, args.out, args.every, _region(args.region))
     except (NoFrames, OSError, KeyError) as e:
         raise CommandError(f"export: {e}") from None
-    print(f"wrote {out}/particles.pvd and {out}/tool.pvd (open them in ParaView)")
+    log.info(f"wrote {out}/particles.pvd and {out}/tool.pvd (open them in ParaView)")
     return 0
 
 

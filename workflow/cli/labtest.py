@@ -1,6 +1,5 @@
 """Handler of the ``labtest`` verb: the virtual lab tests of the soil models (triaxial shear
 strength, angle of repose), with measured lab strengths beside them."""
-import sys
 
 from tqdm import tqdm
 
@@ -23,6 +22,7 @@ from ..campaign.labtest import (
     lab_specimens,
 )
 from ..campaign.storage import write_atomic
+from .logs import log
 
 
 def labtest(args):
@@ -52,7 +52,8 @@ def labtest(args):
     ran = execute_specimens(specs, args.results, args.jobs, args.threads, progress)
     bar.update(len(specs))
     bar.close()
-    print(f"{args.test}: {len(specs)} specimens, {len(specs) - ran} already done, {ran} run now")
+    log.info(f"{args.test}: {len(specs)} specimens, {len(specs) - ran} already done, {ran} run "
+             "now")
     fits, datasets = {}, {}
     for model in models:
         mine = [s for s in specs if s.model_name == model]
@@ -72,7 +73,7 @@ def labtest(args):
                   f"{summary['within_heap_se_deg']:.1f} deg), heap height "
                   f"{summary['heap_height']:.3f} m")
         write_atomic(ds, path)
-        print(f"  wrote {path}", file=sys.stderr)
+        log.info(f"  wrote {path}")
     if args.test == SHEAR:
         _print_differences(models, fits, datasets)
         if measured is not None:

@@ -9,6 +9,7 @@ from ..campaign.config import CommandError, ConfigError
 from ..campaign.executor import SHARED_CACHE_CLUMPS
 from ..discrepancy.causes import MECHANISMS
 from ..discrepancy.effects import EFFECTS
+from .logs import LEVELS, configure
 
 _VERBS = tomllib.loads(Path(__file__).with_name("verbs.toml").read_text())
 
@@ -59,6 +60,17 @@ def build_parser():
         description="Soil-bin tillage experiments with a fast, Yade-compatible DEM engine.",
         epilog="example: soilbin demo --clumps 1500",
     )
+    parser.add_argument("--version", action=_Version, nargs=0,
+                        help="print the versions of soilbin and its engine, and exit")
+    noise = parser.add_mutually_exclusive_group()
+    noise.add_argument("-v", "--verbose", action="count", default=0,
+                       help="say more (debug messages)")
+    noise.add_argument("-q", "--quiet", action="store_true",
+                       help="only warnings and errors, no progress bars")
+    parser.add_argument("--log-level", type=str.upper, choices=LEVELS, default=None,
+                        help="the level of the messages by name (overrides -v and -q)")
+    parser.add_argument("--log-file", default=None, metavar="FILE",
+                        help="also write the messages to FILE")
     sub = parser.add_subparsers(dest="command", required=True)
     demo = _verb_parser(sub, "demo")
     demo.add_argument("--clumps", type=int, default=1500, help="number of clumps (default 1500)")
@@ -92,6 +104,19 @@ def build_parser():
     status = _verb_parser(sub, "status")
     _campaign_arguments(status, matrix=True)
 
+    show = _verb_parser(sub, "show-config")
+    _campaign_arguments(show)
+    show.add_argument("--run", default=None, metavar="TOOL/SPEED/MODEL",
+                      help="one condition (default: the preset's base and every run)")
+    show.add_argument("--set", action="append", metavar="KEY.PATH=VALUE",
+                      help="an override, as on `run` (repeatable)")
+    show.add_argument("--json", action="store_true", help="print JSON")
+    schema = _verb_parser(sub, "schema")
+    schema.add_argument("--out", default=None, metavar="FILE",
+                        help="write the schema here (default: print it)")
+    completion = _verb_parser(sub, "completion")
+    completion.add_argument("shell", choices=["bash", "zsh", "tcsh"], help="the shell")
+
     export = _verb_parser(sub, "export")
     export.add_argument("format", choices=["vtk"], help="the file format")
     export.add_argument("run", help="a run file (netCDF) with frames")
@@ -122,6 +147,22 @@ def build_parser():
     return parser
 
 
+class _Version(argparse.Action):
+    """``--version``: imports the engine (Numba; for its code digest) only when asked."""
+
+    def __call__(self, parser, namespace, values, option_string=None):
+        from importlib import metadata
+
+        from soilbin.engine import ENGINE_VERSION
+
+        try:
+            version = metadata.version("soilbin")
+        except metadata.PackageNotFoundError:
+            version = "unknown"
+        print(f"soilbin {version} (engine {ENGINE_VERSION})")
+        parser.exit()
+
+
 def _verb_parser(sub, name):
     """The parser of verb ``name`` with its texts from ``verbs.toml``; its handler is the
     function ``name`` of ``cli/<module>.py``, imported when the verb runs: ``soilbin --help``
@@ -130,7 +171,8 @@ def _verb_parser(sub, name):
     module = texts.pop("module")
 
     def handler(args):
-        return getattr(importlib.import_module(f".{module}", __package__), name)(args)
+        verb = getattr(importlib.import_module(f".{module}", __package__), name.replace("-", "_"))
+        return verb(args)
 
     parser = sub.add_parser(name, **texts)
     parser.set_defaults(func=handler)
@@ -207,6 +249,7 @@ def main(argv=None):
     """Parse ``argv`` and run the verb; returns the exit status (2 for a user error, printed
     as ``error: ...``)."""
     args = build_parser().parse_args(argv)
+    configure(args.verbose, args.quiet, args.log_level, args.log_file)
     try:
         status = args.func(args)
     except (CommandError, ConfigError) as e:

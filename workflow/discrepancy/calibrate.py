@@ -84,17 +84,6 @@ class Calibration:
                     surface=self.surface.to_dict(orient="records"))
 
 
-def parse_condition(text, exp):
-    """``"medium/2/cohesion"`` -> ``("medium", 2.0, "cohesion")`` (names checked)."""
-    parts = text.split("/")
-    if len(parts) != 3:
-        raise ValueError(f"--on {text!r}: expected TOOL/SPEED/MODEL, e.g. medium/2/cohesion")
-    tool, speed, model = parts[0], float(parts[1]), parts[2]
-    if tool not in exp.tools or model not in exp.models:
-        raise ValueError(f"--on {text!r}: tools {sorted(exp.tools)}, models {sorted(exp.models)}")
-    return tool, speed, model
-
-
 def measured_lookup(measured):
     """``{(tool, speed, model): measured mean [N]}`` of a :class:`MeasuredData`."""
     d = measured.data
