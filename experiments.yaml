@@ -1,3 +1,4 @@
+# yaml-language-server: $schema=experiments.schema.json
 # soilbin campaign: the study of Tamas et al. (soil bin, NARIC Godollo) and its DEM model.
 # SI units (m, s, kg, Pa); angles in degrees where the key ends in _deg.
 # Validate with:  soilbin validate experiments.yaml

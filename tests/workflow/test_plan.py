@@ -99,3 +99,14 @@ def test_completion_version_and_log_options(tiny_campaign, tmp_path, capsys):
     with pytest.raises(SystemExit):
         main(["--log-level", "chatty", *run])
     assert "invalid choice" in capsys.readouterr().err
+
+
+def test_the_committed_schema_is_current():
+    """experiments.schema.json (the editor's schema of experiments.yaml) matches the models;
+    after a change of the schema: soilbin schema --out experiments.schema.json."""
+    from soilbin.workflow.campaign.config import Experiments
+
+    committed = json.loads((ROOT / "experiments.schema.json").read_text())
+    assert committed == json.loads(json.dumps(Experiments.model_json_schema()))
+    assert (ROOT / "experiments.yaml").read_text().startswith(
+        "# yaml-language-server: $schema=experiments.schema.json")
