@@ -110,3 +110,54 @@ def test_the_committed_schema_is_current():
     assert committed == json.loads(json.dumps(Experiments.model_json_schema()))
     assert (ROOT / "experiments.yaml").read_text().startswith(
         "# yaml-language-server: $schema=experiments.schema.json")
+
+
+def test_dry_run_predicts_the_steps_of_the_runs_and_writes_nothing(tiny_campaign, tmp_path,
+                                                                   capsys):
+    """On a fresh results folder the plan lists every run with the dt and the step count that
+    the tiny campaign's runs recorded, and writes nothing; on the finished campaign every run
+    is skipped and its runs' measured rate is used."""
+    import xarray as xr
+
+    from soilbin.workflow.campaign.executor import campaign_specs
+    from soilbin.workflow.campaign.plan import measured_rates, plan_runs
+    from soilbin.workflow.campaign.run import run_path
+
+    cfg, results = tiny_campaign
+    specs = campaign_specs(load_experiments(cfg), "tiny", str(cfg))
+    fresh = tmp_path / "fresh"
+    plans = plan_runs(specs, fresh, cfg.parent)
+    for plan, spec in zip(plans, specs):
+        with xr.open_dataset(run_path(spec, results)) as ds:
+            assert plan.dt == ds.attrs["dt"]
+            assert plan.steps == ds.attrs["steps"]
+            assert abs(plan.spheres - ds.attrs["n_spheres"]) <= 0.1 * plan.spheres  # removed
+        assert plan.state == "pending" and not plan.bed_cached
+    run = ["run", "--config", str(cfg), "--preset", "tiny", "--dry-run"]
+    assert main([*run, "--results", str(fresh)]) == 0
+    out = capsys.readouterr().out
+    assert "8 runs to do, 0 done (skipped), 1 beds to settle" in out
+    assert "from the default rate" in out
+    assert not fresh.exists()
+    assert main([*run, "--results", str(results)]) == 0
+    out = capsys.readouterr().out
+    assert "0 runs to do, 8 done (skipped)" in out
+    rates = measured_rates(results)
+    assert rates.runs == 8 and rates.core_seconds > 0
+    assert rates.settle_steps  # the cached bed's settling steps, by clump count
+
+
+def test_dry_run_of_studies_calibrations_and_improvements(tiny_campaign, tmp_path, capsys):
+    cfg, results = tiny_campaign
+    fresh = tmp_path / "fresh"
+    common = ["--config", str(cfg), "--preset", "tiny", "--results", str(fresh), "--dry-run"]
+    assert main(["study", "young_modulus", *common]) == 0
+    assert "runs to do" in capsys.readouterr().out
+    assert main(["signatures", "--mechanism", "contact_stiffness", *common]) == 0
+    assert "runs to do" in capsys.readouterr().out
+    measured = ROOT / "data" / "example_measured_smoke.csv"
+    assert main(["calibrate", *common, "--measured", str(measured), "--param",
+                 "base.contact.young", "--on", "medium/2/cohesion"]) == 0
+    out = capsys.readouterr().out
+    assert "5 runs to do" in out and "then: the grid's 5 points above" in out
+    assert not fresh.exists()

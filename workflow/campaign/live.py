@@ -71,12 +71,13 @@ def read_progress(path, now=None):
 def describe(record):
     """One line: ``43 % of the travel, 1.2e+06 steps/s, 1 min 20 s left``."""
     eta = record.get("eta_seconds")
-    left = "time left unknown" if eta is None or eta != eta else f"{_duration(eta)} left"
+    left = "time left unknown" if eta is None or eta != eta else f"{duration(eta)} left"
     return (f"{100 * record['fraction']:.0f} % of the travel, "
             f"{record['steps_per_second']:.3g} steps/s, {left}")
 
 
-def _duration(seconds):
+def duration(seconds):
+    """``seconds`` as ``42 s``, ``3 min 5 s`` or ``2 h 10 min``."""
     seconds = int(round(seconds))
     if seconds < 60:
         return f"{seconds} s"

@@ -4,6 +4,8 @@ import json
 import time
 from pathlib import Path
 
+import numba
+
 from soilbin.engine import ENGINE_VERSION
 
 from ..scenario import CODE_DIGEST as SCENARIO_DIGEST
@@ -83,7 +85,7 @@ def execute_run(spec, results=RESULTS, config_dir=".", on_settle=None, on_pass=N
         record.remove()
     attrs = dict(bed.as_attrs(), tool=spec.tool_name, model=spec.model_name, speed=spec.speed,
                  preset=spec.preset, campaign=spec.campaign, seed=spec.base.seed,
-                 run_wall_time=time.perf_counter() - t0)
+                 threads=numba.get_num_threads(), run_wall_time=time.perf_counter() - t0)
     ds = pass_dataset(result, spec.model_dump(mode="json"), rid, attrs)
     path = run_path(spec, results)
     write_atomic(ds, path)

@@ -18,10 +18,17 @@ from ..analysis.relerror import to_markdown, write_csv, write_netcdf
 from ..analysis.study import study_dataset, study_specs
 from ..campaign.config import ConfigError, load_experiments, parse_condition
 from ..campaign.dataset import REALISATION_UNKNOWN, campaign_file
-from ..campaign.executor import execute_campaign
+from ..campaign.executor import campaign_specs, execute_campaign
 from ..campaign.progress import Progress, job_count
+from ..campaign.run import run_id
 from ..campaign.storage import write_atomic, write_text_atomic
-from ..discrepancy.calibrate import Parameter
+from ..discrepancy.calibrate import (
+    REFINEMENTS,
+    Parameter,
+    grid_values,
+    point_overrides,
+    point_specs,
+)
 from ..discrepancy.calibrate import calibrate as run_calibration
 from ..discrepancy.causes import MECHANISMS
 from ..discrepancy.diagnose import diagnose as run_diagnosis
@@ -31,9 +38,11 @@ from ..discrepancy.improve import improve as run_improvement
 from ..discrepancy.pattern import explain_pattern, pattern_table
 from ..discrepancy.protocol import MAX_JOINT, explain_improvement
 from ..discrepancy.signatures import compute_signatures, read_signatures, signature_file
+from ..discrepancy.signatures import plan as signature_plan
 from ..discrepancy.synth import synthesize, write_synthetic
 from ..report.document import build_report, study_summary
 from .logs import log
+from .plan import dry_run
 
 
 def synth(args):
@@ -93,6 +102,9 @@ def study(args):
         jobs = job_count(args.jobs, args.scheduler)
     except (ConfigError, ValueError) as e:
         raise CommandError(str(e)) from None
+    if args.dry_run:
+        return dry_run([s for _, s in specs], args.results, Path(args.config).parent, jobs,
+                       args.threads)
     progress = Progress()
     execute_campaign([s for _, s in specs], args.results, Path(args.config).parent, jobs,
                      args.threads, args.scheduler, progress.outcome, progress.phase)
@@ -180,6 +192,11 @@ def diagnose(args):
 def signatures(args):
     """Run the signature points of the catalogue's mechanisms and write the signature file."""
     ctx = Context(args)
+    if args.dry_run:
+        _, plans = signature_plan(ctx.exp, ctx.preset, args.mechanism, str(ctx.config))
+        specs = {run_id(s): s for _, _, points in plans.values() for ss in points for s in ss}
+        return dry_run(list(specs.values()), ctx.results, ctx.config.parent,
+                       job_count(args.jobs, None), args.threads)
     progress = Progress()
     try:
         ds = compute_signatures(ctx.exp, ctx.preset, ctx.results, ctx.widths, ctx.config.parent,
@@ -226,6 +243,16 @@ def calibrate(args):
                                 models if mech else ()))
     try:
         conditions = [parse_condition(c, ctx.exp) for c in args.on]
+        if args.dry_run:
+            points = [point_overrides(params, v) for v in grid_values(params)]
+            specs = [s for beds in point_specs(ctx.exp, ctx.preset, points, conditions).values()
+                     for s in beds]
+            per_point = len(specs) // len(points)
+            more = REFINEMENTS if len(params) == 1 else 1
+            return dry_run(specs, ctx.results, ctx.config.parent, job_count(args.jobs, None),
+                           args.threads, (f"the grid's {len(points)} points above, then up to "
+                                          f"{more} more points that the grid decides, "
+                                          f"{per_point} runs each", per_point))
         progress = Progress()
         result = run_calibration(ctx.exp, ctx.preset, params, conditions, measured, ctx.results,
                                  ctx.config.parent, job_count(args.jobs, None), args.threads,
@@ -271,6 +298,13 @@ def improve(args):
     if signatures is None:
         raise CommandError(f"{signature_file(ctx.results, ctx.exp, ctx.preset)}: no signatures; "
                            f"run `soilbin signatures --preset {ctx.preset}` first")
+    if args.dry_run:
+        base = campaign_specs(ctx.exp, ctx.preset, str(ctx.config))
+        n = len(extensions) if extensions else args.candidates
+        return dry_run(base, ctx.results, ctx.config.parent, job_count(args.jobs, None),
+                       args.threads, (f"the campaign above, then one variant campaign of "
+                                      f"{len(base)} runs per candidate (up to {n}) at the "
+                                      "values its fit decides", len(base)))
     progress = Progress()
     try:
         result = run_improvement(ctx.exp, ctx.preset, measured, signatures, ctx.results,

@@ -30,7 +30,7 @@ from ..campaign.progress import Progress, job_count
 from ..campaign.run import CHECKPOINT_EVERY, execute_run, progress_path, run_path
 from ..interop.vtk_export import NoFrames, export_vtk
 from ..scenario.demo import run_demo
-from . import analysis
+from . import analysis, plan
 from .logs import log
 
 
@@ -107,6 +107,8 @@ def run(args):
         jobs = job_count(args.jobs, args.scheduler)
     except ValueError as e:
         raise CommandError(str(e)) from None
+    if args.dry_run:
+        return plan.dry_run(specs, args.results, Path(args.config).parent, jobs, args.threads)
     progress = Progress()
     t0 = time.perf_counter()
     outcomes = execute_campaign(specs, args.results, Path(args.config).parent, jobs,

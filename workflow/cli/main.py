@@ -36,6 +36,9 @@ def _campaign_arguments(p, matrix=False, measured=False, variant=False):
 
 
 def _execution_arguments(p, cluster=True):
+    p.add_argument("--dry-run", action="store_true",
+                   help="print the runs to do and to skip, the beds to settle, dt and steps "
+                        "per run and an estimate of the wall time; run and write nothing")
     p.add_argument("--jobs", type=int, default=None,
                    help="parallel runs (default: one per core, or one at a time on all "
                         f"cores for beds of {SHARED_CACHE_CLUMPS:,} clumps or more; -1 with "

@@ -1,6 +1,6 @@
 """Handlers of the planning verbs: show-config (the resolved parameters of runs, with units,
 ids and what is cached), schema (the JSON schema of experiments.yaml) and completion (shell
-completion scripts)."""
+completion scripts); the ``--dry-run`` of the verbs that run campaigns."""
 import json
 
 import shtab
@@ -15,7 +15,9 @@ from ..campaign.config import (
     replicate_specs,
     resolve_run,
 )
-from ..campaign.executor import campaign_specs, label, run_state
+from ..campaign.executor import DONE, FAILED, campaign_specs, label, run_state
+from ..campaign.live import duration
+from ..campaign.plan import estimate, measured_rates, plan_runs
 from ..campaign.run import bed_cache, run_id, run_path
 from ..campaign.storage import write_text_atomic
 from ..scenario.bed import bed_key
@@ -88,4 +90,34 @@ def schema(args):
 
 def completion(args):
     print(shtab.complete(build_parser(), shell=args.shell))
+    return 0
+
+
+def dry_run(specs, results, config_dir, jobs=None, threads=None, later=None):
+    """Print what executing ``specs`` would do and an estimate of its wall time (``later``:
+    a sentence on the runs that only the results decide, and the time each costs at the same
+    rate); writes nothing. Returns 0."""
+    plans = plan_runs(specs, results, config_dir)
+    rates = measured_rates(results)
+    seconds, notes = estimate(plans, specs, rates, jobs, threads)
+    print(f"{'state':8s} {'run':28s} {'bed':>3s} {'dt [s]':>10s} {'steps':>8s} "
+          f"{'sphere-steps':>13s}  bed")
+    for p in plans:
+        action = "skip" if p.state == DONE else "rerun" if p.state == FAILED else "run"
+        bed = "cached" if p.bed_cached else "to settle"
+        steps = f"{p.dt:10.4g} {p.steps:8d} {p.sphere_steps:13.3g}" if p.steps else " " * 33
+        print(f"{action:8s} {p.label:28s} {p.replicate:3d} {steps}  bed-{p.bed_key} ({bed})")
+    todo = [p for p in plans if p.state != DONE]
+    settle = {p.bed_key for p in todo if not p.bed_cached}
+    source = (f"{rates.runs} earlier runs on this machine" if rates.runs
+              else "the default rate")
+    print(f"\n{len(todo)} runs to do, {len(plans) - len(todo)} done (skipped), {len(settle)} "
+          f"beds to settle; estimated wall time {duration(seconds)} "
+          f"({rates.core_seconds:.3g} core-s per sphere-step from {source})")
+    for note in notes:
+        print(f"note: {note}")
+    if later is not None:
+        sentence, n_runs = later
+        each, _ = estimate(plans[:n_runs], specs[:n_runs], rates, jobs, threads)
+        print(f"then: {sentence} (about {duration(each)} per {n_runs} runs like these)")
     return 0

@@ -32,8 +32,8 @@ import numpy as np
 import pandas as pd
 import xarray as xr
 
-from ..campaign.executor import DONE, execute_campaign, run_state
 from ..campaign.config import replicate_specs, resolve_run
+from ..campaign.executor import DONE, execute_campaign, run_state
 from ..campaign.run import run_path
 from .causes import Mechanism, SearchAxis
 
@@ -91,15 +91,30 @@ def measured_lookup(measured):
             for r in d.itertuples()}
 
 
+def point_specs(exp, preset, points, conditions, base_overrides=None):
+    """``{(point, condition): [specs of its beds]}`` of every point (a dict of overrides) on
+    every condition ``(tool, speed, model)``."""
+    return {(i, j): replicate_specs(resolve_run(exp, preset, tool, speed, model,
+                                                {**(base_overrides or {}), **point}))
+            for i, point in enumerate(points) for j, (tool, speed, model) in enumerate(conditions)}
+
+
+def point_overrides(parameters, values):
+    """The run overrides of one point: ``values`` of the :class:`Parameter` ``parameters``."""
+    return {k: x for p, v in zip(parameters, values) for k, x in p.overrides(v).items()}
+
+
+def grid_values(parameters):
+    """The values of the grid stage's points, the first evaluations of a calibration."""
+    n = GRID_1D if len(parameters) == 1 else GRID_2D
+    return [list(v) for v in product(*(p.grid(n) for p in parameters))]
+
+
 def evaluate(exp, preset, points, conditions, results, config_dir=".", jobs=1, threads=None,
              base_overrides=None, on_outcome=None, on_phase=None):
     """Simulated mean draught [N] (points, conditions) of every point (a dict of overrides)
     on every condition, the mean over its ``base.replicates`` beds; NaN where a run failed."""
-    specs = {}
-    for i, point in enumerate(points):
-        for j, (tool, speed, model) in enumerate(conditions):
-            specs[i, j] = replicate_specs(resolve_run(exp, preset, tool, speed, model,
-                                                      {**(base_overrides or {}), **point}))
+    specs = point_specs(exp, preset, points, conditions, base_overrides)
     execute_campaign([s for beds in specs.values() for s in beds], results, config_dir, jobs,
                      threads, None, on_outcome, on_phase)
     out = np.full((len(points), len(conditions)), np.nan)
@@ -178,11 +193,10 @@ def calibrate(exp, preset, parameters, conditions, measured, results, config_dir
         raise ValueError(f"{measured.path}: no measurement for the conditions {missing}")
     m = np.array([lookup[c[0], round(c[1], 6), c[2]] for c in conditions])
     n = GRID_1D if len(parameters) == 1 else GRID_2D
-    grid = [list(v) for v in product(*(p.grid(n) for p in parameters))]
+    grid = grid_values(parameters)
 
     def run(values_list):
-        points = [{k: x for p, v in zip(parameters, values) for k, x in p.overrides(v).items()}
-                  for values in values_list]
+        points = [point_overrides(parameters, values) for values in values_list]
         sim = evaluate(exp, preset, points, conditions, results, config_dir, jobs, threads,
                        base_overrides, on_outcome, on_phase)
         return sim, _objective(sim, m)

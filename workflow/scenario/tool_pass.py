@@ -147,6 +147,14 @@ def _profiles(scene, xs, y_edges, half_width):
     return out
 
 
+def pass_travel(vertices, base):
+    """The tool's travel [m]: from its rear end ``front_clearance`` after the start wall to its
+    nose ``front_clearance`` before the far wall (``vertices`` (nv, 3) in the tool frame)."""
+    rec = base.recording
+    start = rec.front_clearance - vertices[:, 0].min()
+    return float((base.bin.length - rec.front_clearance) - (start + vertices[:, 0].max()))
+
+
 def prepare_pass(scene, base, model, vertices, triangles, speed):
     """Place the tool, remove overlapping clumps, apply the soil model.
 
@@ -158,7 +166,7 @@ def prepare_pass(scene, base, model, vertices, triangles, speed):
     origin = np.array([rec.front_clearance - vertices[:, 0].min(),
                        base.bin.width / 2.0 - 0.5 * (vertices[:, 1].max() + vertices[:, 1].min()),
                        surface - base.depth - vertices[:, 2].min()])
-    travel = (base.bin.length - rec.front_clearance) - (origin[0] + vertices[:, 0].max())
+    travel = pass_travel(vertices, base)
     if travel <= rec.run_in + rec.end_margin:
         raise ValueError(f"the bin ({base.bin.length} m) leaves {travel:.3f} m of travel for "
                          f"this tool: not more than run_in + end_margin "
