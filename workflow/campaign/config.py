@@ -499,6 +499,23 @@ class Study(Strict):
         return [{self.parameter: v} for v in self.values]
 
 
+class Execution(Strict):
+    """Workers from a batch queue for ``--cluster slurm`` or ``--cluster pbs`` (dask-jobqueue):
+    ``jobs`` batch jobs of one Dask worker each, with ``cores`` threads (one run per thread) and
+    ``memory``; keys left out come from dask's own configuration (``jobqueue.slurm.*``,
+    ``jobqueue.pbs.*`` in ``~/.config/dask/jobqueue.yaml``). The results folder, with its bed
+    cache, must be on a path the batch nodes share."""
+
+    queue: Optional[str] = None
+    account: Optional[str] = None
+    walltime: Optional[Annotated[str, Field(pattern=r"^\d+:\d{2}:\d{2}$")]] = None
+    cores: Optional[Annotated[int, Field(ge=1)]] = None
+    memory: Optional[Annotated[str, Field(pattern=r"^\d+(\.\d+)?\s*[KMGT]i?B$")]] = None
+    jobs: Annotated[int, Field(ge=1)] = 1
+    job_extra_directives: list[str] = []
+    python: Optional[str] = None  # the batch nodes' Python (default: this one)
+
+
 class Experiments(Strict):
     name: str
     description: str = ""
@@ -511,6 +528,7 @@ class Experiments(Strict):
     studies: dict[str, Study] = {}
     default_preset: str = "paper"  # what `soilbin run` runs without --preset
     labtests: LabTests = LabTests()  # not part of any run: the runs' ids do not depend on it
+    execution: Execution = Execution()  # how runs are executed, not what they compute
 
     @field_validator("name")
     @classmethod

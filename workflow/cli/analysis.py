@@ -42,7 +42,7 @@ from ..discrepancy.signatures import plan as signature_plan
 from ..discrepancy.synth import synthesize, write_synthetic
 from ..report.document import build_report, study_summary
 from .logs import log
-from .plan import dry_run
+from .plan import dry_run, execution_target, print_job_script, remote
 
 
 def synth(args):
@@ -95,19 +95,22 @@ def study(args):
     if args.name not in exp.studies:
         raise CommandError(f"{args.config}: studies: unknown study {args.name!r}; allowed: "
                            f"{sorted(exp.studies)}")
+    if args.job_script:
+        return print_job_script(args, exp)
     definition = exp.studies[args.name]
     preset = args.preset or definition.preset or exp.default_preset
     try:
         specs = study_specs(exp, definition, preset, args.config)
-        jobs = job_count(args.jobs, args.scheduler)
+        jobs = job_count(args.jobs, remote(args))
     except (ConfigError, ValueError) as e:
         raise CommandError(str(e)) from None
     if args.dry_run:
         return dry_run([s for _, s in specs], args.results, Path(args.config).parent, jobs,
                        args.threads)
     progress = Progress()
-    execute_campaign([s for _, s in specs], args.results, Path(args.config).parent, jobs,
-                     args.threads, args.scheduler, progress.outcome, progress.phase)
+    with execution_target(args, exp) as scheduler:
+        execute_campaign([s for _, s in specs], args.results, Path(args.config).parent, jobs,
+                         args.threads, scheduler, progress.outcome, progress.phase)
     progress.close()
     ds = study_dataset(args.name, definition, specs, args.results)
     path = campaign_file(args.results, [specs[0][1]]).parent / "studies" / f"{args.name}.nc"
@@ -192,16 +195,20 @@ def diagnose(args):
 def signatures(args):
     """Run the signature points of the catalogue's mechanisms and write the signature file."""
     ctx = Context(args)
+    if args.job_script:
+        return print_job_script(args, ctx.exp)
     if args.dry_run:
         _, plans = signature_plan(ctx.exp, ctx.preset, args.mechanism, str(ctx.config))
         specs = {run_id(s): s for _, _, points in plans.values() for ss in points for s in ss}
         return dry_run(list(specs.values()), ctx.results, ctx.config.parent,
-                       job_count(args.jobs, None), args.threads)
+                       job_count(args.jobs, remote(args)), args.threads)
     progress = Progress()
     try:
-        ds = compute_signatures(ctx.exp, ctx.preset, ctx.results, ctx.widths, ctx.config.parent,
-                                job_count(args.jobs, None), args.threads, args.mechanism,
-                                progress.outcome, progress.phase, str(ctx.config))
+        with execution_target(args, ctx.exp) as scheduler:
+            ds = compute_signatures(ctx.exp, ctx.preset, ctx.results, ctx.widths,
+                                    ctx.config.parent, job_count(args.jobs, remote(args)),
+                                    args.threads, args.mechanism, progress.outcome,
+                                    progress.phase, str(ctx.config), scheduler)
     except ValueError as e:
         raise CommandError(str(e)) from None
     progress.close()
@@ -226,6 +233,8 @@ def signatures(args):
 def calibrate(args):
     """Fit one or two parameters by key path to chosen conditions; print the surface."""
     ctx = Context(args)
+    if args.job_script:
+        return print_job_script(args, ctx.exp)
     measured = ctx.measured(args.measured)
     known = {e.parameter: e for e in MECHANISMS.values()}
     params = []
@@ -249,14 +258,17 @@ def calibrate(args):
                      for s in beds]
             per_point = len(specs) // len(points)
             more = REFINEMENTS if len(params) == 1 else 1
-            return dry_run(specs, ctx.results, ctx.config.parent, job_count(args.jobs, None),
-                           args.threads, (f"the grid's {len(points)} points above, then up to "
-                                          f"{more} more points that the grid decides, "
-                                          f"{per_point} runs each", per_point))
+            then = (f"the grid's {len(points)} points above, then up to {more} more points "
+                    f"that the grid decides, {per_point} runs each", per_point)
+            return dry_run(specs, ctx.results, ctx.config.parent,
+                           job_count(args.jobs, remote(args)), args.threads, then)
         progress = Progress()
-        result = run_calibration(ctx.exp, ctx.preset, params, conditions, measured, ctx.results,
-                                 ctx.config.parent, job_count(args.jobs, None), args.threads,
-                                 on_outcome=progress.outcome, on_phase=progress.phase)
+        with execution_target(args, ctx.exp) as scheduler:
+            result = run_calibration(ctx.exp, ctx.preset, params, conditions, measured,
+                                     ctx.results, ctx.config.parent,
+                                     job_count(args.jobs, remote(args)), args.threads,
+                                     on_outcome=progress.outcome, on_phase=progress.phase,
+                                     scheduler=scheduler)
         progress.close()
     except ValueError as e:
         raise CommandError(str(e)) from None
@@ -292,6 +304,8 @@ def improve(args):
     """The honest-gain protocol (:mod:`..discrepancy.protocol`) on DEM runs; print the
     candidates and the choice, write the JSON."""
     ctx = Context(args)
+    if args.job_script:
+        return print_job_script(args, ctx.exp)
     measured = ctx.measured(args.measured)
     extensions = _extensions(args.extension)
     signatures = read_signatures(ctx.results, ctx.exp, ctx.preset)
@@ -301,16 +315,18 @@ def improve(args):
     if args.dry_run:
         base = campaign_specs(ctx.exp, ctx.preset, str(ctx.config))
         n = len(extensions) if extensions else args.candidates
-        return dry_run(base, ctx.results, ctx.config.parent, job_count(args.jobs, None),
+        return dry_run(base, ctx.results, ctx.config.parent, job_count(args.jobs, remote(args)),
                        args.threads, (f"the campaign above, then one variant campaign of "
                                       f"{len(base)} runs per candidate (up to {n}) at the "
                                       "values its fit decides", len(base)))
     progress = Progress()
     try:
-        result = run_improvement(ctx.exp, ctx.preset, measured, signatures, ctx.results,
-                                 ctx.widths, ctx.config.parent, job_count(args.jobs, None),
-                                 args.threads, progress.outcome, progress.phase,
-                                 str(ctx.config), extensions, args.candidates)
+        with execution_target(args, ctx.exp) as scheduler:
+            result = run_improvement(ctx.exp, ctx.preset, measured, signatures, ctx.results,
+                                     ctx.widths, ctx.config.parent,
+                                     job_count(args.jobs, remote(args)), args.threads,
+                                     progress.outcome, progress.phase, str(ctx.config),
+                                     extensions, args.candidates, scheduler=scheduler)
     except ValueError as e:  # data the diagnosis or the protocol cannot take
         raise CommandError(str(e)) from None
     finally:

@@ -102,17 +102,21 @@ def run(args):
     if args.baseline is not None:
         analysis.check_tolerances(args.rtol, args.sigma)
         analysis.open_campaign(args.baseline, "--baseline")  # before hours of runs
-    matrix, specs = _campaign_specs(args, load_experiments(args.config))
+    exp = load_experiments(args.config)
+    if args.job_script:
+        return plan.print_job_script(args, exp)
+    matrix, specs = _campaign_specs(args, exp)
     try:
-        jobs = job_count(args.jobs, args.scheduler)
+        jobs = job_count(args.jobs, plan.remote(args))
     except ValueError as e:
         raise CommandError(str(e)) from None
     if args.dry_run:
         return plan.dry_run(specs, args.results, Path(args.config).parent, jobs, args.threads)
     progress = Progress()
     t0 = time.perf_counter()
-    outcomes = execute_campaign(specs, args.results, Path(args.config).parent, jobs,
-                                args.threads, args.scheduler, progress.outcome, progress.phase)
+    with plan.execution_target(args, exp) as scheduler:
+        outcomes = execute_campaign(specs, args.results, Path(args.config).parent, jobs,
+                                    args.threads, scheduler, progress.outcome, progress.phase)
     progress.close()
     failures = progress.failures
     variant = variant_name(args.overrides)

@@ -35,7 +35,7 @@ def _campaign_arguments(p, matrix=False, measured=False, variant=False):
         p.add_argument("--models", nargs="+", default=None, help="only these soil models")
 
 
-def _execution_arguments(p, cluster=True):
+def _execution_arguments(p):
     p.add_argument("--dry-run", action="store_true",
                    help="print the runs to do and to skip, the beds to settle, dt and steps "
                         "per run and an estimate of the wall time; run and write nothing")
@@ -45,9 +45,14 @@ def _execution_arguments(p, cluster=True):
                         "--scheduler: all workers)")
     p.add_argument("--threads", type=int, default=None,
                    help="Numba threads per run (default: cores / jobs; 1 on Dask)")
-    if cluster:
-        p.add_argument("--scheduler", default=None,
+    where = p.add_mutually_exclusive_group()
+    where.add_argument("--scheduler", default=None,
                        help="address of a dask.distributed scheduler (e.g. tcp://host:8786)")
+    where.add_argument("--cluster", choices=["slurm", "pbs"], default=None,
+                       help="start Dask workers as batch jobs (dask-jobqueue; the execution: "
+                            "block of the experiments file, or dask's configuration)")
+    p.add_argument("--job-script", action="store_true",
+                   help="with --cluster: print the batch script of a worker job and exit")
 
 
 def _tolerance_arguments(p):
@@ -214,7 +219,7 @@ def _analysis_parsers(sub):
     _campaign_arguments(sig)
     sig.add_argument("--mechanism", action="append", default=None, choices=sorted(MECHANISMS),
                      help="only this mechanism of the catalogue (repeatable; default: all)")
-    _execution_arguments(sig, cluster=False)
+    _execution_arguments(sig)
 
     cal = _verb_parser(sub, "calibrate")
     _campaign_arguments(cal, measured=True)
@@ -226,7 +231,7 @@ def _analysis_parsers(sub):
     cal.add_argument("--on", action="append", required=True, metavar="TOOL/SPEED/MODEL",
                      help="a calibration condition (repeatable)")
     cal.add_argument("--json", default=None, help="also write the calibration JSON to this file")
-    _execution_arguments(cal, cluster=False)
+    _execution_arguments(cal)
 
     imp = _verb_parser(sub, "improve")
     _campaign_arguments(imp, measured=True)
@@ -236,7 +241,7 @@ def _analysis_parsers(sub):
     imp.add_argument("--candidates", type=int, default=3,
                      help="how many of the evidence's best hypotheses to try (default 3)")
     imp.add_argument("--json", default=None, help="also write the result JSON to this file")
-    _execution_arguments(imp, cluster=False)
+    _execution_arguments(imp)
 
     comp = _verb_parser(sub, "compare")
     comp.add_argument("a", metavar="A.nc", help="the baseline campaign dataset")

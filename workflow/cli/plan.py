@@ -1,6 +1,7 @@
 """Handlers of the planning verbs: show-config (the resolved parameters of runs, with units,
 ids and what is cached), schema (the JSON schema of experiments.yaml) and completion (shell
-completion scripts); the ``--dry-run`` of the verbs that run campaigns."""
+completion scripts); the ``--dry-run`` of the verbs that run campaigns and where they run
+(``--scheduler``, ``--cluster``)."""
 import json
 
 import shtab
@@ -16,6 +17,7 @@ from ..campaign.config import (
     resolve_run,
 )
 from ..campaign.executor import DONE, FAILED, campaign_specs, label, run_state
+from ..campaign.cluster import cluster_class, job_script, scheduler_address
 from ..campaign.live import duration
 from ..campaign.plan import estimate, measured_rates, plan_runs
 from ..campaign.run import bed_cache, run_id, run_path
@@ -121,3 +123,30 @@ def dry_run(specs, results, config_dir, jobs=None, threads=None, later=None):
         each, _ = estimate(plans[:n_runs], specs[:n_runs], rates, jobs, threads)
         print(f"then: {sentence} (about {duration(each)} per {n_runs} runs like these)")
     return 0
+
+
+def print_job_script(args, exp):
+    """``--job-script``: print the batch script of a ``--cluster`` worker job; returns 0."""
+    if args.cluster is None:
+        raise CommandError("--job-script: give --cluster slurm or --cluster pbs")
+    try:
+        print(job_script(args.cluster, exp.execution))
+    except ValueError as e:
+        raise CommandError(str(e)) from None
+    return 0
+
+
+def execution_target(args, exp):
+    """The scheduler address to run on, as a context (``--scheduler``, the scheduler of a
+    ``--cluster`` of batch jobs, or None)."""
+    if args.cluster is not None:
+        try:
+            cluster_class(args.cluster)
+        except ValueError as e:
+            raise CommandError(str(e)) from None
+    return scheduler_address(args.scheduler, args.cluster, exp.execution)
+
+
+def remote(args):
+    """Whether the runs go to Dask workers (``--scheduler`` or ``--cluster``)."""
+    return args.scheduler is not None or args.cluster is not None

@@ -111,12 +111,12 @@ def grid_values(parameters):
 
 
 def evaluate(exp, preset, points, conditions, results, config_dir=".", jobs=1, threads=None,
-             base_overrides=None, on_outcome=None, on_phase=None):
+             base_overrides=None, on_outcome=None, on_phase=None, scheduler=None):
     """Simulated mean draught [N] (points, conditions) of every point (a dict of overrides)
     on every condition, the mean over its ``base.replicates`` beds; NaN where a run failed."""
     specs = point_specs(exp, preset, points, conditions, base_overrides)
     execute_campaign([s for beds in specs.values() for s in beds], results, config_dir, jobs,
-                     threads, None, on_outcome, on_phase)
+                     threads, scheduler, on_outcome, on_phase)
     out = np.full((len(points), len(conditions)), np.nan)
     for (i, j), beds in specs.items():
         if all(run_state(s, results) == DONE for s in beds):
@@ -179,7 +179,7 @@ def _row(stage, parameters, values, objective, conditions, simulated):
 
 def calibrate(exp, preset, parameters, conditions, measured, results, config_dir=".", jobs=1,
               threads=None, base_overrides=None, on_outcome=None, on_phase=None,
-              start=None) -> Calibration:
+              start=None, scheduler=None) -> Calibration:
     """Fit one or two :class:`Parameter` to the measured draught of ``conditions``
     (``[(tool, speed, model)]``) of ``measured`` (see the module docstring); ``start`` is the
     current value of a single parameter (None: unknown)."""
@@ -198,7 +198,7 @@ def calibrate(exp, preset, parameters, conditions, measured, results, config_dir
     def run(values_list):
         points = [point_overrides(parameters, values) for values in values_list]
         sim = evaluate(exp, preset, points, conditions, results, config_dir, jobs, threads,
-                       base_overrides, on_outcome, on_phase)
+                       base_overrides, on_outcome, on_phase, scheduler)
         return sim, _objective(sim, m)
 
     sim, (j, mean_r) = run(grid)

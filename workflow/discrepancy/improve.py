@@ -26,7 +26,8 @@ def mechanism_overrides(values, models):
 
 
 def dem_model(exp, preset, results, widths, config_dir=".", jobs=1, threads=None,
-              on_outcome=None, on_phase=None, where="experiments.yaml", keys=None):
+              on_outcome=None, on_phase=None, where="experiments.yaml", keys=None,
+              scheduler=None):
     """The model of the protocol: ``simulate({mechanism: value})`` runs the campaign variant
     and returns its draught per condition of ``keys`` [(tool, speed, model)] (columns
     ``simulated_N``, ``simulated_se_N``; NaN where a replicate's run is not done)."""
@@ -34,7 +35,8 @@ def dem_model(exp, preset, results, widths, config_dir=".", jobs=1, threads=None
 
     def simulate(values):
         specs = campaign_specs(exp, preset, where, mechanism_overrides(values, models))
-        execute_campaign(specs, results, config_dir, jobs, threads, None, on_outcome, on_phase)
+        execute_campaign(specs, results, config_dir, jobs, threads, scheduler, on_outcome,
+                         on_phase)
         bad = {(s.tool_name, round(s.speed, 6), s.model_name) for s in specs
                if run_state(s, results) != DONE}
         sim = simulated_from_campaign(campaign_dataset(specs, results),
@@ -50,7 +52,7 @@ def dem_model(exp, preset, results, widths, config_dir=".", jobs=1, threads=None
 
 def improve(exp, preset, measured, signatures, results, widths, config_dir=".", jobs=1,
             threads=None, on_outcome=None, on_phase=None, where="experiments.yaml",
-            extensions=None, n_candidates=N_CANDIDATES, seed=0):
+            extensions=None, n_candidates=N_CANDIDATES, seed=0, scheduler=None):
     """The protocol on the campaign's runs against ``measured``: see :func:`.protocol.assess`;
     ``extensions`` (tuples of mechanism names, each calibrated jointly) replace the evidence's
     candidates."""
@@ -59,5 +61,5 @@ def improve(exp, preset, measured, signatures, results, widths, config_dir=".", 
                                                     matrix_conditions(base, widths)), measured)
     keys = condition_keys(table)
     simulate = dem_model(exp, preset, results, widths, config_dir, jobs, threads, on_outcome,
-                         on_phase, where, keys)
+                         on_phase, where, keys, scheduler)
     return assess(table, signatures, simulate, extensions, n_candidates, seed=seed)

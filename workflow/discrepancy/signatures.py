@@ -192,13 +192,14 @@ def read_signatures(results, exp, preset):
 
 
 def compute_signatures(exp, preset, results, widths, config_dir=".", jobs=1, threads=None,
-                       names=None, on_outcome=None, on_phase=None, where="experiments.yaml"):
+                       names=None, on_outcome=None, on_phase=None, where="experiments.yaml",
+                       scheduler=None):
     """Run what the signatures of ``names`` (default: the catalogue) lack, write the signature
     file atomically (with the mechanisms it held before, rebuilt from their cached runs) and
     return the dataset."""
     _, plans = plan(exp, preset, names, where)
     specs = {run_id(s): s for _, _, points in plans.values() for ss in points for s in ss}
-    execute_campaign(list(specs.values()), results, config_dir, jobs, threads, None,
+    execute_campaign(list(specs.values()), results, config_dir, jobs, threads, scheduler,
                      on_outcome, on_phase)
     before = read_signatures(results, exp, preset)
     kept = [] if before is None else [n for n in before.mechanism.to_numpy().astype(str)
