@@ -112,6 +112,12 @@ def build_parser():
     status = _verb_parser(sub, "status")
     _campaign_arguments(status, matrix=True)
 
+    listing = _verb_parser(sub, "list")
+    _campaign_arguments(listing)
+    gc = _verb_parser(sub, "gc")
+    _campaign_arguments(gc)
+    gc.add_argument("--dry-run", action="store_true", help="list what would go; remove nothing")
+
     show = _verb_parser(sub, "show-config")
     _campaign_arguments(show)
     show.add_argument("--run", default=None, metavar="TOOL/SPEED/MODEL",
@@ -173,14 +179,15 @@ class _Version(argparse.Action):
 
 def _verb_parser(sub, name):
     """The parser of verb ``name`` with its texts from ``verbs.toml``; its handler is the
-    function ``name`` of ``cli/<module>.py``, imported when the verb runs: ``soilbin --help``
-    and the parser stay free of Numba, xarray and matplotlib (seconds to import)."""
+    function ``name`` (``-`` read as ``_``, or the entry's ``handler``) of ``cli/<module>.py``,
+    imported when the verb runs: ``soilbin --help`` and the parser stay free of Numba, xarray
+    and matplotlib (seconds to import)."""
     texts = dict(_VERBS[name])
     module = texts.pop("module")
+    function = texts.pop("handler", name.replace("-", "_"))
 
     def handler(args):
-        verb = getattr(importlib.import_module(f".{module}", __package__), name.replace("-", "_"))
-        return verb(args)
+        return getattr(importlib.import_module(f".{module}", __package__), function)(args)
 
     parser = sub.add_parser(name, **texts)
     parser.set_defaults(func=handler)
