@@ -1,8 +1,8 @@
 """A campaign killed with SIGKILL mid-pass and run again: the work lost, and whether the run
 file is the uninterrupted one.
 
-Runs a one-run campaign (``soilbin run``, default paper preset, medium sweep, 2 m/s, cohesive
-model), kills the whole process group once the pass is past ``--after`` of its travel and
+Runs a one-run campaign (``soilbin run``, default paper preset, medium sweep, ``--speed``
+(default 0.5 m/s, the longest pass), cohesive model), kills the whole process group once the pass is past ``--after`` of its travel and
 its last checkpoint is ``--age`` seconds old, reruns the command, and compares every array of
 the resumed run file with an uninterrupted ``soilbin simulate`` of the same condition on the
 same bed (recording frames, so that their cost is measured too: the per-frame size in the
@@ -60,6 +60,7 @@ def main():
     p.add_argument("--after", type=float, default=0.3, help="fraction of the travel done")
     p.add_argument("--age", type=float, default=25.0, help="s since the last checkpoint")
     p.add_argument("--frame-interval", type=float, default=0.05, help="s between frames")
+    p.add_argument("--speed", default="0.5", help="m/s")
     p.add_argument("--beds", default=None, help="a bed cache (results/.beds) to start from")
     a = p.parse_args()
     out = Path(a.out)
@@ -67,7 +68,7 @@ def main():
     if a.beds:
         shutil.copytree(a.beds, results / ".beds", dirs_exist_ok=True)
     condition = ["--preset", a.preset, "--config", str(ROOT / "experiments.yaml")]
-    run = ["soilbin", "run", *condition, "--tools", "medium", "--speeds", "2", "--models",
+    run = ["soilbin", "run", *condition, "--tools", "medium", "--speeds", a.speed, "--models",
            "cohesion", "--results", str(results), "--no-report"]
     runs = results / "paper" / a.preset / "runs"
     t0 = time.time()
@@ -81,7 +82,7 @@ def main():
     assert subprocess.run(run, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL).returncode == 0
     rerun = time.time() - t1
     shutil.copytree(results / ".beds", reference / ".beds", dirs_exist_ok=True)
-    subprocess.run(["soilbin", "simulate", *condition, "--tool", "medium", "--speed", "2",
+    subprocess.run(["soilbin", "simulate", *condition, "--tool", "medium", "--speed", a.speed,
                     "--model", "cohesion", "--results", str(reference), "--set",
                     f"recording.frames.interval={a.frame_interval}"], check=True,
                    stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
@@ -106,7 +107,7 @@ def main():
     export = (time.perf_counter() - t2) / frames
     vtu = np.mean([f.stat().st_size for f in vtk.glob("particles_*.vtu")])
     record("resume", dict(
-        preset=a.preset, clumps=clumps, killed_at_s=round(killed_at, 1),
+        preset=a.preset, speed=float(a.speed), clumps=clumps, killed_at_s=round(killed_at, 1),
         fraction_at_kill=round(progress["fraction"], 4), checkpoint_age_s=round(age, 1),
         samples=n, samples_in_checkpoint=saved, lost_samples=round(lost, 1),
         lost_pass_wall_s=round(lost / n * wall, 1), rerun_wall_s=round(rerun, 1),
