@@ -116,6 +116,12 @@ def test_a_pass_records_frames_at_its_interval(tiny, tmp_path):
     assert points.shape[0] == ds.sizes["member"]
     assert {"radius", "clump_id", "velocity", "displacement", "coordination"} <= set(arrays)
     assert np.abs(arrays["displacement"]).max() > 0.0
+    box = (0.1, 0.4, 0.0, 0.35, 0.0, 0.35)  # a slab of the bin along x
+    sub = export_vtk(path, tmp_path / "vtk_region", every=ds.sizes["frame"], region=box)
+    points, arrays, cells = _read_vtu(sub / "particles_00000.vtu")
+    assert 0 < len(points) < ds.sizes["member"] and cells == len(points)
+    assert np.all((points[:, 0] >= 0.1) & (points[:, 0] <= 0.4))
+    assert len(arrays["radius"]) == len(points)
 
 
 def test_export_errors_name_the_problem(tiny, tmp_path, capsys):
