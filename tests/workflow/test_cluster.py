@@ -51,3 +51,30 @@ def test_cluster_errors_name_the_keys(tmp_path, capsys):
     config.write_text(yaml.safe_dump(raw))
     assert main(["validate", str(config)]) == 2
     assert "execution.walltime" in capsys.readouterr().err
+
+
+@pytest.mark.slow  # two calibrations of 7 runs, one on a local Dask cluster
+def test_calibrate_on_a_scheduler_gives_the_local_result(tmp_path, capsys):
+    """--scheduler on calibrate sends its runs to Dask workers: the same values to the bit."""
+    import json
+
+    from dask.distributed import LocalCluster
+
+    from tiny import ROOT
+
+    config = tiny_config(tmp_path)
+    measured = ROOT / "data" / "example_measured_smoke.csv"
+
+    def calibrate(results, *extra):
+        out = tmp_path / f"{results}.json"
+        assert main(["calibrate", "--config", str(config), "--preset", "tiny", "--results",
+                     str(tmp_path / results), "--measured", str(measured), "--param",
+                     "base.contact.young", "--on", "medium/2/cohesion", "--json", str(out),
+                     *extra]) == 0
+        return json.loads(out.read_text())
+
+    local = calibrate("local", "--jobs", "2", "--threads", "1")
+    with LocalCluster(n_workers=2, threads_per_worker=1, processes=True,
+                      dashboard_address=None) as cluster:
+        remote = calibrate("remote", "--scheduler", cluster.scheduler_address)
+    assert remote["values"] == local["values"]

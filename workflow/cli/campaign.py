@@ -27,7 +27,7 @@ from ..campaign.executor import (
 )
 from ..campaign.live import describe, read_progress
 from ..campaign.progress import Progress, job_count
-from ..campaign.run import CHECKPOINT_EVERY, execute_run, progress_path, run_path
+from ..campaign.run import CHECKPOINT_EVERY, execute_run, progress_path, run_id, run_path
 from ..interop.vtk_export import NoFrames, export_vtk
 from ..scenario.demo import run_demo
 from . import analysis, plan
@@ -112,6 +112,8 @@ def run(args):
         raise CommandError(str(e)) from None
     if args.dry_run:
         return plan.dry_run(specs, args.results, Path(args.config).parent, jobs, args.threads)
+    for s in specs:
+        log.debug(f"{label(s)}, bed {s.replicate}: run {run_id(s)}, {run_path(s, args.results)}")
     progress = Progress()
     t0 = time.perf_counter()
     with plan.execution_target(args, exp) as scheduler:
