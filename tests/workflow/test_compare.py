@@ -6,6 +6,7 @@ import xarray as xr
 
 from soilbin.workflow.analysis.compare import compare_campaigns
 from soilbin.workflow.cli import main
+from tiny import ROOT
 
 
 def _campaign(tiny_campaign):
@@ -92,3 +93,28 @@ def test_conditions_the_baseline_did_not_finish_are_not_compared(tiny_campaign):
     result = compare_campaigns(subset, _moved(ds, 0.0))
     assert not result.differs and result.skipped == 4 and len(result.table) == 4
     assert "4 conditions of the matrix not in the baseline" in result.text()
+
+
+def test_the_same_beds_are_compared_bed_by_bed():
+    """Campaigns on the same seeds (the CI baseline: 3 beds per condition): the beds'
+    realisation cancels. A uniform +150 N (+44 %) is flagged even at 4 standard errors, which
+    the independent formula would pass (z = 2.9); per-bed changes of mean m and spread s
+    (deviations -s, 0, +s) give z = m sqrt(3) / s: flagged at z = 3, passed at z = 1."""
+    a = xr.open_dataset(ROOT / ".ci" / "baseline" / "smoke_medium_v2.nc").load()
+
+    def shifted(per_bed):
+        b = a.copy(deep=True)
+        at = dict(tool="medium", speed=2.0, model="friction")
+        b["draught_mean_replicate"].loc[at] = a.draught_mean_replicate.sel(at).values + per_bed
+        b["draught_mean"].loc[at] = float(b.draught_mean_replicate.sel(at).mean())
+        return b
+
+    assert not compare_campaigns(a, a.copy(deep=True), sigma=0.0).differs
+    result = compare_campaigns(a, shifted(np.full(3, 150.0)), sigma=4.0)
+    assert result.differs and bool(result.table.paired.all())
+    s = 10.0
+    for z, flagged in ((3.0, True), (1.0, False)):
+        result = compare_campaigns(a, shifted(z * s / np.sqrt(3) + s * np.array([-1, 0, 1])))
+        row = result.table[result.table.model == "friction"].iloc[0]
+        np.testing.assert_allclose(row.z, z, rtol=1e-9)
+        assert result.differs is flagged

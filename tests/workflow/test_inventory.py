@@ -49,6 +49,6 @@ def test_list_and_gc(tiny_campaign, tmp_path, capsys):
     after = sorted(p for p in results.rglob("*") if p.is_file())
     assert sorted(set(before) - set(after)) == sorted([stale, stale.with_suffix(".log"), unused])
     assert main(["run", *common, "--no-report"]) == 0  # every kept run is reused
-    assert "8 already done, 0 run now" in capsys.readouterr().out
+    assert "8 already done, 0 run now" in capsys.readouterr().err
     assert main(variant) == 0
-    assert "1 already done, 0 run now" in capsys.readouterr().out
+    assert "1 already done, 0 run now" in capsys.readouterr().err

@@ -29,8 +29,8 @@ def test_labtest_writes_cached_specimens_fits_and_a_report_section(tiny_campaign
     shutil.copytree(results, tmp_path / "results")
     args = ["--config", str(mine), "--preset", "tiny", "--results", str(tmp_path / "results")]
     assert main(["labtest", "shear", *args, "--models", "friction", "--threads", "1"]) == 0
-    out = capsys.readouterr().out
-    assert "shear: 3 specimens, 0 already done, 3 run now" in out
+    out, err = capsys.readouterr()
+    assert "shear: 3 specimens, 0 already done, 3 run now" in err
     assert re.search(r"peak: c = -?\d+ \+- \d+ Pa, phi = [\d.]+ \+- [\d.]+ deg \(n = 3, dof 1\)",
                      out)
     assert "friction, peak: measured c = " in out
@@ -42,7 +42,7 @@ def test_labtest_writes_cached_specimens_fits_and_a_report_section(tiny_campaign
         assert {"peak_c", "peak_c_se", "peak_phi_deg", "residual_phi_deg"} <= set(ds.attrs)
         assert ds.axial_stress.attrs["units"] == "Pa"
     assert main(["labtest", "shear", *args, "--models", "friction"]) == 0
-    assert "3 already done, 0 run now" in capsys.readouterr().out
+    assert "3 already done, 0 run now" in capsys.readouterr().err
     assert main(["labtest", "repose", *args, "--models", "friction", "--threads", "1"]) == 0
     assert re.search(r"friction: angle of repose [\d.]+ \+- [\d.]+ deg \(mean of 2 heaps",
                      capsys.readouterr().out)

@@ -90,15 +90,15 @@ def test_completion_version_and_log_options(tiny_campaign, tmp_path, capsys):
     run = ["run", "--config", str(cfg), "--preset", "tiny", "--results", str(results),
            "--jobs", "2", "--threads", "1", "--no-report"]
     assert main(run) == 0
-    assert "campaign 'paper', preset 'tiny'" in capsys.readouterr().out
+    assert "campaign 'paper', preset 'tiny'" in capsys.readouterr().err  # a message
     log_file = tmp_path / "soilbin.log"
     assert main(["-q", "--log-file", str(log_file), *run]) == 0
-    assert capsys.readouterr().out == ""  # quiet: no messages, no bars
+    assert capsys.readouterr() == ("", "")  # quiet: no messages, no bars
     assert "INFO soilbin: campaign 'paper'" in log_file.read_text()
     assert main(["-v", *run]) == 0
-    assert "small 1 m/s friction, bed 0: run " in capsys.readouterr().out  # a debug message
+    assert "small 1 m/s friction, bed 0: run " in capsys.readouterr().err  # a debug message
     assert main(run) == 0
-    assert "bed 0: run " not in capsys.readouterr().out
+    assert "bed 0: run " not in capsys.readouterr().err
     assert main(["-q", "--log-level", "warning", *run]) == 0
     with pytest.raises(SystemExit):
         main(["--log-level", "chatty", *run])

@@ -17,7 +17,7 @@ def test_report_has_the_table_the_figures_and_the_provenance(tiny_campaign, tmp_
                  "--magnitude", "0.3"]) == 0
     assert main(["report", *args, "--measured", str(measured)]) == 0
     folder = results / "paper" / "tiny"
-    assert f"report: {folder / 'report.md'}" in capsys.readouterr().out
+    assert f"report: {folder / 'report.md'}" in capsys.readouterr().err
     md = (folder / "report.md").read_text()
     assert "Table 2 layout" in md and "| small | friction |" in md and "SYNTHETIC" in md
     images = re.findall(r"\]\((figures/[^)]+\.png)\)", md)

@@ -6,8 +6,10 @@ one run per worker thread (one Numba thread each). The cluster lives in the comm
 and its jobs are cancelled when the command ends.
 """
 import contextlib
+import logging
 
 CLUSTERS = {"slurm": "SLURMCluster", "pbs": "PBSCluster"}
+log = logging.getLogger("soilbin.cluster")
 
 
 def cluster_options(execution) -> dict:
@@ -59,9 +61,15 @@ def scheduler_address(scheduler=None, cluster=None, execution=None):
     if cluster is None:
         yield scheduler
         return
+    from dask.distributed import Client  # optional: the cluster extra
+
     batch = make_cluster(cluster, execution)
     try:
         batch.scale(jobs=execution.jobs)
+        log.info(f"{cluster}: {execution.jobs} batch jobs submitted; waiting for the first "
+                 "worker (as long as the queue takes)")
+        with Client(batch) as client:
+            client.wait_for_workers(1)
         yield batch.scheduler_address
     finally:
         batch.close()

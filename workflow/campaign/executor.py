@@ -29,7 +29,7 @@ from soilbin.engine import SimulationDiverged
 
 from ..scenario.bed import bed_key, settled_bed
 from .config import REPLICATES_KEY, Experiments, RunSpec, replicate_specs, resolve_run
-from .run import bed_cache, execute_run, progress_path, run_id, run_path
+from .run import bed_cache, execute_run, label, progress_path, run_id, run_path
 from .storage import is_complete, write_text_atomic
 
 DONE, FAILED, PENDING = "done", "failed", "pending"
@@ -96,10 +96,6 @@ class Outcome:
     path: str
 
 
-def label(spec) -> str:
-    return f"{spec.tool_name} {spec.speed:g} m/s {spec.model_name}"
-
-
 def _set_threads(threads):
     numba.set_num_threads(max(1, min(int(threads), numba.config.NUMBA_NUM_THREADS)))
 
@@ -128,6 +124,9 @@ def run_worker(spec_data: dict, results: str, config_dir: str, threads: int) -> 
     handler = logging.FileHandler(log_path(spec, results), mode="w")
     handler.setFormatter(logging.Formatter("%(asctime)s %(message)s"))
     logger.addHandler(handler)
+    checkpoints = logging.getLogger("soilbin.checkpoint")  # resumed or refused: in the log too
+    checkpoints.setLevel(logging.INFO)
+    checkpoints.addHandler(handler)
     t0 = time.perf_counter()
     try:
         logger.info("run %s (%s), id %s, %d threads, pid %d", label(spec), spec.preset, rid,
@@ -150,6 +149,7 @@ def run_worker(spec_data: dict, results: str, config_dir: str, threads: int) -> 
         return Outcome(label(spec), rid, FAILED, reason, wall, str(path))
     finally:
         logger.removeHandler(handler)
+        checkpoints.removeHandler(handler)
         handler.close()
 
 

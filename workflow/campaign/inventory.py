@@ -2,14 +2,17 @@
 use (``soilbin list``), and what no current configuration or code can reuse (``soilbin gc``).
 
 A run file is *stale* when the current code gives its stored parameters another run id (it
-was computed by another engine or scenario code, or in another run format): no command can
-ask for it again. Its sidecars (``.log``, ``.failed.json``, ``.checkpoint.npz``,
-``.progress.json``) go with it; sidecars without a run file (a failed run, one in flight)
-are kept. Runs of the current code are kept even when no configuration lists them (the points
-of a calibration, say): running that command again reuses them. A settled bed is unused when
-no kept run file was made on it and no run of the current configuration needs it.
+was computed by another engine or scenario code) or it has another run format: no command
+can ask for it again. Its sidecars (``.log``, ``.failed.json``, ``.checkpoint.npz``,
+``.progress.json``) go with it, unless its id is the current one (another format only: they
+belong to the current run); sidecars without a run file (a failed run, one in flight) are
+kept, and so are the temporary files of live processes (those of dead ones go). Runs of the
+current code are kept even when no configuration lists them (the points of a calibration,
+say): running that command again reuses them. A settled bed is unused when no kept run file
+was made on it and no run of the current configuration needs it.
 """
 import json
+import os
 from dataclasses import dataclass, field
 from pathlib import Path
 
@@ -46,6 +49,7 @@ class CampaignEntry:
     overrides: dict
     states: dict = field(default_factory=dict)
     bytes: int = 0
+    error: str = ""  # why the file could not be read
 
 
 def campaigns(results, specs_of):
@@ -54,10 +58,15 @@ def campaigns(results, specs_of):
     the configuration has no such campaign: the file's own record of states is used)."""
     out = []
     for path in sorted(Path(results).glob("*/*/campaign*.nc")):
-        with xr.open_dataset(path, engine="netcdf4") as ds:
-            attrs = dict(ds.attrs)
-            recorded = [str(s).split(":")[0] for s in ds["replicate_status"].values.ravel()
-                        ] if "replicate_status" in ds else []
+        try:
+            with xr.open_dataset(path, engine="netcdf4") as ds:
+                attrs = dict(ds.attrs)
+                recorded = [str(s).split(":")[0] for s in ds["replicate_status"].values.ravel()
+                            ] if "replicate_status" in ds else []
+        except (OSError, ValueError) as e:
+            out.append(CampaignEntry(path, path.parent.parent.name, path.parent.name, "", {},
+                                     error=f"unreadable: {e}"))
+            continue
         campaign, preset = path.parent.parent.name, path.parent.name
         overrides = json.loads(attrs.get("overrides", "{}") or "{}")
         entry = CampaignEntry(path, campaign, preset, attrs.get("variant", ""), overrides)
@@ -77,23 +86,37 @@ def campaigns(results, specs_of):
 
 
 def stale_runs(results):
-    """``(stale, current)``: the run files under ``results`` that the current code cannot
-    reuse, and the ``{run file: bed key}`` of those it can."""
-    stale, current = [], {}
+    """``(stale, current)``: ``{run file: whether its sidecars go too}`` of the run files
+    under ``results`` that the current code cannot reuse, and the ``{run file: bed key}`` of
+    those it can."""
+    stale, current = {}, {}
     for path in sorted(Path(results).glob("*/*/runs/*.nc")):
         try:
             with xr.open_dataset(path, engine="netcdf4") as ds:
                 attrs = dict(ds.attrs)
             spec = RunSpec.model_validate(json.loads(attrs["parameters"]))
-            fresh = (attrs.get("run_id") == run_id(spec)
-                     and attrs.get("run_format") == RUN_FORMAT)
+            same_id = attrs.get("run_id") == run_id(spec)
+            fresh = same_id and attrs.get("run_format") == RUN_FORMAT
         except (OSError, ValueError, KeyError, ValidationError):
-            fresh = False  # unreadable, or parameters the current schema rejects
+            same_id = fresh = False  # unreadable, or parameters the current schema rejects
         if fresh:
             current[path] = attrs.get("bed_key")
         else:
-            stale.append(path)
+            stale[path] = not same_id
     return stale, current
+
+
+def dead_temporaries(results):
+    """Temporary files (``.<name>.<pid>.tmp``) under ``results`` whose process is gone."""
+    out = []
+    for path in Path(results).rglob(".*.tmp"):
+        try:
+            os.kill(int(path.name.rsplit(".", 2)[-2]), 0)
+        except ProcessLookupError:
+            out.append(path)
+        except (ValueError, IndexError, PermissionError):
+            continue
+    return out
 
 
 def unused_beds(results, needed_keys, current_runs):
@@ -107,6 +130,7 @@ def unused_beds(results, needed_keys, current_runs):
 def garbage(results, needed_keys):
     """``(files, bytes)``: the stale runs with their sidecars and the unused beds."""
     stale, current = stale_runs(results)
-    files = [f for r in stale for f in [r, *sidecars(r)] if f.exists()]
-    files += unused_beds(results, needed_keys, current)
+    files = [f for r, whole in stale.items() for f in [r, *(sidecars(r) if whole else [])]
+             if f.exists()]
+    files += unused_beds(results, needed_keys, current) + dead_temporaries(results)
     return files, size_of(files)

@@ -12,6 +12,8 @@ import socket
 import time
 from pathlib import Path
 
+from .storage import write_text_atomic
+
 WRITE_EVERY = 1.0  # s of wall time between two writes of a record
 STALE_AFTER = 120.0  # s: a record older than this belongs to a run that no longer runs
 
@@ -39,10 +41,7 @@ class RunProgress:
         record = dict(run=self.label, pid=os.getpid(), host=socket.gethostname(),
                       fraction=float(fraction), steps=int(steps), steps_per_second=rate,
                       eta_seconds=eta, updated=now)
-        self.path.parent.mkdir(parents=True, exist_ok=True)
-        tmp = self.path.with_name(f".{self.path.name}.{os.getpid()}.tmp")
-        tmp.write_text(json.dumps(record))
-        os.replace(tmp, self.path)
+        write_text_atomic(self.path, json.dumps(record))
 
     def remove(self):
         self.path.unlink(missing_ok=True)

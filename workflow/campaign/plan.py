@@ -22,7 +22,7 @@ import numpy as np
 import xarray as xr
 from soilbin.engine import Simulation
 
-from ..scenario.bed import bed_key, build_loose_bed
+from ..scenario.bed import bed_key, bed_path, build_loose_bed
 from ..scenario.tool_pass import pass_travel, tool_geometry
 from .executor import DONE, label, local_jobs, run_state
 from .run import bed_cache
@@ -100,31 +100,29 @@ def plan_runs(specs, results, config_dir=".") -> list[RunPlan]:
         key = bed_key(s.base)
         state = run_state(s, results)
         plan = RunPlan(label(s), s.replicate, state, key,
-                       (bed_cache(results) / f"bed-{key}.npz").exists())
-        if state != DONE:
-            if key not in beds:
-                scene = build_loose_bed(s.base)
-                dt = Simulation(scene, timestep_factor=s.base.timestep_factor).dt
-                beds[key] = (dt, scene.n_spheres, scene.n_bodies)
-            dt, spheres, _ = beds[key]
-            vertices, _ = tool_geometry(s.tool, config_dir)
-            per_sample = max(1, int(round(s.base.recording.sample_interval / dt)))
-            samples = math.ceil(pass_travel(vertices, s.base) / (s.speed * dt * per_sample))
-            plan.dt, plan.steps, plan.spheres = dt, samples * per_sample + 1, spheres
+                       bed_path(bed_cache(results), key).exists())
+        if key not in beds:
+            scene = build_loose_bed(s.base)
+            beds[key] = (Simulation(scene, timestep_factor=s.base.timestep_factor).dt,
+                         scene.n_spheres)
+        dt, spheres = beds[key]
+        vertices, _ = tool_geometry(s.tool, config_dir)
+        per_sample = max(1, int(round(s.base.recording.sample_interval / dt)))
+        samples = math.ceil(pass_travel(vertices, s.base) / (s.speed * dt * per_sample))
+        plan.dt, plan.steps, plan.spheres = dt, samples * per_sample + 1, spheres
         plans.append(plan)
     return plans
 
 
 def estimate(plans, specs, rates, jobs=None, threads=None, cores=None):
-    """``(seconds, notes)``: the wall time of the runs to do (and their beds to settle) with
-    ``jobs`` runs at a time on ``threads`` threads each (the executor's defaults when None)."""
+    """``(seconds, core_seconds, notes)``: the wall time and the core time of the runs to do
+    (and their beds to settle) with ``jobs`` runs at a time on ``threads`` threads each (the
+    executor's defaults when None) on this machine's ``cores``; the wall time is None for
+    Dask workers (``jobs`` < 0), whose cores this machine does not know."""
     cores = cores or os.cpu_count() or 1
     todo = [(p, s) for p, s in zip(plans, specs) if p.state != DONE]
     if not todo:
-        return 0.0, []
-    if jobs is None:
-        jobs = local_jobs([s for _, s in todo], cores)
-    used = min(cores, jobs * (threads or max(1, cores // jobs)))
+        return 0.0, 0.0, []
     notes = []
     work = sum(p.sphere_steps for p, _ in todo) * rates.core_seconds
     settle, seen = 0.0, set()
@@ -142,5 +140,13 @@ def estimate(plans, specs, rates, jobs=None, threads=None, cores=None):
     if not rates.runs:
         notes.append(f"no earlier run on this machine: {rates.core_seconds:.3g} core-s per "
                      "sphere-step assumed")
+    if jobs is not None and jobs < 0:
+        notes.append("on Dask workers: the wall time is the core time over their cores, at "
+                     "the rate of this machine")
+        return None, work + settle, notes
+    if jobs is None:
+        jobs = local_jobs([s for _, s in todo], cores)
+    per_run = threads or max(1, cores // jobs)  # the executor's share, as it gives it
+    used = min(cores, min(jobs, len(todo)) * per_run)
     seconds = (work + settle) / used + rates.overhead * math.ceil(len(todo) / jobs)
-    return seconds, notes
+    return seconds, work + settle, notes

@@ -17,6 +17,8 @@ class Progress:
     its rate and time left follow the engine, not whole runs.
     """
 
+    disable = False  # no bars (the command line's -q)
+
     def __init__(self):
         self.bar = None
         self.failures = []
@@ -28,7 +30,8 @@ class Progress:
     def phase(self, name, n, watch=()):
         self.close()
         self.finished = 0
-        self.bar = tqdm(total=n, desc=name, unit="run" if name == "runs" else "bed")
+        self.bar = tqdm(total=n, desc=name, unit="run" if name == "runs" else "bed",
+                        disable=self.disable)
         if watch:
             self._stop.clear()
             self._poller = threading.Thread(target=self._poll, args=(list(watch),), daemon=True)

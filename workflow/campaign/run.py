@@ -9,9 +9,9 @@ import numba
 from soilbin.engine import ENGINE_VERSION
 
 from ..scenario import CODE_DIGEST as SCENARIO_DIGEST
-from ..scenario.bed import settled_bed
-from ..scenario.checkpoint import Checkpoint
+from ..scenario.bed import BedInfo, settled_bed
 from ..scenario.tool_pass import run_pass, tool_geometry
+from .checkpoint import Checkpoint
 from .config import drop_none
 from .live import RunProgress
 from .storage import pass_dataset, write_atomic
@@ -34,6 +34,10 @@ def run_id(spec) -> str:
     text = json.dumps(dict(p=physics_parameters(spec), engine=ENGINE_VERSION,
                            scenario=SCENARIO_DIGEST[:12]), sort_keys=True)
     return hashlib.sha256(text.encode()).hexdigest()[:16]
+
+
+def label(spec) -> str:
+    return f"{spec.tool_name} {spec.speed:g} m/s {spec.model_name}"
 
 
 def run_name(spec) -> str:
@@ -65,13 +69,19 @@ def execute_run(spec, results=RESULTS, config_dir=".", on_settle=None, on_pass=N
     dataset). ``on_pass(fraction, steps)`` follows the pass, beside its live progress
     record."""
     t0 = time.perf_counter()
-    scene, bed = settled_bed(spec.base, bed_cache(results), on_settle)
-    vertices, triangles = tool_geometry(spec.tool, config_dir)
     rid = run_id(spec)
     checkpoint = (None if checkpoint_every is None
                   else Checkpoint(checkpoint_path(spec, results), rid, checkpoint_every))
-    record = RunProgress(progress_path(spec, results),
-                         f"{spec.tool_name} {spec.speed:g} m/s {spec.model_name}")
+    resumed = checkpoint.load() if checkpoint is not None else None
+    if resumed is not None:  # its bed is in the checkpoint: none is settled or loaded
+        scene, bed = None, BedInfo(**json.loads(str(resumed[1]["bed_info"])))
+    else:
+        scene, bed = settled_bed(spec.base, bed_cache(results), on_settle)
+    if checkpoint is not None:
+        checkpoint.keep["bed_info"] = json.dumps(vars(bed))
+        checkpoint.watch()
+    vertices, triangles = tool_geometry(spec.tool, config_dir)
+    record = RunProgress(progress_path(spec, results), label(spec))
 
     def progress(fraction, steps):
         record(fraction, steps)
@@ -80,15 +90,18 @@ def execute_run(spec, results=RESULTS, config_dir=".", on_settle=None, on_pass=N
 
     try:
         result = run_pass(scene, spec.base, spec.model, vertices, triangles, spec.speed,
-                          progress, checkpoint)
+                          progress, checkpoint, resumed)
+        attrs = dict(bed.as_attrs(), tool=spec.tool_name, model=spec.model_name,
+                     speed=spec.speed, preset=spec.preset, campaign=spec.campaign,
+                     seed=spec.base.seed, threads=numba.get_num_threads(),
+                     run_wall_time=time.perf_counter() - t0)
+        ds = pass_dataset(result, spec.model_dump(mode="json"), rid, attrs)
+        path = run_path(spec, results)
+        write_atomic(ds, path)
+        if checkpoint is not None:
+            checkpoint.remove()
     finally:
         record.remove()
-    attrs = dict(bed.as_attrs(), tool=spec.tool_name, model=spec.model_name, speed=spec.speed,
-                 preset=spec.preset, campaign=spec.campaign, seed=spec.base.seed,
-                 threads=numba.get_num_threads(), run_wall_time=time.perf_counter() - t0)
-    ds = pass_dataset(result, spec.model_dump(mode="json"), rid, attrs)
-    path = run_path(spec, results)
-    write_atomic(ds, path)
-    if checkpoint is not None:
-        checkpoint.remove()
+        if checkpoint is not None:
+            checkpoint.release()  # a SIGTERM of the last sample ends the process now
     return path, ds

@@ -254,8 +254,8 @@ def calibrate(args):
         conditions = [parse_condition(c, ctx.exp) for c in args.on]
         if args.dry_run:
             points = [point_overrides(params, v) for v in grid_values(params)]
-            specs = [s for beds in point_specs(ctx.exp, ctx.preset, points, conditions).values()
-                     for s in beds]
+            specs = [s for beds in point_specs(ctx.exp, ctx.preset, points, conditions,
+                                               where=str(ctx.config)).values() for s in beds]
             per_point = len(specs) // len(points)
             more = REFINEMENTS if len(params) == 1 else 1
             then = (f"the grid's {len(points)} points above, then up to {more} more points "
@@ -268,7 +268,7 @@ def calibrate(args):
                                      ctx.results, ctx.config.parent,
                                      job_count(args.jobs, remote(args)), args.threads,
                                      on_outcome=progress.outcome, on_phase=progress.phase,
-                                     scheduler=scheduler)
+                                     scheduler=scheduler, where=str(ctx.config))
         progress.close()
     except ValueError as e:
         raise CommandError(str(e)) from None

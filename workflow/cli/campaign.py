@@ -1,5 +1,6 @@
 """Handlers of the campaign verbs: demo, simulate, run, status, export, validate. A user error is
 raised as :class:`~..campaign.config.CommandError` or ``ConfigError`` (exit status 2)."""
+import math
 import time
 from pathlib import Path
 
@@ -42,17 +43,18 @@ def demo(args):
 
 def simulate(args):
     exp = load_experiments(args.config)
-    if args.checkpoint_every is not None and args.checkpoint_every < 0:
-        raise CommandError(f"--checkpoint-every: {args.checkpoint_every}; allowed: seconds >= 0 "
-                           "(0: after every sample)")
+    if args.checkpoint_every is not None and not 0 <= args.checkpoint_every < math.inf:
+        raise CommandError(f"--checkpoint-every: {args.checkpoint_every}; allowed: a finite "
+                           "number of seconds >= 0 (0: after every sample)")
     try:
         spec = resolve_run(exp, args.preset or exp.default_preset, args.tool, args.speed,
                            args.model, parse_overrides(args.set), where=args.config)
     except KeyError as e:
         raise CommandError(str(e)) from None
     target = spec.base.settling
-    settle_bar = tqdm(desc="settling bed", unit="step", total=target.max_steps, leave=False)
-    pass_bar = tqdm(total=100, desc="tool pass", unit="%")
+    settle_bar = tqdm(desc="settling bed", unit="step", total=target.max_steps, leave=False,
+                      disable=Progress.disable)
+    pass_bar = tqdm(total=100, desc="tool pass", unit="%", disable=Progress.disable)
 
     def on_settle(steps, unbalanced):
         settle_bar.update(steps - settle_bar.n)

@@ -3,9 +3,11 @@
 from pathlib import Path
 
 from ..analysis.study import study_specs
-from ..campaign.config import ConfigError, load_experiments
+from ..campaign.config import CommandError, ConfigError, load_experiments
 from ..campaign.executor import campaign_specs
 from ..campaign.inventory import campaigns, garbage, size_of
+from ..campaign.labtest import TESTS, lab_specimens
+from ..campaign.live import read_progress
 from ..campaign.run import bed_cache, run_path
 from ..discrepancy.signatures import plan as signature_plan
 from ..scenario.bed import bed_key
@@ -33,6 +35,9 @@ def list_results(args):
     entries = campaigns(args.results, _specs_of(exp, args.config))
     listed = set()
     for e in entries:
+        if e.error:
+            print(f"{e.campaign}/{e.preset}  {e.path.name}: {e.error}")
+            continue
         specs = _specs_of(exp, args.config)(e.campaign, e.preset, e.overrides) or []
         listed |= {run_path(s, args.results) for s in specs}
         what = f"variant {e.variant}: {e.overrides}" if e.variant else "the campaign"
@@ -51,14 +56,16 @@ def list_results(args):
 
 def _needed_beds(exp, where, results):
     """Bed keys of every run of the current configuration: the presets' campaigns, their
-    variants on disk, the studies and the signatures."""
+    variants on disk, the studies, the signatures and the lab tests' specimens."""
     specs = []
     for preset in exp.presets:
         try:
             specs += campaign_specs(exp, preset, where)
             specs += [s for _, _, points in signature_plan(exp, preset, None, where)[1].values()
                       for ss in points for s in ss]
-        except ConfigError:
+            for test in TESTS:
+                specs += lab_specimens(exp, preset, test, exp.campaign.models, where)
+        except (ConfigError, ValueError):
             continue
     for e in campaigns(results, lambda *_: None):
         specs += _specs_of(exp, where)(e.campaign, e.preset, e.overrides) or []
@@ -73,6 +80,12 @@ def _needed_beds(exp, where, results):
 
 def gc(args):
     exp = load_experiments(args.config)
+    records = Path(args.results).glob("*/*/runs/*.progress.json")
+    live = [r["run"] for r in map(read_progress, records) if r is not None]
+    if live:
+        raise CommandError(f"gc: {len(live)} runs in flight under {args.results} "
+                           f"({', '.join(live)}): their beds and checkpoints may not be listed "
+                           "yet; run gc when they end")
     files, total = garbage(args.results, _needed_beds(exp, args.config, args.results))
     for f in files:
         print(("would remove " if args.dry_run else "remove ") + str(f))

@@ -21,6 +21,7 @@ from ..campaign.labtest import (
     lab_dataset_path,
     lab_specimens,
 )
+from ..campaign.progress import Progress
 from ..campaign.storage import write_atomic
 from .logs import log
 
@@ -39,7 +40,8 @@ def labtest(args):
         specs = lab_specimens(exp, args.preset, args.test, models, args.config)
     except ValueError as e:
         raise CommandError(str(e)) from None
-    bar = tqdm(total=len(specs), desc=f"labtest {args.test}", unit="specimen")
+    bar = tqdm(total=len(specs), desc=f"labtest {args.test}", unit="specimen",
+               disable=Progress.disable)
     shown = {}
 
     def progress(spec, fraction):  # the postfix every tenth of a specimen

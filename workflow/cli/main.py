@@ -264,7 +264,11 @@ def main(argv=None):
     """Parse ``argv`` and run the verb; returns the exit status (2 for a user error, printed
     as ``error: ...``)."""
     args = build_parser().parse_args(argv)
-    configure(args.verbose, args.quiet, args.log_level, args.log_file)
+    try:
+        configure(args.verbose, args.quiet, args.log_level, args.log_file)
+    except OSError as e:
+        print(f"error: --log-file {args.log_file}: {e.strerror or e}", file=sys.stderr)
+        return 2
     try:
         status = args.func(args)
     except (CommandError, ConfigError) as e:

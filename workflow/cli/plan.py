@@ -3,6 +3,7 @@ ids and what is cached), schema (the JSON schema of experiments.yaml) and comple
 completion scripts); the ``--dry-run`` of the verbs that run campaigns and where they run
 (``--scheduler``, ``--cluster``)."""
 import json
+from dataclasses import replace
 
 import shtab
 
@@ -16,13 +17,13 @@ from ..campaign.config import (
     replicate_specs,
     resolve_run,
 )
-from ..campaign.executor import DONE, FAILED, campaign_specs, label, run_state
+from ..campaign.executor import DONE, FAILED, PENDING, campaign_specs, label, run_state
 from ..campaign.cluster import cluster_class, job_script, scheduler_address
 from ..campaign.live import duration
 from ..campaign.plan import estimate, measured_rates, plan_runs
 from ..campaign.run import bed_cache, run_id, run_path
 from ..campaign.storage import write_text_atomic
-from ..scenario.bed import bed_key
+from ..scenario.bed import bed_key, bed_path
 from .logs import log
 from .main import build_parser
 
@@ -31,7 +32,7 @@ def _run_record(spec, results):
     bed = bed_key(spec.base)
     return dict(run=label(spec), replicate=spec.replicate, run_id=run_id(spec),
                 run_file=str(run_path(spec, results)), state=run_state(spec, results),
-                bed_key=bed, bed_cached=(bed_cache(results) / f"bed-{bed}.npz").exists())
+                bed_key=bed, bed_cached=bed_path(bed_cache(results), bed).exists())
 
 
 def _parameters(model):
@@ -101,7 +102,7 @@ def dry_run(specs, results, config_dir, jobs=None, threads=None, later=None):
     rate); writes nothing. Returns 0."""
     plans = plan_runs(specs, results, config_dir)
     rates = measured_rates(results)
-    seconds, notes = estimate(plans, specs, rates, jobs, threads)
+    seconds, core_seconds, notes = estimate(plans, specs, rates, jobs, threads)
     print(f"{'state':8s} {'run':28s} {'bed':>3s} {'dt [s]':>10s} {'steps':>8s} "
           f"{'sphere-steps':>13s}  bed")
     for p in plans:
@@ -113,15 +114,18 @@ def dry_run(specs, results, config_dir, jobs=None, threads=None, later=None):
     settle = {p.bed_key for p in todo if not p.bed_cached}
     source = (f"{rates.runs} earlier runs on this machine" if rates.runs
               else "the default rate")
+    wall = "unknown" if seconds is None else duration(seconds)
     print(f"\n{len(todo)} runs to do, {len(plans) - len(todo)} done (skipped), {len(settle)} "
-          f"beds to settle; estimated wall time {duration(seconds)} "
+          f"beds to settle; estimated wall time {wall}, core time {core_seconds / 3600:.2g} h "
           f"({rates.core_seconds:.3g} core-s per sphere-step from {source})")
     for note in notes:
         print(f"note: {note}")
     if later is not None:
         sentence, n_runs = later
-        each, _ = estimate(plans[:n_runs], specs[:n_runs], rates, jobs, threads)
-        print(f"then: {sentence} (about {duration(each)} per {n_runs} runs like these)")
+        like = [replace(p, state=PENDING, bed_cached=True) for p in plans[:n_runs]]
+        each, core, _ = estimate(like, specs[:n_runs], rates, jobs, threads)
+        cost = f"{core / 3600:.2g} core-h" if each is None else duration(each)
+        print(f"then: {sentence} (about {cost} per {n_runs} runs like these)")
     return 0
 
 

@@ -91,11 +91,13 @@ def measured_lookup(measured):
             for r in d.itertuples()}
 
 
-def point_specs(exp, preset, points, conditions, base_overrides=None):
+def point_specs(exp, preset, points, conditions, base_overrides=None, where="experiments.yaml"):
     """``{(point, condition): [specs of its beds]}`` of every point (a dict of overrides) on
-    every condition ``(tool, speed, model)``."""
+    every condition ``(tool, speed, model)`` (``where``: the experiments file, whose folder
+    holds STL tools)."""
     return {(i, j): replicate_specs(resolve_run(exp, preset, tool, speed, model,
-                                                {**(base_overrides or {}), **point}))
+                                                {**(base_overrides or {}), **point},
+                                                where=where))
             for i, point in enumerate(points) for j, (tool, speed, model) in enumerate(conditions)}
 
 
@@ -111,10 +113,11 @@ def grid_values(parameters):
 
 
 def evaluate(exp, preset, points, conditions, results, config_dir=".", jobs=1, threads=None,
-             base_overrides=None, on_outcome=None, on_phase=None, scheduler=None):
+             base_overrides=None, on_outcome=None, on_phase=None, scheduler=None,
+             where="experiments.yaml"):
     """Simulated mean draught [N] (points, conditions) of every point (a dict of overrides)
     on every condition, the mean over its ``base.replicates`` beds; NaN where a run failed."""
-    specs = point_specs(exp, preset, points, conditions, base_overrides)
+    specs = point_specs(exp, preset, points, conditions, base_overrides, where)
     execute_campaign([s for beds in specs.values() for s in beds], results, config_dir, jobs,
                      threads, scheduler, on_outcome, on_phase)
     out = np.full((len(points), len(conditions)), np.nan)
@@ -179,7 +182,7 @@ def _row(stage, parameters, values, objective, conditions, simulated):
 
 def calibrate(exp, preset, parameters, conditions, measured, results, config_dir=".", jobs=1,
               threads=None, base_overrides=None, on_outcome=None, on_phase=None,
-              start=None, scheduler=None) -> Calibration:
+              start=None, scheduler=None, where="experiments.yaml") -> Calibration:
     """Fit one or two :class:`Parameter` to the measured draught of ``conditions``
     (``[(tool, speed, model)]``) of ``measured`` (see the module docstring); ``start`` is the
     current value of a single parameter (None: unknown)."""
@@ -198,7 +201,7 @@ def calibrate(exp, preset, parameters, conditions, measured, results, config_dir
     def run(values_list):
         points = [point_overrides(parameters, values) for values in values_list]
         sim = evaluate(exp, preset, points, conditions, results, config_dir, jobs, threads,
-                       base_overrides, on_outcome, on_phase, scheduler)
+                       base_overrides, on_outcome, on_phase, scheduler, where)
         return sim, _objective(sim, m)
 
     sim, (j, mean_r) = run(grid)

@@ -138,6 +138,11 @@ class BedInfo:
         return {prefix + k: (int(v) if isinstance(v, bool) else v) for k, v in vars(self).items()}
 
 
+def bed_path(cache_dir, key):
+    """The cache file of the bed of key ``key`` in ``cache_dir``."""
+    return Path(cache_dir) / f"bed-{key}.npz"
+
+
 def settled_bed(base, cache_dir, progress=None):
     """The settled bed of ``base``: ``(scene, BedInfo)``, from the cache when present.
 
@@ -145,7 +150,7 @@ def settled_bed(base, cache_dir, progress=None):
     silent: ``BedInfo.converged`` says whether the unbalanced-force target was reached.
     """
     key = bed_key(base)
-    path = Path(cache_dir) / f"bed-{key}.npz"
+    path = bed_path(cache_dir, key)
     if path.exists():
         scene, meta = load_scene(path)
         return scene, BedInfo(**json.loads(str(meta["info"])))

@@ -208,6 +208,10 @@ class PassLog:
     def samples(self):
         return len(self.series["time"])
 
+    def initial_energy(self):
+        """The energy terms at the start of the pass (:meth:`Simulation.energy`) [J]."""
+        return {k[3:]: float(v) for k, v in self.refs.items() if k.startswith("e0_")}
+
     def state(self, sim):
         out = {f"ref.{k}": np.asarray(v) for k, v in self.refs.items()}
         out.update({f"series.{k}": np.asarray(v, float) for k, v in self.series.items()})
@@ -247,29 +251,32 @@ def _start_pass(sim, scene, base, model, vertices, place):
         sim.set_adhesion_now()  # the soil's wall contacts (the tool's bonded as they formed)
     sim.reset_energy()
     e0 = sim.energy()
-    half = base.particles.scaled()[2]
-    xs = np.asarray(base.recording.sections) * base.bin.length
     start = scene.bodies.pos[scene.body_order()]
     return dict(place, first_step=first_step, bonds=bonds, x_start=scene.mesh.origin[0],
-                profile_before=_profiles(scene, xs, _profile_edges(base), half),
+                profile_before=_profiles(scene, *_profile_axes(base)),
                 start_position=start.copy(), **{f"e0_{k}": v for k, v in e0.items()},
                 wall_time=0.0, resumes=0)
 
 
-def _profile_edges(base):
-    return np.arange(0.0, base.bin.width + 1e-12, base.particles.scaled()[2] * 2.0)
+def _profile_axes(base):
+    """``(sections x (n_sections,), y bin edges (n_y + 1,), half width)`` [m] of the surface
+    profiles: bins and slabs of one largest radius."""
+    half = base.particles.scaled()[2]
+    return (np.asarray(base.recording.sections) * base.bin.length,
+            np.arange(0.0, base.bin.width + 1e-12, 2.0 * half), half)
 
 
-def run_pass(scene, base, model, vertices, triangles, speed, progress=None, checkpoint=None):
+def run_pass(scene, base, model, vertices, triangles, speed, progress=None, checkpoint=None,
+             resumed=None):
     """Drag the tool through the settled bed ``scene``; returns a :class:`PassResult`.
 
-    ``progress(fraction_done, steps_done)`` is called after every sample. With a
-    :class:`~.checkpoint.Checkpoint`, the pass resumes from its file when there is a valid one
-    (``scene`` is then not used) and writes it as it goes (:mod:`.checkpoint`).
+    ``progress(fraction_done, steps_done)`` is called after every sample. ``checkpoint``
+    (``due()``, ``save(scene, state)``: the campaign's checkpoints) is asked after every
+    sample but the last whether to save the pass's state; ``resumed``, ``(scene, state)`` of
+    such a save, continues that pass instead (``scene`` is not used).
     """
     t0 = time.perf_counter()
     rec = base.recording
-    resumed = checkpoint.load() if checkpoint is not None else None
     if resumed is not None:
         scene, state = resumed
     else:
@@ -291,25 +298,19 @@ def run_pass(scene, base, model, vertices, triangles, speed, progress=None, chec
             log.frames = frames = FrameRecorder(scene, rec.frames, steps_per_sample * sim.dt)
             frames.record(scene, sim.time)
     refs = log.refs
-    e0 = {k[3:]: float(v) for k, v in refs.items() if k.startswith("e0_")}
+    e0 = log.initial_energy()
     n_samples = int(np.ceil(refs["travel"] / (speed * sim.dt * steps_per_sample)))
     window_end = refs["travel"] - rec.end_margin
-    if checkpoint is not None:
-        checkpoint.watch()
-    try:
-        for i in range(log.samples, n_samples):
-            _sample(sim, base, log, steps_per_sample, e0, window_end)
-            if frames is not None and frames.due(i):
-                frames.record(sim.scene, sim.time)
-            if progress is not None:
-                progress((i + 1) / n_samples, sim.iteration - int(refs["first_step"]))
-            if checkpoint is not None and i + 1 < n_samples and checkpoint.due():
-                refs["wall_time"] = float(refs["wall_time"]) + time.perf_counter() - t0
-                t0 = time.perf_counter()
-                checkpoint.save(sim.scene, log.state(sim))
-    finally:
-        if checkpoint is not None:
-            checkpoint.release()
+    for i in range(log.samples, n_samples):
+        _sample(sim, base, log, steps_per_sample, e0, window_end)
+        if frames is not None and frames.due(i):
+            frames.record(sim.scene, sim.time)
+        if progress is not None:
+            progress((i + 1) / n_samples, sim.iteration - int(refs["first_step"]))
+        if checkpoint is not None and i + 1 < n_samples and checkpoint.due():
+            refs["wall_time"] = float(refs["wall_time"]) + time.perf_counter() - t0
+            t0 = time.perf_counter()
+            checkpoint.save(sim.scene, log.state(sim))
     refs["wall_time"] = float(refs["wall_time"]) + time.perf_counter() - t0
     return _pass_result(sim, base, vertices, triangles, log, steps_per_sample)
 
@@ -341,13 +342,11 @@ def _sample(sim, base, log, steps_per_sample, e0, window_end):
 def _pass_result(sim, base, vertices, triangles, log, steps_per_sample):
     """The :class:`PassResult` of a finished pass."""
     rec, scene, refs = base.recording, sim.scene, log.refs
-    e0 = {k[3:]: float(v) for k, v in refs.items() if k.startswith("e0_")}
+    e0 = log.initial_energy()
     travel = np.array(log.series["travel"], float)
     force = np.array(log.series["force"], float)
     steady = in_window(travel, rec.run_in, float(refs["travel"]) - rec.end_margin)
-    half = base.particles.scaled()[2]
-    y_edges = _profile_edges(base)
-    xs = np.asarray(rec.sections) * base.bin.length
+    xs, y_edges, half = _profile_axes(base)
     after = _profiles(scene, xs, y_edges, half)
     order = scene.body_order()
     start = refs["start_position"]
