@@ -52,6 +52,9 @@ def test_a_hidden_contact_stiffness_is_named_calibrated_and_tested_out_of_sample
     assert causes[0]["mechanism"] == "contact_stiffness", causes[:3]
 
     out = tmp_path / "improve.json"
+    before = sorted(results.rglob("*"))
+    assert main(["improve", *common, "--measured", str(measured), "--dry-run"]) == 0
+    assert sorted(results.rglob("*")) == before  # the plan writes nothing
     assert main(["improve", *common, "--measured", str(measured), "--json", str(out),
                  *execution]) == 0
     result = json.loads(out.read_text())

@@ -1,5 +1,6 @@
 """soilbin study: one-at-a-time and Morris studies on the tiny preset."""
 import numpy as np
+import pytest
 import xarray as xr
 
 from soilbin.workflow.cli import main
@@ -56,3 +57,23 @@ def test_mean_members_mixes_neighbouring_templates():
     assert r["pair"] == 0.75 and r["triangle"] == 0.25
     mean = sum(k * v for k, v in zip((1, 2, 3, 4), members_ratios(3.6).values()))
     assert np.isclose(mean, 3.6)
+
+
+@pytest.mark.slow  # a study run twice, once on a local Dask cluster
+def test_a_study_on_a_scheduler_gives_the_local_result(tmp_path, capsys):
+    from dask.distributed import LocalCluster
+
+    config = tiny_config(tmp_path, studies=STUDIES)
+
+    def study(results, *extra):
+        assert main(["study", "bonds", "--config", str(config), "--results",
+                     str(tmp_path / results), *extra]) == 0
+        path = tmp_path / results / "paper" / "tiny" / "studies" / "bonds.nc"
+        with xr.open_dataset(path) as ds:
+            return ds.load()
+
+    local = study("local", "--jobs", "2", "--threads", "1")
+    with LocalCluster(n_workers=2, threads_per_worker=1, processes=True,
+                      dashboard_address=None) as cluster:
+        remote = study("remote", "--scheduler", cluster.scheduler_address)
+    np.testing.assert_array_equal(local.draught_mean.values, remote.draught_mean.values)
