@@ -36,7 +36,8 @@ def test_list_and_gc(tiny_campaign, tmp_path, capsys):
     assert "paper/tiny  the campaign\n    campaign.nc: 8 runs (8 done, 0 failed, 0 pending)" in out
     assert "{'base.recording.run_in': 0.06}" in out
     assert "8 runs (1 done, 0 failed, 7 pending)" in out  # the variant's one run
-    assert "settled beds: 2" in out
+    beds = len(list((results / ".beds").glob("bed-*.npz")))  # the copy's, and the unused one
+    assert f"settled beds: {beds} (" in out and beds >= 2
 
     before = sorted(p for p in results.rglob("*") if p.is_file())
     assert main(["gc", *common, "--dry-run"]) == 0

@@ -70,7 +70,7 @@ def _assert_same_arrays(ds, reference):
     assert not differ, f"arrays differ from the uninterrupted pass: {differ}"
 
 
-@pytest.mark.parametrize("threads", [1, 2])
+@pytest.mark.parametrize("threads", [1, pytest.param(2, marks=pytest.mark.slow)])
 def test_a_killed_pass_resumes_bit_identical(case, threads):
     config, _, spec, reference = case
     results = _results(case, f"killed{threads}")
