@@ -5,7 +5,7 @@ the estimate learns its rate from, and the beds), asks `--dry-run` for the rest 
 campaign, runs it, and appends the predicted and the actual wall time to
 ``results/dry_run.jsonl``.
 
-    python benchmarks/dry_run_accuracy.py --out /tmp/dry --preset smoke   # ~5-8 min
+    python benchmarks/dry_run_accuracy.py --out /tmp/dry --preset smoke
 """
 import argparse
 import os

@@ -2,14 +2,15 @@
 file is the uninterrupted one.
 
 Runs a one-run campaign (``soilbin run``, default paper preset, medium sweep, ``--speed``
-(default 0.5 m/s, the longest pass), cohesive model), kills the whole process group once the pass is past ``--after`` of its travel and
-its last checkpoint is ``--age`` seconds old, reruns the command, and compares every array of
+(default 0.5 m/s, the longest pass), cohesive model), kills the whole process group once the
+pass is past ``--after`` of its travel and its last checkpoint is ``--age`` seconds old,
+reruns the command, and compares every array of
 the resumed run file with an uninterrupted ``soilbin simulate`` of the same condition on the
 same bed (recording frames, so that their cost is measured too: the per-frame size in the
 run file, the time to record one, and the VTK export per frame). Appends a record to
 ``results/resume.jsonl``.
 
-    python benchmarks/resume_after_kill.py --out /tmp/resume   # ~10 min at paper scale
+    python benchmarks/resume_after_kill.py --out /tmp/resume
 """
 import argparse
 import glob
