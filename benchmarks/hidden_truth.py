@@ -12,9 +12,15 @@ mechanism is named (first, or an indistinct rival of the first) or is a member o
 and selection conditions, in the first hypothesis that holds it), the calibrated value and
 standard error of the first candidate that holds it (alone or in a pair; fitted on the
 calibration conditions), and the test errors before, after and of the placebo with the
-interval of the gain. ``--verify surrogate`` takes the signature curves' prediction at the
-calibrated values in place of the DEM re-run of the matrix (the cause and the calibrated
-value are the same; the errors after are the surrogate's). Rows go to ``--out``
+interval of the gain. ``--shape TOOL`` adds out-of-catalogue trials: the truth is the
+campaign on other beds with that tool's draught alone multiplied by exp(b), |b| uniform in
+[0.15, 0.35] and its sign drawn (a shape no mechanism's signature has); the row records
+whether "none of these" ranks first and whether a chosen candidate gains over the
+placebo (``gain_over_placebo_low`` above 0). ``--verify surrogate`` takes the signature
+curves' prediction at the calibrated values in place of the DEM re-run of the matrix (the
+cause and the calibrated value are the same; the errors after are the surrogate's). The
+signatures are those of ``--mechanism`` beside any the results folder holds (run
+``soilbin signatures`` first for the whole catalogue). Rows go to ``--out``
 (CSV, rewritten after every trial; the measured files beside it), and the per-mechanism
 counts with every row to ``benchmarks/results/hidden_truth.jsonl`` at the end::
 
@@ -42,7 +48,7 @@ from soilbin.workflow.campaign.dataset import campaign_dataset
 from soilbin.workflow.campaign.executor import campaign_specs, execute_campaign
 from soilbin.workflow.campaign.storage import write_text_atomic
 from soilbin.workflow.discrepancy.causes import MECHANISMS
-from soilbin.workflow.discrepancy.evidence import curves, trust_range
+from soilbin.workflow.discrepancy.evidence import NONE, curves, trust_range
 from soilbin.workflow.discrepancy.improve import dem_model, mechanism_overrides
 from soilbin.workflow.discrepancy.protocol import assess
 from soilbin.workflow.discrepancy.signatures import (compute_signatures, current_value,
@@ -60,17 +66,18 @@ def hidden_value(mech, current, rng):
             return mech.from_unit(x)
 
 
-def measured_file(ctx, ds, conditions, cv, seed, path):
+def measured_file(ctx, ds, conditions, cv, seed, path, factor=None):
     """The measurement of the truth campaign ``ds`` on ``conditions``, written to ``path`` and
     read back as the CLI reads a measured file: one pass per truth bed, its draught times a
     gamma factor of mean 1 and coefficient of variation ``cv``, so that the measured mean and
-    std carry the soil's bed-to-bed scatter as a soil-bin series over fresh soil does."""
+    std carry the soil's bed-to-bed scatter as a soil-bin series over fresh soil does;
+    ``factor(row)`` (default 1) multiplies a condition's truth."""
     rng = np.random.default_rng(seed)
     rows = []
     for r in conditions.itertuples():
         beds = ds.draught_mean_replicate.sel(tool=r.tool, speed=r.speed_m_s,
                                              model=r.model).to_numpy()
-        beds = beds[np.isfinite(beds)]
+        beds = beds[np.isfinite(beds)] * (1.0 if factor is None else factor(r))
         passes = beds * rng.gamma(1.0 / cv**2, cv**2, len(beds))
         rows.append(dict(tool=r.tool, width_m=r.width_m, speed_m_s=r.speed_m_s,
                          moisture_pct=r.moisture_pct, depth_m=r.depth_m,
@@ -101,7 +108,9 @@ def main():
     p.add_argument("--config", required=True)
     p.add_argument("--preset", required=True)
     p.add_argument("--results", default=None, help="default: results/ beside the config")
-    p.add_argument("--mechanism", action="append", required=True, choices=sorted(MECHANISMS))
+    p.add_argument("--mechanism", action="append", default=[], choices=sorted(MECHANISMS))
+    p.add_argument("--shape", action="append", default=[], metavar="TOOL",
+                   help="out-of-catalogue trials: this tool's draught alone is off")
     p.add_argument("--trials", type=int, default=5)
     p.add_argument("--cv", type=float, default=0.08)
     p.add_argument("--jobs", type=int, default=2)
@@ -126,48 +135,47 @@ def main():
     simulate = dem_model(exp, args.preset, results, widths, config.parent, args.jobs,
                          args.threads, where=str(config), keys=keys)
     rows = []
+
+    def trial(name, kind, value, overrides, seed, factor=None):
+        """One trial: the truth campaign of ``overrides`` on the beds of ``seed`` (times
+        ``factor``), its measurement, the protocol; its row."""
+        specs = campaign_specs(exp, args.preset, str(config), {**overrides, "base.seed": seed})
+        execute_campaign(specs, results, config.parent, args.jobs, args.threads)
+        data = diagnosis_input(simulated, measured_file(
+            ctx, campaign_dataset(specs, results), conditions, args.cv, 7 + (seed - 101) // 10,
+            out.with_name(f"{out.stem}_{name}_{len(rows)}.csv"), factor))
+        result = assess(data, signatures, simulate if args.verify == "dem"
+                        else surrogate_model(data, signatures))
+        top, chosen = result["causes"][0], result["chosen"]
+        row = dict(mechanism=name, kind=kind, trial=(seed - 101) // 10, hidden=value,
+                   top=top["mechanism"], top_posterior=top["posterior"],
+                   chosen=chosen["mechanism"] if chosen else None,
+                   test_re_before=result["protocol"]["test_re_before"],
+                   test_re_after=chosen["test_re_after"] if chosen else np.nan,
+                   placebo_re=result["placebo"]["test_re"],
+                   gain_low=chosen["gain_ci"][0] if chosen else np.nan,
+                   gain_high=chosen["gain_ci"][1] if chosen else np.nan,
+                   gain_over_placebo_low=chosen["gain_over_placebo_ci"][0] if chosen
+                   else np.nan)
+        if kind == "mechanism":
+            row.update(hidden_row(name, result))
+        rows.append(dict(row, elapsed_s=time.time() - start))
+        write_text_atomic(out, pd.DataFrame(rows).to_csv(index=False))
+        print(rows[-1], flush=True)
+
     for k, name in enumerate(args.mechanism):
         mech = MECHANISMS[name]
-        for trial in range(args.trials):
-            rng = np.random.default_rng(1000 * k + trial)
-            value = hidden_value(mech, current_value(mech, base), rng)
-            overrides = {**mechanism_overrides({name: value}, models),
-                         "base.seed": 101 + 10 * trial}
-            specs = campaign_specs(exp, args.preset, str(config), overrides)
-            execute_campaign(specs, results, config.parent, args.jobs, args.threads)
-            data = diagnosis_input(simulated, measured_file(
-                ctx, campaign_dataset(specs, results), conditions, args.cv, 7 + trial,
-                out.with_name(f"{out.stem}_{name}_{trial}.csv")))
-            result = assess(data, signatures, simulate if args.verify == "dem"
-                            else surrogate_model(data, signatures))
-            ev = result["evidence"]
-            top = result["causes"][0]
-            own = next((c for c in result["candidates"]  # the hidden one's, alone or paired
-                        if name in c["mechanism"].split("+")), None)
-            path = mech.parameter
-            cause = next(d for d in ev["details"] if name in d["estimates"])  # first holding it
-            ok = own is not None and own["status"] == "ok"
-            chosen = result["chosen"]
-            rows.append(dict(
-                mechanism=name, trial=trial, hidden=value, top=top["mechanism"],
-                top_posterior=top["posterior"],
-                named=top["mechanism"] == name or name in [d["rival"] for d in ev["indistinct"]],
-                in_top=name in top["mechanism"].split("+"),
-                estimated_as=cause["mechanism"], estimate=cause["estimates"][name]["value"],
-                estimate_low=cause["estimates"][name]["low"],
-                estimate_high=cause["estimates"][name]["high"],
-                calibrated_as=own["mechanism"] if own else None,
-                calibrated=own["values"][path] if ok else np.nan,
-                calibrated_se=own["uncertainty"][path] if ok else np.nan,
-                chosen=chosen["mechanism"] if chosen else None,
-                test_re_before=result["protocol"]["test_re_before"],
-                test_re_after=chosen["test_re_after"] if chosen else np.nan,
-                placebo_re=result["placebo"]["test_re"],
-                gain_low=chosen["gain_ci"][0] if chosen else np.nan,
-                gain_high=chosen["gain_ci"][1] if chosen else np.nan,
-                elapsed_s=time.time() - start))
-            write_text_atomic(out, pd.DataFrame(rows).to_csv(index=False))
-            print(rows[-1], flush=True)
+        for t in range(args.trials):
+            value = hidden_value(mech, current_value(mech, base),
+                                 np.random.default_rng(1000 * k + t))
+            trial(name, "mechanism", value, mechanism_overrides({name: value}, models),
+                  101 + 10 * t)
+    for k, tool in enumerate(args.shape):
+        for t in range(args.trials):
+            rng = np.random.default_rng(5000 + 1000 * k + t)
+            size = rng.uniform(0.15, 0.35) * rng.choice([-1.0, 1.0])
+            trial(f"shape:{tool}", "shape", size, {}, 101 + 10 * t,
+                  lambda r, tool=tool, size=size: np.exp(size) if r.tool == tool else 1.0)
     record("hidden_truth", dict(
         label=args.label, preset=args.preset, verify=args.verify, host=socket.gethostname(),
         date=datetime.datetime.now().isoformat(timespec="seconds"), trials=args.trials,
@@ -175,12 +183,36 @@ def main():
         rows=json.loads(pd.DataFrame(rows).drop(columns="elapsed_s").to_json(orient="records"))))
 
 
+def hidden_row(name, result):
+    """The columns of a hidden mechanism's trial: whether it is named (first, or an
+    indistinct rival of the first) or in the first (a pair), the evidence's estimate of it in
+    the first hypothesis that holds it, and the calibrated value and standard error of the
+    first candidate that holds it (alone or paired)."""
+    ev, top = result["evidence"], result["causes"][0]
+    own = next((c for c in result["candidates"] if name in c["mechanism"].split("+")), None)
+    path = MECHANISMS[name].parameter
+    cause = next(d for d in ev["details"] if name in d["estimates"])
+    ok = own is not None and own["status"] == "ok"
+    return dict(named=top["mechanism"] == name or name in [d["rival"] for d in ev["indistinct"]],
+                in_top=name in top["mechanism"].split("+"), estimated_as=cause["mechanism"],
+                estimate=cause["estimates"][name]["value"],
+                estimate_low=cause["estimates"][name]["low"],
+                estimate_high=cause["estimates"][name]["high"],
+                calibrated_as=own["mechanism"] if own else None,
+                calibrated=own["values"][path] if ok else np.nan,
+                calibrated_se=own["uncertainty"][path] if ok else np.nan)
+
+
 def summary(frame):
     """Per hidden mechanism: trials, how often it ranks first, is named (first or an
     indistinct rival of the first) or is in the first (a pair), and how often its calibrated
-    value lies within 25 % of the hidden one."""
+    value lies within 25 % of the hidden one; per out-of-catalogue shape: how often "none of
+    these" ranks first and how often no chosen candidate gains over the placebo."""
     out = {}
-    for name, t in frame.groupby("mechanism", sort=False):
+    for name, t in frame[frame.kind == "shape"].groupby("mechanism", sort=False):
+        out[name] = dict(trials=len(t), none_first=int((t.top == NONE).sum()),
+                         no_gain_over_placebo=int((~(t.gain_over_placebo_low > 0)).sum()))
+    for name, t in frame[frame.kind == "mechanism"].groupby("mechanism", sort=False):
         def close(value):
             return int(((value - t.hidden).abs() <= 0.25 * t.hidden.abs()).sum())
 
