@@ -104,7 +104,9 @@ def test_the_hidden_mechanism_ranks_first_and_is_calibrated_within_25_percent(hi
             ev = result["evidence"]
             rivals = [d["rival"] for d in ev["indistinct"]]
             named += result["causes"][0]["mechanism"] == name or name in rivals
-            own = next((c for c in result["candidates"] if c["mechanism"] == name), None)
+            c = result["chosen"]
+            own = c if c is not None and c["mechanism"] == name else next(
+                (c for c in result["candidates"] if c["mechanism"] == name), None)
             if own is not None and own["status"] == "ok":
                 path = protocol.MECHANISMS[name].parameter
                 calibrated += (abs(own["values"][path] - value) <= 0.25 * value
@@ -113,6 +115,28 @@ def test_the_hidden_mechanism_ranks_first_and_is_calibrated_within_25_percent(hi
             if c is not None:
                 assert c["test_re_after"] < c["test_re_before"], (name, c)
         assert named >= 4 and calibrated >= 4, (name, named, calibrated)
+
+
+def test_the_chosen_candidate_is_fitted_again_on_calibration_and_selection(hidden):
+    """The choice made, the chosen candidate is fitted on twice the conditions: its standard
+    errors fall below those of its calibration-fold fit, which its entry keeps."""
+    chosen = [r["chosen"] for trials in hidden.values() for _, r in trials if r["chosen"]]
+    assert len(chosen) >= 10
+    for c in chosen:
+        assert c["fitted_on"] == "calibration+selection"
+        for key, se in c["uncertainty"].items():
+            assert se < c["calibration_fit"]["uncertainty"][key], c
+
+
+def test_the_refit_sees_the_selection_conditions():
+    c = conditions()
+    table, sig, simulate = study(ln_change("tool_adhesion", 5000.0, c), 6)
+    sel = folds(table) == "selection"
+    moved = table.copy()
+    moved.loc[np.flatnonzero(sel)[0], "measured_N"] *= 1.02
+    a, b = (assess(t, sig, simulate, n_boot=200)["chosen"] for t in (table, moved))
+    assert a["mechanism"] == b["mechanism"]
+    assert a["values"] != b["values"]
 
 
 def test_out_of_catalogue_error_gains_nothing_over_the_placebo():
@@ -149,6 +173,8 @@ def test_a_test_condition_changes_nothing_before_the_test():
         assert x["selection_re"] == y["selection_re"]
         assert x["test_re_after"] != y["test_re_after"]
     assert a["placebo"]["factor"] == b["placebo"]["factor"]
+    assert a["chosen"]["values"] == b["chosen"]["values"]
+    assert a["placebo"]["final_factor"] == b["placebo"]["final_factor"]
 
 
 def test_every_candidate_is_compared_on_the_same_test_conditions():

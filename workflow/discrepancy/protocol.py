@@ -23,10 +23,15 @@ levels of them. Then:
    baseline a real mechanism must beat;
 4. the mechanism is chosen by its relative error on the selection conditions (the simplest
    candidate within one paired standard error of the lowest; it must beat the placebo's
-   there, otherwise none is chosen); the gain is reported on the test
-   conditions, paired (the same conditions before and after), with a paired bootstrap 95 %
-   interval. A candidate with a failed run on any condition is reported as failed and never
-   compared on fewer conditions.
+   there, otherwise none is chosen);
+5. the chosen candidate and the placebo are fitted again, as in 2 and 3, on the calibration
+   and selection conditions together (the choice is made; twice the data halves the
+   variance of the calibrated values), and the gain is reported on the test conditions,
+   paired (the same conditions before and after), with a paired bootstrap 95 % interval,
+   also against the placebo of the same conditions. Every candidate's entry keeps its
+   calibration-fold fit and test errors, so that the candidates compare alike.
+A candidate with a failed run on any condition is reported as failed and never compared on
+fewer conditions.
 
 ``simulate`` (a function of ``{mechanism: value}`` returning the simulated draught and its
 standard error per condition, NaN where a run failed) is the DEM in :mod:`.improve` and an
@@ -206,17 +211,25 @@ def assess(table, signatures, simulate, chosen=None, n_candidates=N_CANDIDATES, 
     fold = folds(table)
     seen = fold != "test"
     ranked = evidence(table[seen], signatures)
-    var_seen = ranked.var
+    var = np.full(len(table), np.nan)
+    var[seen] = ranked.var
     r_all = np.log(table.simulated_N / table.measured_N).to_numpy()
-    cal = fold[seen] == "calibration"
+    cal = fold == "calibration"
     measured = table.measured_N.to_numpy()
     before = condition_errors(table.simulated_N, measured)
-    b = placebo_factor(r_all[seen][cal], var_seen[cal])
-    placebo = condition_errors(table.simulated_N * np.exp(-b), measured)
+
+    def placebo_errors(on):
+        b = placebo_factor(r_all[on], var[on])
+        return b, condition_errors(table.simulated_N * np.exp(-b), measured)
+
+    b, placebo = placebo_errors(cal)
+    b_final, placebo_final = placebo_errors(seen)
     test, sel = fold == "test", fold == "selection"
     out_placebo = dict(factor=float(np.exp(-b)), selection_re=float(placebo[sel].mean()),
-                       test_re=float(placebo[test].mean()))
-    found, _ = curves(signatures, table[fold == "calibration"])
+                       test_re=float(placebo[test].mean()),
+                       final_factor=float(np.exp(-b_final)),
+                       final_test_re=float(placebo_final[test].mean()))
+    found, _ = curves(signatures, table[cal])
     candidates = []
     for names in candidate_names(ranked, chosen, n_candidates):
         missing = [m for m in names if m not in found]
@@ -226,11 +239,21 @@ def assess(table, signatures, simulate, chosen=None, n_candidates=N_CANDIDATES, 
             candidates.append(dict(row, status="no signature", missing=missing))
             continue
         candidates.append(dict(row, **_candidate(
-            [found[m] for m in names], r_all[seen][cal], var_seen[cal], table, fold, simulate,
-            rounds, seed, n_boot, before, placebo)))
+            [found[m] for m in names], cal, r_all, var, table, fold, simulate, rounds, seed,
+            n_boot, before, placebo)))
     winner = _choose([c for c in candidates if c["status"] == "ok"])
-    chosen_row = (winner if winner is not None
-                  and winner["selection_re"] < out_placebo["selection_re"] else None)
+    chosen_row = None
+    if winner is not None and winner["selection_re"] < out_placebo["selection_re"]:
+        found_seen, _ = curves(signatures, table[seen])
+        final = _candidate([found_seen[m] for m in winner["mechanism"].split("+")], seen,
+                           r_all, var, table, fold, simulate, rounds, seed, n_boot, before,
+                           placebo_final)
+        chosen_row = (dict(final, mechanism=winner["mechanism"], fitted_on="calibration+selection",
+                           parameters=winner["parameters"], selection_re=winner["selection_re"],
+                           selection_errors=winner["selection_errors"],
+                           calibration_fit={k: winner[k] for k in (
+                               "values", "uncertainty", "test_re_after", "gain_ci")})
+                      if final["status"] == "ok" else None)
     return dict(chosen=chosen_row, candidates=candidates,
                 protocol=dict(conditions=[dict(tool=t, speed_m_s=float(v), model=m, fold=f,
                                                simulated_N=float(sim), measured_N=float(meas))
@@ -258,10 +281,13 @@ def _choose(ok):
     return min((c for c in ok if close(c)), key=lambda c: len(c["mechanism"].split("+")))
 
 
-def _candidate(found, r_cal, var_cal, table, fold, simulate, rounds, seed, n_boot, before,
+def _candidate(found, on, r_all, var, table, fold, simulate, rounds, seed, n_boot, before,
                placebo):
-    """Calibrate one candidate and verify it by the model (``rounds`` at most); its entry."""
-    cal_rows = np.flatnonzero(fold == "calibration")
+    """Calibrate one candidate (curves ``found`` over the conditions ``on`` (N,) bool) on the
+    residuals ``r_all`` (N,) of variances ``var`` (N,) of the conditions ``on``, and verify it
+    by the model (``rounds`` at most); its entry."""
+    cal_rows = np.flatnonzero(on)
+    r_cal, var_cal = r_all[on], var[on]
     correction = np.zeros_like(r_cal)
     history, best = [], None
     for k in range(rounds):
@@ -290,7 +316,7 @@ def _candidate(found, r_cal, var_cal, table, fold, simulate, rounds, seed, n_boo
     test, sel = fold == "test", fold == "selection"
     return dict(status="ok", values=result.values(), uncertainty=result.uncertainty(),
                 at_bound=dict(zip(result.mechanisms, result.at_bound)),
-                calibration_re=float(after[fold == "calibration"].mean()),
+                calibration_re=float(after[on].mean()),
                 selection_re=float(after[sel].mean()),
                 selection_errors=after[sel].tolist(),
                 test_re_before=float(before[test].mean()), test_re_after=float(after[test].mean()),
@@ -317,14 +343,22 @@ def improvement_header(result) -> list:
             f"{top['mechanism']} ({top['posterior']:.2f}) first",
             f"placebo (one factor {pl['factor']:.4g} fitted on the calibration conditions): "
             f"selection RE {pl['selection_re']:.1f} %, test RE {pl['test_re']:.1f} % "
-            f"(before: {p['selection_re_before']:.1f} %, {p['test_re_before']:.1f} %)"]
+            f"(before: {p['selection_re_before']:.1f} %, {p['test_re_before']:.1f} %); "
+            f"fitted on the calibration and selection conditions ({pl['final_factor']:.4g}): "
+            f"test RE {pl['final_test_re']:.1f} %"]
 
 
 def chosen_text(result) -> str:
     """The protocol's choice in words."""
     c = result["chosen"]
-    return (f"chosen: {c['mechanism']} ({values_text(c)})" if c else
-            "chosen: none (no candidate beats the placebo on the selection conditions)")
+    if not c:
+        return "chosen: none (no candidate beats the placebo on the selection conditions)"
+    return (f"chosen: {c['mechanism']}, fitted again on the calibration and selection "
+            f"conditions: {values_text(c)}; test RE {c['test_re_before']:.1f} % -> "
+            f"{c['test_re_after']:.1f} % (gain 95 % CI [{c['gain_ci'][0]:.1f}, "
+            f"{c['gain_ci'][1]:.1f}]; placebo of the same conditions {c['placebo_re']:.1f} %, "
+            f"gain over it [{c['gain_over_placebo_ci'][0]:.1f}, "
+            f"{c['gain_over_placebo_ci'][1]:.1f}])")
 
 
 def explain_improvement(result) -> str:
