@@ -187,9 +187,12 @@ def hidden_row(name, result):
     """The columns of a hidden mechanism's trial: whether it is named (first, or an
     indistinct rival of the first) or in the first (a pair), the evidence's estimate of it in
     the first hypothesis that holds it, and the calibrated value and standard error of the
-    first candidate that holds it (alone or paired)."""
+    chosen candidate if it holds it (fitted on calibration and selection), else of the first
+    candidate that holds it (alone or paired; fitted on calibration)."""
     ev, top = result["evidence"], result["causes"][0]
-    own = next((c for c in result["candidates"] if name in c["mechanism"].split("+")), None)
+    chosen = result["chosen"]
+    own = (chosen if chosen and name in chosen["mechanism"].split("+") else
+           next((c for c in result["candidates"] if name in c["mechanism"].split("+")), None))
     path = MECHANISMS[name].parameter
     cause = next(d for d in ev["details"] if name in d["estimates"])
     ok = own is not None and own["status"] == "ok"
