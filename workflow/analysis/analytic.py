@@ -32,8 +32,9 @@ The same bound is applied in 2-D, so that ``d / w -> 0`` is the exact 2-D limit
 (:func:`reece_2d`); all N-factors depend on the tool only through ``d / w``. For the study's
 soils (phi = 30 deg, delta = 22 deg) the 2-D optimum lies far below the bound. Soils of low
 friction (phi of about 20 deg or less, or a smooth tool), cohesive ones above all, with flat
-blades have steeper 2-D optima, and for those the bound raises the 2-D force. Pass ``beta`` to evaluate any plane. The acceleration term
-follows McKyes (1985): it accelerates the centre wedge (mass flux rho v d w), not the crescents.
+blades have steeper 2-D optima, and for those the bound raises the 2-D force. Pass ``beta``
+to evaluate any plane. The acceleration term follows McKyes (1985): it accelerates the centre
+wedge (mass flux rho v d w), not the crescents.
 
 Sweeps. A V-sweep of working width W is mapped onto a straight blade of width ``w = W`` at
 the sweep's rake angle measured perpendicular to its cutting edges (the ``rake_angle`` of

@@ -11,8 +11,8 @@ S is a simulated mean draught [N], M the measured mean draught [N] of the same c
 Simulated inputs are DataFrames with columns ``tool``, ``model``, ``speed_m_s`` [m/s],
 ``draught_mean_N`` [N] and optionally ``draught_std_N`` [N]; a second source (e.g. an
 analytic model) can be compared beside the DEM. Speeds match after rounding to
-:data:`~soilbin.workflow.analysis.measured.KEY_DECIMALS` decimals [m/s]. Conditions found on one side
-only are listed in :attr:`RelativeErrors.unmatched`.
+:data:`~soilbin.workflow.analysis.measured.KEY_DECIMALS` decimals [m/s]. Conditions found on
+one side only are listed in :attr:`RelativeErrors.unmatched`.
 """
 import csv
 import io

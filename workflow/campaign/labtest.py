@@ -67,9 +67,11 @@ class Specimen:
     replicate: int
 
 
-def lab_specimens(exp: Experiments, preset, test, models, where="experiments.yaml"):
+def lab_specimens(exp: Experiments, preset, test, models, where="experiments.yaml",
+                  overrides=None):
     """The specimens of ``test`` for the soil ``models`` (names) at ``preset``: every
-    confining stress x replicate of the shear test, every replicate heap."""
+    confining stress x replicate of the shear test, every replicate heap; ``overrides`` (key
+    path -> value) as for the runs (:func:`.config.resolve_run`)."""
     if test not in TESTS:
         raise ValueError(f"unknown lab test {test!r}; allowed: {', '.join(TESTS)}")
     lab = exp.labtests
@@ -80,7 +82,8 @@ def lab_specimens(exp: Experiments, preset, test, models, where="experiments.yam
     physics = dict(settings.model_dump(exclude=keep), damping=lab.damping)
     out = []
     for name in models:
-        run = resolve_run(exp, preset, exp.campaign.tools[0], 1.0, name, where=where)
+        run = resolve_run(exp, preset, exp.campaign.tools[0], 1.0, name, overrides,
+                          where=where)
         for k in range(settings.replicates):
             base = run.base.model_copy(update=dict(
                 bin=BinSize(length=side, width=side, height=side), seed=run.base.seed + k,

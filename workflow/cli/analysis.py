@@ -35,6 +35,7 @@ from ..discrepancy.diagnose import diagnose as run_diagnosis
 from ..discrepancy.diagnose import explain
 from ..discrepancy.evidence import evidence, explain_evidence
 from ..discrepancy.improve import improve as run_improvement
+from ..discrepancy.lab_evidence import lab_block, run_lab_signatures
 from ..discrepancy.pattern import explain_pattern, pattern_table
 from ..discrepancy.protocol import MAX_JOINT, explain_improvement
 from ..discrepancy.signatures import compute_signatures, read_signatures, signature_file
@@ -145,6 +146,26 @@ def _listed(missing):
     return rows, text
 
 
+def lab_evidence(ctx, given, signatures):
+    """The lab block of the measured lab strengths (``--measured-lab``, else the experiments
+    file's ``measured.lab_file``) with the lab curves of the mechanisms of ``signatures``, or
+    None: no file named, or the campaign's shear specimens not all done (said on the log)."""
+    lab = ctx.measured_lab(given)
+    if lab is None:
+        return None
+    block = lab_block(ctx.exp, ctx.preset, ctx.results, lab, str(ctx.config),
+                      [str(m) for m in signatures.mechanism.to_numpy()])
+    if block is None:
+        log.warning(f"warning: the measured lab strengths ({ctx.lab_path(given)}) are not "
+                    f"weighed: no lab row of a campaign model, or its shear specimens are not "
+                    f"all done (run `soilbin labtest shear --preset {ctx.preset}`)")
+    else:
+        for name, why in block.skipped.items():
+            log.warning(f"warning: {name}: its lab curve is left out ({why}; run `soilbin "
+                        f"signatures --lab --preset {ctx.preset}`)")
+    return block
+
+
 def diagnose(args):
     """Diagnose the campaign against measured data; print the verdict, write the JSON."""
     ctx = Context(args)
@@ -160,7 +181,8 @@ def diagnose(args):
     except ValueError as e:
         raise CommandError(str(e)) from None
     try:
-        causes = evidence(table, signatures) if signatures is not None else None
+        causes = (evidence(table, signatures, lab_evidence(ctx, args.measured_lab, signatures))
+                  if signatures is not None else None)
         no_causes = None
     except ValueError as e:  # signatures of other conditions: the diagnosis stands alone
         causes, no_causes = None, str(e)
@@ -209,6 +231,11 @@ def signatures(args):
                                     ctx.config.parent, job_count(args.jobs, remote(args)),
                                     args.threads, args.mechanism, progress.outcome,
                                     progress.phase, str(ctx.config), scheduler)
+        if args.lab:
+            ran = run_lab_signatures(ctx.exp, ctx.preset, ctx.results, args.mechanism,
+                                     job_count(args.jobs, remote(args)), args.threads,
+                                     str(ctx.config))
+            log.info(f"lab signatures: {ran} shear specimens run")
     except ValueError as e:
         raise CommandError(str(e)) from None
     progress.close()
@@ -326,7 +353,8 @@ def improve(args):
                                      ctx.widths, ctx.config.parent,
                                      job_count(args.jobs, remote(args)), args.threads,
                                      progress.outcome, progress.phase, str(ctx.config),
-                                     extensions, args.candidates, scheduler=scheduler)
+                                     extensions, args.candidates, scheduler=scheduler,
+                                     lab=lab_evidence(ctx, args.measured_lab, signatures))
     except ValueError as e:  # data the diagnosis or the protocol cannot take
         raise CommandError(str(e)) from None
     finally:

@@ -14,6 +14,11 @@ from .logs import LEVELS, configure
 _VERBS = tomllib.loads(Path(__file__).with_name("verbs.toml").read_text())
 
 
+def _lab_argument(p):
+    p.add_argument("--measured-lab", default=None, metavar="FILE",
+                   help="measured lab strengths CSV (default: measured.lab_file)")
+
+
 def _campaign_arguments(p, matrix=False, measured=False, variant=False):
     p.add_argument("--preset", default=None,
                    help="fidelity preset (default: default_preset of the experiments file)")
@@ -148,8 +153,7 @@ def build_parser():
     lab.add_argument("--models", nargs="+", default=None,
                      help="soil models (default: the campaign's; the first is the reference "
                           "of the cohesion differences)")
-    lab.add_argument("--measured-lab", default=None, metavar="FILE",
-                     help="measured lab strengths CSV (default: measured.lab_file)")
+    _lab_argument(lab)
     _campaign_arguments(lab)
     lab.add_argument("--jobs", type=int, default=1,
                      help="specimens at a time, in worker processes (default 1)")
@@ -220,12 +224,17 @@ def _analysis_parsers(sub):
 
     diag = _verb_parser(sub, "diagnose")
     _campaign_arguments(diag, measured=True, variant=True)
+    _lab_argument(diag)
     diag.add_argument("--json", default=None, help="also write the diagnosis JSON to this file")
 
     sig = _verb_parser(sub, "signatures")
     _campaign_arguments(sig)
     sig.add_argument("--mechanism", action="append", default=None, choices=sorted(MECHANISMS),
                      help="only this mechanism of the catalogue (repeatable; default: all)")
+    sig.add_argument("--lab", action="store_true",
+                     help="also run the shear specimens (soilbin labtest shear) at the "
+                          "signature points of the mechanisms the shear test sees, for "
+                          "measured lab strengths to weigh in the causes")
     _execution_arguments(sig)
 
     cal = _verb_parser(sub, "calibrate")
@@ -242,6 +251,7 @@ def _analysis_parsers(sub):
 
     imp = _verb_parser(sub, "improve")
     _campaign_arguments(imp, measured=True)
+    _lab_argument(imp)
     imp.add_argument("--extension", action="append", default=None, metavar="MECH[+MECH...]",
                      help="calibrate this candidate (up to 4 mechanisms jointly, joined by '+'; "
                           f"repeatable; replaces the evidence's choice): {', '.join(MECHANISMS)}")

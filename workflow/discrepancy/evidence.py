@@ -26,6 +26,11 @@ pair of shapes with it: ``r = X beta`` with ``beta ~ N(0, TAU^2 I)`` on the unit
 regressors, marginal ``N(0, Sigma + TAU^2 X X^T)``) and a lack of fit of every condition on
 its own (``r_i ~ N(0, phi V_i + TAU^2)``).
 
+Measured lab strengths (:mod:`.lab_evidence`) add an independent block: its rows'
+residuals ``ln(tau_sim / tau_meas)`` move with the lab curves of the mechanisms the shear test
+sees (by none for the others), on the same grid of u as the draughts; under "none of these"
+the block is an equal mixture of no error and a lack of fit of every row.
+
 Prior: the four classes (no discrepancy, one mechanism, two mechanisms, none of these) have
 1/4 each, shared equally inside a class: a uniform prior over how many things are wrong, so
 that a pair wins over a single mechanism only on the evidence. Two hypotheses are not told
@@ -230,10 +235,33 @@ def _estimate(mech, grid, weights):
                 trust_range=[mech.from_unit(grid[0]), mech.from_unit(grid[-1])])
 
 
-def _single(curve, r, var, common):
+def _lab_loglik(lab, changes):
+    """The lab block's log likelihood (grid shape) with the mechanisms' lab changes
+    ``changes`` [(mean, var) each (G_a, J)] on an outer grid; 0 without a block."""
+    if lab is None:
+        return 0.0
+    r, var = lab.r, lab.var
+    for axis, (mean, v) in enumerate(changes):
+        shape = [1] * len(changes) + [len(lab.r)]
+        shape[axis] = len(mean)
+        r, var = r + mean.reshape(shape), var + v.reshape(shape)
+    return _gauss(r, var)
+
+
+def _lab_generic(lab):
+    """The lab block under "none of these": an equal mixture of no error and a lack of fit of
+    every row (``r_j ~ N(0, var_j + TAU^2)``); 0 without a block."""
+    if lab is None:
+        return 0.0
+    return float(np.logaddexp(_gauss(lab.r, lab.var), _gauss(lab.r, lab.var + TAU**2))
+                 - np.log(2))
+
+
+def _single(curve, r, var, common, lab=None):
     grid = curve.grid(GRID)
     mean, dvar = curve.change(grid)
-    loglik = _gauss(r + mean, var + dvar, common)
+    loglik = (_gauss(r + mean, var + dvar, common)
+              + _lab_loglik(lab, [lab.change(curve.name, grid)] if lab else []))
     w = np.exp(loglik - loglik.max())
     w /= w.sum()
     h = Hypothesis(curve.name, (curve.name,), CLASSES[1], _log_mean(loglik, [grid]),
@@ -242,11 +270,13 @@ def _single(curve, r, var, common):
     return h
 
 
-def _pair(a, b, r, var, common):
+def _pair(a, b, r, var, common, lab=None):
     ga, gb = a.grid(PAIR_GRID), b.grid(PAIR_GRID)
     ma, va = a.change(ga)
     mb, vb = b.change(gb)
-    loglik = _gauss(r + ma[:, None] + mb[None], var + va[:, None] + vb[None], common)
+    loglik = (_gauss(r + ma[:, None] + mb[None], var + va[:, None] + vb[None], common)
+              + _lab_loglik(lab, [lab.change(a.name, ga), lab.change(b.name, gb)]
+                            if lab else []))
     w = np.exp(loglik - loglik.max())
     w /= w.sum()
     wa, wb = w.sum(axis=1), w.sum(axis=0)
@@ -277,6 +307,7 @@ class Evidence:
     conditions: pd.DataFrame
     phi: float
     var: np.ndarray
+    lab: object = None
 
     @property
     def best(self):
@@ -294,7 +325,8 @@ class Evidence:
             details=[dict(mechanism=h.name, kind=h.kind, log_evidence=h.log_evidence,
                           log_prior=h.log_prior, posterior=h.posterior,
                           estimates=h.estimates) for h in self.hypotheses],
-            alike=self.alike, skipped=self.skipped, indistinct=self.indistinct, phi=self.phi)
+            alike=self.alike, skipped=self.skipped, indistinct=self.indistinct, phi=self.phi,
+            lab=None if self.lab is None else self.lab.to_json())
 
 
 def _separation(a, b, conditions, var):
@@ -323,17 +355,18 @@ def _common_variance(data):
     return float(given[0])
 
 
-def evidence(data: pd.DataFrame, signatures) -> Evidence:
+def evidence(data: pd.DataFrame, signatures, lab=None) -> Evidence:
     """The posterior of every explanation of the residuals of ``data`` (the diagnosis's input
-    table) by the mechanisms whose signatures the dataset ``signatures`` holds: see the
-    module docstring."""
+    table) by the mechanisms whose signatures the dataset ``signatures`` holds, with the
+    measured lab strengths of ``lab`` (a :class:`.lab_evidence.LabBlock`, or None) as a
+    second, independent block of the likelihood: see the module docstring."""
     res, var_stated, phi = stated_variances(data, _common_variance(data))
     common = res.attrs["common_var"]
     independent = phi * var_stated
     var = independent + common
     r = res.r.to_numpy()
     found, skipped = curves(signatures, res)
-    singles = [_single(c, r, independent, common) for c in found.values()]
+    singles = [_single(c, r, independent, common, lab) for c in found.values()]
     w = 1.0 / var
     slopes = {n: c.slope() for n, c in found.items()}
     alike, pairs = [], []
@@ -342,11 +375,12 @@ def evidence(data: pd.DataFrame, signatures) -> Evidence:
         if not np.isfinite(rho) or abs(rho) >= PAIR_CORRELATION:
             alike.append(dict(mechanisms=[a, b], correlation=rho))
         else:
-            pairs.append(_pair(found[a], found[b], r, independent, common))
-    hyps = [Hypothesis(NO_ERROR, (), CLASSES[0], float(_gauss(r, independent, common)),
+            pairs.append(_pair(found[a], found[b], r, independent, common, lab))
+    hyps = [Hypothesis(NO_ERROR, (), CLASSES[0],
+                       float(_gauss(r, independent, common) + _lab_loglik(lab, [])),
                        prediction=np.zeros_like(r)),
-            Hypothesis(NONE, (), CLASSES[3], _generic_log_evidence(res, r, independent, common),
-                       prediction=-r)] + singles + pairs
+            Hypothesis(NONE, (), CLASSES[3], _generic_log_evidence(res, r, independent, common)
+                       + _lab_generic(lab), prediction=-r)] + singles + pairs
     sizes = {k: sum(h.kind == k for h in hyps) for k in CLASSES}
     for h in hyps:
         h.log_prior = -np.log(sum(n > 0 for n in sizes.values())) - np.log(sizes[h.kind])
@@ -358,7 +392,7 @@ def evidence(data: pd.DataFrame, signatures) -> Evidence:
     best = hyps[0]
     indistinct = [_separation(best, h, res, var) for h in hyps[1:]
                   if h.posterior > 0 and best.posterior / h.posterior < DISTINCT_ODDS]
-    return Evidence(hyps, alike, skipped, indistinct, res, phi, var)
+    return Evidence(hyps, alike, skipped, indistinct, res, phi, var, lab)
 
 
 def explain_evidence(ev: Evidence, top: int = 5) -> str:

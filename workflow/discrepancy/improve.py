@@ -52,14 +52,14 @@ def dem_model(exp, preset, results, widths, config_dir=".", jobs=1, threads=None
 
 def improve(exp, preset, measured, signatures, results, widths, config_dir=".", jobs=1,
             threads=None, on_outcome=None, on_phase=None, where="experiments.yaml",
-            extensions=None, n_candidates=N_CANDIDATES, seed=0, scheduler=None):
-    """The protocol on the campaign's runs against ``measured``: see :func:`.protocol.assess`;
-    ``extensions`` (tuples of mechanism names, each calibrated jointly) replace the evidence's
-    candidates."""
+            extensions=None, n_candidates=N_CANDIDATES, seed=0, scheduler=None, lab=None):
+    """The protocol on the campaign's runs against ``measured`` and the lab block ``lab``
+    (:mod:`.lab_evidence`, or None): see :func:`.protocol.assess`; ``extensions`` (tuples of
+    mechanism names, each calibrated jointly) replace the evidence's candidates."""
     base = campaign_specs(exp, preset, where)
     table = diagnosis_input(simulated_from_campaign(campaign_dataset(base, results),
                                                     matrix_conditions(base, widths)), measured)
     keys = condition_keys(table)
     simulate = dem_model(exp, preset, results, widths, config_dir, jobs, threads, on_outcome,
                          on_phase, where, keys, scheduler)
-    return assess(table, signatures, simulate, extensions, n_candidates, seed=seed)
+    return assess(table, signatures, simulate, extensions, n_candidates, seed=seed, lab=lab)

@@ -108,15 +108,23 @@ class Fit:
         return out
 
 
-def _nll(found, r, var):
-    """The negative log likelihood of ``r + sum_m D_m(u_m) ~ N(0, var + sum var D_m)``."""
+def _nll(found, r, var, lab=None):
+    """The negative log likelihood of ``r + sum_m D_m(u_m) ~ N(0, var + sum var D_m)``, plus
+    that of the lab block ``lab`` (:class:`.lab_evidence.LabBlock`) moved alike."""
+    blocks = [(r, var, lambda c, x: c.change(x))]
+    if lab is not None:
+        blocks.append((lab.r, lab.var, lambda c, x: lab.change(c.name, x)))
+
     def f(u):
-        shift, extra = np.zeros_like(r), np.zeros_like(r)
-        for c, x in zip(found, u):
-            mean, v = c.change(np.array([x]))
-            shift, extra = shift + mean[0], extra + v[0]
-        total = var + extra
-        return 0.5 * float(np.sum((r + shift) ** 2 / total + np.log(total)))
+        out = 0.0
+        for res, v0, change in blocks:
+            shift, extra = np.zeros_like(res), np.zeros_like(res)
+            for c, x in zip(found, u):
+                mean, v = change(c, np.array([x]))
+                shift, extra = shift + mean[0], extra + v[0]
+            total = v0 + extra
+            out += 0.5 * float(np.sum((res + shift) ** 2 / total + np.log(total)))
+        return out
     return f
 
 
@@ -132,14 +140,15 @@ def _hessian(f, x, h):
     return out
 
 
-def fit(found, r, var, starts=STARTS, seed=0) -> Fit:
+def fit(found, r, var, starts=STARTS, seed=0, lab=None) -> Fit:
     """Calibrate the mechanisms of the curves ``found`` (list of :class:`.evidence.Curve`)
-    jointly to the residuals ``r`` (N,) of variances ``var`` (N,): minimise the negative log
-    likelihood by L-BFGS-B inside the trust ranges from the campaign's point and ``starts``
-    scrambled Sobol points; the Laplace standard errors from its Hessian."""
+    jointly to the residuals ``r`` (N,) of variances ``var`` (N,) and the lab block ``lab``
+    (or None): minimise the negative log likelihood by L-BFGS-B inside the trust ranges from
+    the campaign's point and ``starts`` scrambled Sobol points; the Laplace standard errors
+    from its Hessian."""
     bounds = [(c.low, c.high) for c in found]
     low, high = np.array(bounds).T
-    f = _nll(found, r, var)
+    f = _nll(found, r, var, lab)
     sobol = qmc.Sobol(len(found), scramble=True, seed=seed).random(starts)
     x0 = [np.array([c.u[c.centre] for c in found])] + list(low + sobol * (high - low))
     best = min((minimize(f, x, method="L-BFGS-B", bounds=bounds) for x in x0),
@@ -201,16 +210,18 @@ def candidate_names(ranked, chosen=None, n=N_CANDIDATES):
 
 
 def assess(table, signatures, simulate, chosen=None, n_candidates=N_CANDIDATES, rounds=ROUNDS,
-           seed=0, n_boot=N_BOOT):
+           seed=0, n_boot=N_BOOT, lab=None):
     """Run the protocol (module docstring) on the diagnosis-input ``table`` (the campaign's
     simulation against the measurement, one row per condition) with the signature dataset
-    ``signatures`` and the model ``simulate``; returns the JSON-able result with ``chosen``,
-    ``candidates``, the ``protocol`` (fold of every condition), the ``causes`` weighed on the
-    non-test conditions and the ``placebo``."""
+    ``signatures``, the model ``simulate`` and the measured lab strengths' block ``lab``
+    (:mod:`.lab_evidence`, or None: it weighs in the causes and in every calibration, and is
+    no condition of any fold); returns the JSON-able result with ``chosen``, ``candidates``,
+    the ``protocol`` (fold of every condition), the ``causes`` weighed on the non-test
+    conditions and the ``placebo``."""
     table = table.reset_index(drop=True)
     fold = folds(table)
     seen = fold != "test"
-    ranked = evidence(table[seen], signatures)
+    ranked = evidence(table[seen], signatures, lab)
     var = np.full(len(table), np.nan)
     var[seen] = ranked.var
     r_all = np.log(table.simulated_N / table.measured_N).to_numpy()
@@ -240,14 +251,14 @@ def assess(table, signatures, simulate, chosen=None, n_candidates=N_CANDIDATES, 
             continue
         candidates.append(dict(row, **_candidate(
             [found[m] for m in names], cal, r_all, var, table, fold, simulate, rounds, seed,
-            n_boot, before, placebo)))
+            n_boot, before, placebo, lab)))
     winner = _choose([c for c in candidates if c["status"] == "ok"])
     chosen_row = None
     if winner is not None and winner["selection_re"] < out_placebo["selection_re"]:
         found_seen, _ = curves(signatures, table[seen])
         final = _candidate([found_seen[m] for m in winner["mechanism"].split("+")], seen,
                            r_all, var, table, fold, simulate, rounds, seed, n_boot, before,
-                           placebo_final)
+                           placebo_final, lab)
         chosen_row = (dict(final, mechanism=winner["mechanism"], fitted_on="calibration+selection",
                            parameters=winner["parameters"], selection_re=winner["selection_re"],
                            selection_errors=winner["selection_errors"],
@@ -282,7 +293,7 @@ def _choose(ok):
 
 
 def _candidate(found, on, r_all, var, table, fold, simulate, rounds, seed, n_boot, before,
-               placebo):
+               placebo, lab=None):
     """Calibrate one candidate (curves ``found`` over the conditions ``on`` (N,) bool) on the
     residuals ``r_all`` (N,) of variances ``var`` (N,) of the conditions ``on``, and verify it
     by the model (``rounds`` at most); its entry."""
@@ -291,7 +302,7 @@ def _candidate(found, on, r_all, var, table, fold, simulate, rounds, seed, n_boo
     correction = np.zeros_like(r_cal)
     history, best = [], None
     for k in range(rounds):
-        result = fit(found, r_cal + correction, var_cal, seed=seed)
+        result = fit(found, r_cal + correction, var_cal, seed=seed, lab=lab)
         sim = simulate(result.by_mechanism())
         s = np.asarray(sim["simulated_N"], float)
         if not np.all(np.isfinite(s) & (s > 0)):

@@ -61,10 +61,11 @@ def signature_points(mechanism, current):
     return values, values.index(float(current))
 
 
-def plan(exp, preset, names=None, where="experiments.yaml"):
-    """``(base specs, {mechanism: (values, centre, [specs of each point])})`` for the
-    mechanisms ``names`` (default: the whole catalogue) in the campaign of ``exp``; a
-    mechanism whose value cannot be read from the runs is left out."""
+def point_overrides(exp, preset, names=None, where="experiments.yaml"):
+    """``(base specs, {mechanism: (values, centre, [overrides of each point])})`` for the
+    mechanisms ``names`` (default: the whole catalogue) in the campaign of ``exp``, the
+    centre's overrides empty; a mechanism whose value cannot be read from the runs is left
+    out."""
     base = campaign_specs(exp, preset, where)
     models = {m: exp.models[m].law for m in exp.campaign.models}
     out = {}
@@ -74,11 +75,19 @@ def plan(exp, preset, names=None, where="experiments.yaml"):
         if current is None:
             continue
         values, centre = signature_points(mech, current)
-        out[name] = (values, centre, [
-            base if i == centre else campaign_specs(exp, preset, where,
-                                                    mech.overrides(v, models))
-            for i, v in enumerate(values)])
+        out[name] = (values, centre, [{} if i == centre else mech.overrides(v, models)
+                                      for i, v in enumerate(values)])
     return base, out
+
+
+def plan(exp, preset, names=None, where="experiments.yaml"):
+    """``(base specs, {mechanism: (values, centre, [specs of each point])})`` for the
+    mechanisms ``names`` (default: the whole catalogue) in the campaign of ``exp``; a
+    mechanism whose value cannot be read from the runs is left out."""
+    base, points = point_overrides(exp, preset, names, where)
+    return base, {name: (values, centre, [
+        base if i == centre else campaign_specs(exp, preset, where, o)
+        for i, o in enumerate(overrides)]) for name, (values, centre, overrides) in points.items()}
 
 
 def _draught(spec, results):

@@ -166,7 +166,8 @@ def _steady_window(ds, tool, model):
 
 
 @_styled
-def draught_vs_travel(campaign_ds: xr.Dataset, path=None, measured_series=None, steady=True) -> Figure:
+def draught_vs_travel(campaign_ds: xr.Dataset, path=None, measured_series=None,
+                      steady=True) -> Figure:
     """Draught [N] against tool travel [m] (the study's figs 11-14).
 
     One panel per (tool, model), rows tools and columns models, a line per speed [m/s] from
