@@ -48,7 +48,8 @@ from soilbin.workflow.campaign.dataset import campaign_dataset
 from soilbin.workflow.campaign.executor import campaign_specs, execute_campaign
 from soilbin.workflow.campaign.storage import write_text_atomic
 from soilbin.workflow.discrepancy.causes import MECHANISMS
-from soilbin.workflow.discrepancy.evidence import NONE, curves, trust_range
+from soilbin.workflow.discrepancy.curves import curves, trust_range
+from soilbin.workflow.discrepancy.evidence import NONE
 from soilbin.workflow.discrepancy.improve import dem_model, mechanism_overrides
 from soilbin.workflow.discrepancy.protocol import assess
 from soilbin.workflow.discrepancy.signatures import (compute_signatures, current_value,

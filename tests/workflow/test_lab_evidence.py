@@ -14,11 +14,12 @@ import pandas as pd
 import xarray as xr
 
 from soilbin.workflow.discrepancy.causes import MECHANISMS
-from soilbin.workflow.discrepancy.evidence import Curve, evidence, trust_range
-from soilbin.workflow.discrepancy.lab_evidence import LabBlock, bed_strengths
+from soilbin.workflow.discrepancy.blocks import EvidenceBlock
+from soilbin.workflow.discrepancy.curves import Curve, curves, trust_range
+from soilbin.workflow.discrepancy.evidence import evidence
+from soilbin.workflow.discrepancy.lab_evidence import bed_strengths
 from soilbin.workflow.discrepancy.protocol import fit
 from soilbin.workflow.discrepancy.signatures import signature_points
-from soilbin.workflow.discrepancy.evidence import curves
 
 from test_evidence import (CURRENT, HIDDEN, MODELS, conditions, data, ln_change,
                            signatures)
@@ -59,7 +60,7 @@ def lab_block(rng, truth, cv=0.08, n=3):
     sim = np.exp(centre)
     r = np.log(sim.mean(axis=0) / measured)
     var = std**2 / n / measured**2 + sim.var(axis=0, ddof=1) / LAB_BEDS / sim.mean(axis=0)**2
-    block = LabBlock(rows.assign(shear_strength_Pa=measured), r, var)
+    block = EvidenceBlock("lab", rows.assign(shear_strength_Pa=measured), r, var)
     for name in LAB_SEEN:
         mech = MECHANISMS[name]
         values, c = signature_points(mech, CURRENT[name])
@@ -135,6 +136,6 @@ def test_lab_strengths_add_to_the_calibration_of_a_lab_mechanism():
     var = (table.measured_std_N / table.measured_N) ** 2 / table.measured_n + (
         table.simulated_se_N / table.simulated_N) ** 2
     alone = fit([found["friction_angle"]], r, var.to_numpy())
-    both = fit([found["friction_angle"]], r, var.to_numpy(), lab=lab)
+    both = fit([found["friction_angle"]], r, var.to_numpy(), blocks=[lab])
     assert both.se_u[0] < alone.se_u[0], (both.se_u, alone.se_u)  # information adds
     assert abs(MECHANISMS["friction_angle"].from_unit(both.u[0]) - value) < 4 * both.se_u[0]

@@ -37,7 +37,9 @@ def test_load_normalises_tools_models_and_reads_metadata(tmp_path):
     md = load(write(tmp_path, ROWS))
     d = md.data
     assert list(d.columns) == ["tool", "width_m", "speed_m_s", "moisture_pct", "depth_m",
-                               "draught_mean_N", "draught_std_N", "n", "series", "row", "model"]
+                               "draught_mean_N", "draught_std_N", "n", "vertical_mean_N",
+                               "vertical_std_N", "series", "row", "model"]
+    assert d.vertical_mean_N.isna().all()  # not measured
     assert d.tool.tolist() == ["small", "medium", "large"]  # 0.23 m names the medium sweep
     assert d.model.tolist() == ["friction", "cohesion", "friction"]
     assert d.row.tolist() == [2, 3, 4]
@@ -262,3 +264,33 @@ def test_file_not_found_and_empty_files(tmp_path):
         load(tmp_path / "e.csv")
     with pytest.raises(MeasuredDataError, match=r"no data rows after the header \(row 1\)"):
         load(write(tmp_path, []))
+
+
+def test_the_vertical_force_is_read_row_by_row_in_its_units(tmp_path):
+    rows = ["small,0.1,0.5,2,0.15,120.5,10.2,100,-0.012,0.004",
+            "0.23,0.23,1,15,0.15,410,30,80,,",
+            "large,0.3,2,2,0.15,650,45.5,60,0.03,0.01"]
+    md = load(write(tmp_path, rows, header=HEADER + ",vertical_mean_N,vertical_std_N",
+                    units="{vertical_mean_N: kN, vertical_std_N: kN}"))
+    d = md.data
+    assert d.vertical_mean_N.tolist()[0] == pytest.approx(-12.0)
+    assert d.vertical_std_N.tolist()[2] == pytest.approx(10.0)
+    assert d.vertical_mean_N.isna().tolist() == [False, True, False]
+    out = tmp_path / "out.csv"
+    write_measured(load(write(tmp_path, rows, header=HEADER + ",vertical_mean_N,vertical_std_N",
+                              name="si.csv")).data, out, {})
+    back = load(out).data
+    assert back.vertical_mean_N.tolist()[0] == -0.012 and back.vertical_std_N.isna().tolist() \
+        == [False, True, False]
+
+
+@pytest.mark.parametrize("cells, column, problem", [
+    (",0.004", "vertical_mean_N", "empty cell beside its pair"),
+    ("-12,", "vertical_std_N", "empty cell beside its pair"),
+    ("-12,0", "vertical_std_N", "zero or negative value"),
+    ("x,1", "vertical_mean_N", "not a number")])
+def test_a_half_or_bad_vertical_force_names_its_column(tmp_path, cells, column, problem):
+    rows = [ROWS[0] + "," + cells]
+    with pytest.raises(MeasuredDataError) as e:
+        load(write(tmp_path, rows, header=HEADER + ",vertical_mean_N,vertical_std_N"))
+    assert f"row 2 (line 4), column {column!r}: {problem}" in str(e.value)

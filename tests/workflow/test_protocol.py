@@ -11,7 +11,7 @@ import pytest
 from soilbin.workflow.discrepancy import protocol
 from soilbin.workflow.discrepancy.protocol import (assess, condition_errors, fit, folds,
                                                   paired_interval)
-from soilbin.workflow.discrepancy.evidence import curves
+from soilbin.workflow.discrepancy.curves import curves
 
 from test_evidence import BEDS, HIDDEN, base_draught, conditions, ln_change, signatures
 

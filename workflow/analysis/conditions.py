@@ -41,15 +41,18 @@ def matrix_conditions(specs, widths) -> pd.DataFrame:
 
 
 def simulated_from_campaign(ds, conditions: pd.DataFrame) -> pd.DataFrame:
-    """``conditions`` with the campaign dataset's draught (rows of runs not done dropped), its
-    ``non_stationary`` flag (-1 unknown, 0 steady, 1 not steady; -1 in a dataset without it)
-    and the common bed variance of the conditions done on every bed."""
+    """``conditions`` with the campaign dataset's draught (rows of runs not done dropped),
+    vertical force (NaN in a dataset without it), ``non_stationary`` flag (-1 unknown, 0
+    steady, 1 not steady; -1 in a dataset without it) and the common bed variance of the
+    conditions done on every bed."""
     out = conditions.copy()
-    for column, var in (("draught_mean_N", "draught_mean"), ("draught_std_N", "draught_std"),
-                        ("draught_se_N", "draught_se"), ("draught_se_dof", "draught_se_dof"),
-                        ("non_stationary", "non_stationary")):
+    for column, var, missing in (
+            ("draught_mean_N", "draught_mean", -1.0), ("draught_std_N", "draught_std", -1.0),
+            ("draught_se_N", "draught_se", -1.0), ("draught_se_dof", "draught_se_dof", -1.0),
+            ("non_stationary", "non_stationary", -1.0),
+            ("vertical_mean_N", "vertical_mean", np.nan), ("vertical_se_N", "vertical_se", np.nan)):
         out[column] = [float(ds[var].sel(tool=r.tool, speed=r.speed_m_s, model=r.model))
-                       if var in ds else -1.0 for r in conditions.itertuples()]
+                       if var in ds else missing for r in conditions.itertuples()]
     out["draught_common_var"] = 0.0
     if "draught_mean_replicate" in ds:
         beds = np.array([ds.draught_mean_replicate.sel(tool=r.tool, speed=r.speed_m_s,
@@ -114,7 +117,11 @@ def diagnosis_input(simulated: pd.DataFrame, measured) -> pd.DataFrame:
         simulated_non_stationary=joined.get("non_stationary", -1.0),
         simulated_common_var=joined.get("draught_common_var", 0.0),
         measured_N=joined.measured_N, measured_std_N=joined.measured_std_N,
-        measured_n=joined.measured_n, measured_n_kind=joined.measured_n_kind))
+        measured_n=joined.measured_n, measured_n_kind=joined.measured_n_kind,
+        simulated_vertical_N=joined.get("vertical_mean_N", np.nan),
+        simulated_vertical_se_N=joined.get("vertical_se_N", np.nan),
+        measured_vertical_N=joined.get("measured_vertical_N", np.nan),
+        measured_vertical_std_N=joined.get("measured_vertical_std_N", np.nan)))
 
 
 def _check_scatter(meas, path):

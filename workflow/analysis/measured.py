@@ -14,7 +14,8 @@ File format::
 * ``# n_kind: replicates`` (the default) or ``# n_kind: samples`` says what ``n`` counts:
   independent passes (replicates), or the points of one force series (samples, correlated in
   time: they are never taken as independent replicates; see :mod:`..discrepancy.diagnose`).
-* Columns (SI; every column but ``series`` is required, no others are allowed):
+* Columns (SI; every column but ``series`` and the vertical force's two is required, no
+  others are allowed):
 
   ================  ===============================================  =============  ==============
   column            meaning                                          allowed        sidecar units
@@ -27,8 +28,13 @@ File format::
   draught_mean_N    mean draught force                               > 0            N, daN, kN, lbf
   draught_std_N     standard deviation of the draught force          >= 0           N, daN, kN, lbf
   n                 number of samples behind the mean and std        integer >= 1   (none)
+  vertical_mean_N   mean vertical force on the tool (+ up)           any, or empty  N, daN, kN, lbf
+  vertical_std_N    its standard deviation (same n)                  > 0, or empty  N, daN, kN, lbf
   series            force time series CSV, relative to this file     path or empty  (none)
   ================  ===============================================  =============  ==============
+
+  The vertical force is optional row by row: both of its cells given, or both empty (not
+  measured); ``soilbin diagnose`` and ``improve`` weigh it where it was measured.
 
 * Units: the optional sidecar ``<file>.units.yaml`` (e.g. ``measured.csv.units.yaml``) maps
   column names to units, e.g. ``{draught_mean_N: kN, draught_std_N: kN, speed_m_s: km/h}``;
@@ -49,6 +55,7 @@ import os
 from dataclasses import dataclass, field
 from pathlib import Path
 
+import numpy as np
 import pandas as pd
 import yaml
 
@@ -56,7 +63,8 @@ from ..campaign.storage import write_text_atomic
 
 REQUIRED = ("tool", "width_m", "speed_m_s", "moisture_pct", "depth_m", "draught_mean_N",
             "draught_std_N", "n")
-COLUMNS = REQUIRED + ("series",)
+VERTICAL = ("vertical_mean_N", "vertical_std_N")  # optional, row by row
+COLUMNS = REQUIRED + VERTICAL + ("series",)
 DERIVED = ("model", "row")  # added by the loader; not written to files
 WIDTH_TOLERANCE_M = 1e-3  # a width within 1 mm of a named tool's width names that tool
 MOISTURE_TOLERANCE_PCT = 1e-6  # a moisture matches a mapping key within this
@@ -75,9 +83,12 @@ UNITS = {
     "depth_m": _LENGTH,
     "draught_mean_N": _FORCE,
     "draught_std_N": _FORCE,
+    "vertical_mean_N": _FORCE,
+    "vertical_std_N": _FORCE,
 }
 SI_UNITS = {"width_m": "m", "speed_m_s": "m/s", "moisture_pct": "%", "depth_m": "m",
-            "draught_mean_N": "N", "draught_std_N": "N"}
+            "draught_mean_N": "N", "draught_std_N": "N", "vertical_mean_N": "N",
+            "vertical_std_N": "N"}
 # column -> (lower bound, lower bound allowed, upper bound), SI
 _BOUNDS = {"width_m": (0.0, False, math.inf), "speed_m_s": (0.0, False, math.inf),
            "moisture_pct": (0.0, True, 100.0), "depth_m": (0.0, False, math.inf),
@@ -260,7 +271,25 @@ def _record(cell, units, tools, moisture_to_model, base) -> dict:
     rec["tool"] = _tool(cell["tool"], rec["width_m"], cell["width_m"], units, tools)
     rec["model"] = _model(cell["moisture_pct"], rec["moisture_pct"], moisture_to_model)
     rec["series"] = _series(cell.get("series", ""), base)
+    rec.update(_vertical(cell, units))
     return rec
+
+
+def _vertical(cell, units):
+    """The vertical force's mean and std [N] of a row, NaN where it was not measured."""
+    given = [bool(cell.get(c, "")) for c in VERTICAL]
+    if not any(given):
+        return dict.fromkeys(VERTICAL, math.nan)
+    if not all(given):
+        column = VERTICAL[given.index(False)]
+        raise _Problem(column, "empty cell beside its pair", "",
+                       f"both {' and '.join(VERTICAL)} given, or both empty (not measured)")
+    mean = _number(VERTICAL[0], cell[VERTICAL[0]], units.get(VERTICAL[0], "N"))
+    std = _number(VERTICAL[1], cell[VERTICAL[1]], units.get(VERTICAL[1], "N"))
+    if not std > 0:
+        raise _Problem(VERTICAL[1], "zero or negative value", cell[VERTICAL[1]],
+                       "a number > 0 N")
+    return {VERTICAL[0]: mean, VERTICAL[1]: std}
 
 
 def _number(column, text, unit):
@@ -388,7 +417,8 @@ def load_series(path) -> pd.DataFrame:
 def write_measured(df: pd.DataFrame, path, metadata=None):
     """Write measured data (SI units) in the format :func:`load_measured` reads, atomically.
 
-    ``df`` has the :data:`REQUIRED` columns, optionally ``series`` (absolute paths or paths
+    ``df`` has the :data:`REQUIRED` columns, optionally the :data:`VERTICAL` ones (NaN where
+    not measured) and ``series`` (absolute paths or paths
     relative to the current folder, written relative to ``path``; None or empty for none) and
     the loader's ``row``/``model`` columns (not written). ``metadata`` values are written as
     ``# key: value`` lines (booleans as ``true``/``false``). The rows are validated as the
@@ -412,10 +442,16 @@ def write_measured(df: pd.DataFrame, path, metadata=None):
                                     f"without ':' or line breaks, a value on one line")
         lines.append(f"# {key}: {value}\n")
     series = [_relative_series(s, path.parent) for s in df.get("series", [None] * len(df))]
-    columns = list(REQUIRED) + (["series"] if any(series) else [])
+    vertical = all(c in df.columns for c in VERTICAL) and bool(
+        np.isfinite(df[VERTICAL[0]].to_numpy(float)).any())
+    columns = (list(REQUIRED) + (list(VERTICAL) if vertical else [])
+               + (["series"] if any(series) else []))
     records = [columns]
     for i, rec in enumerate(df[list(REQUIRED)].itertuples(index=False)):
         cells = [str(rec.tool)] + [_cell(x, float) for x in rec[1:-1]] + [_cell(rec.n, int)]
+        if vertical:
+            cells += [_cell(x, float) if np.isfinite(x) else ""
+                      for x in df[list(VERTICAL)].iloc[i].to_numpy(float)]
         records.append(cells + ([series[i]] if any(series) else []))
     _validate(path, list(enumerate(records, start=1)), len(lines), {}, None, None)
     buf = io.StringIO()

@@ -111,7 +111,8 @@ def _simulated(df, label):
 
 def measured_conditions(measured: MeasuredData) -> pd.DataFrame:
     """The measured conditions keyed for the comparison (``KEYS``), with ``measured_N``,
-    ``measured_std_N``, ``measured_n``, ``measured_n_kind``, ``measured_depth_m`` and
+    ``measured_std_N``, ``measured_vertical_N`` and ``_std_N`` (NaN where not measured),
+    ``measured_n``, ``measured_n_kind``, ``measured_depth_m`` and
     ``measured_row``; raises
     ValueError when two rows are one condition (they differ in depth or moisture only)."""
     d = measured.data
@@ -121,6 +122,8 @@ def measured_conditions(measured: MeasuredData) -> pd.DataFrame:
     out = pd.DataFrame({"tool": d.tool, "model": d.model,
                         "speed_m_s": d.speed_m_s.round(KEY_DECIMALS),
                         "measured_N": d.draught_mean_N, "measured_std_N": d.draught_std_N,
+                        "measured_vertical_N": d.get("vertical_mean_N", np.nan),
+                        "measured_vertical_std_N": d.get("vertical_std_N", np.nan),
                         "measured_n": d.n, "measured_n_kind": measured.n_kind,
                         "measured_depth_m": d.depth_m,
                         "measured_row": d.row})

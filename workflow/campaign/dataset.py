@@ -41,6 +41,7 @@ SCALARS = dict(
     draught_se=("N", "standard error of the steady-window mean (batch means)"),
     draught_n=("1", "samples in the steady window"),
     vertical_mean=("N", "steady-window mean vertical force on the tool (Fz)"),
+    vertical_se=("N", "standard error of the steady-window mean vertical force (batch means)"),
     lateral_mean=("N", "steady-window mean lateral force on the tool (Fy)"),
     work_per_metre=("J m-1", "work done by the tool per metre of travel"),
     dissipated_per_metre=("J m-1", "energy dissipated per metre of travel (friction, bond "
@@ -64,7 +65,7 @@ SCALARS = dict(
        for stat, words in (("mean", "mean"), ("p95", "95th percentile of the"),
                            ("max", "largest"))},
 )
-FORMAT = 6  # of the campaign file; a file of another format is rebuilt
+FORMAT = 7  # of the campaign file; a file of another format is rebuilt (7: vertical_se)
 REALISATION_UNKNOWN = ("unknown: one bed per condition, so the standard errors are of the "
                        "noise within each run only (set base.replicates, or --replicates, "
                        ">= 2 to measure the scatter between beds)")
@@ -207,6 +208,7 @@ def campaign_dataset(specs, results, experiments_text="") -> xr.Dataset:
         per_run["steady_start"][at] = float(ds.travel.values[steady].min())
         per_run["steady_end"][at] = float(ds.travel.values[steady].max())
         per_run["vertical_mean"][at] = float(ds.vertical_force.values[steady].mean())
+        per_run["vertical_se"][at] = batch_mean_se(ds.vertical_force.values[steady])
         per_run["lateral_mean"][at] = float(ds.lateral_force.values[steady].mean())
         runs[at] = ds
         spacing = max(spacing, float(np.median(np.diff(ds.travel.values))))
@@ -219,8 +221,9 @@ def campaign_dataset(specs, results, experiments_text="") -> xr.Dataset:
         np.where(done, per_run["run_wall_time"], 0.0), axis=-1), np.nan)
     k = len(replicates)
     if k > 1:  # the scatter between beds: the realisation noise and the noise within runs
-        between = per_run["draught_mean"].std(axis=-1, ddof=1) / np.sqrt(k)
-        scalars["draught_se"] = np.where(done.all(axis=-1), between, np.nan)
+        for name in ("draught", "vertical"):
+            between = per_run[f"{name}_mean"].std(axis=-1, ddof=1) / np.sqrt(k)
+            scalars[f"{name}_se"] = np.where(done.all(axis=-1), between, np.nan)
     dof = np.where(np.isfinite(scalars["draught_se"]), k - 1 if k > 1 else BATCHES - 1, 0)
     longest = max((float(ds.travel.values.max()) for ds in runs.values()), default=0.0)
     edges = np.arange(0.0, longest + 2 * spacing, spacing) if runs else np.zeros(1)

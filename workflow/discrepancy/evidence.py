@@ -26,10 +26,11 @@ pair of shapes with it: ``r = X beta`` with ``beta ~ N(0, TAU^2 I)`` on the unit
 regressors, marginal ``N(0, Sigma + TAU^2 X X^T)``) and a lack of fit of every condition on
 its own (``r_i ~ N(0, phi V_i + TAU^2)``).
 
-Measured lab strengths (:mod:`.lab_evidence`) add an independent block: its rows'
-residuals ``ln(tau_sim / tau_meas)`` move with the lab curves of the mechanisms the shear test
-sees (by none for the others), on the same grid of u as the draughts; under "none of these"
-the block is an equal mixture of no error and a lack of fit of every row.
+The vertical force where it was measured and the measured lab strengths add independent
+blocks (:mod:`.blocks`, :mod:`.lab_evidence`): their rows move with the curves of the
+mechanisms that move them (by none for the others), on the same grid of u as the draughts;
+under "none of these" each block is an equal mixture of no error and a lack of fit of every
+row.
 
 Prior: the four classes (no discrepancy, one mechanism, two mechanisms, none of these) have
 1/4 each, shared equally inside a class: a uniform prior over how many things are wrong, so
@@ -49,7 +50,8 @@ from scipy.special import logsumexp
 from .causes import MECHANISMS
 from .diagnose import stated_variances
 from .effects import regressor, shapes as effect_shapes
-from .signatures import quadratic_slopes
+from .blocks import vertical_block
+from .curves import curves
 
 GRID = 401  # quadrature points of a single mechanism's search axis
 PAIR_GRID = 81  # per axis of a pair
@@ -59,105 +61,6 @@ DISTINCT_ODDS = 3.0
 NONE = "none of these"
 NO_ERROR = "no discrepancy"
 CLASSES = ("no discrepancy", "one mechanism", "two mechanisms", NONE)
-
-
-@dataclass
-class Curve:
-    """A mechanism's change of ln S over the data's conditions: signature points ``u`` (3,) on
-    the search axis (``centre`` the campaign's), per-bed changes ``beds`` (K, 3, N) from the
-    centre point, and the trust range ``(low, high)``."""
-
-    name: str
-    u: np.ndarray
-    centre: int
-    beds: np.ndarray
-    low: float
-    high: float
-
-    def _through(self, y, at):
-        """The quadratic through ``(u, y)`` (y: (..., 3, N)) at ``at`` (G,), linear beyond the
-        points with the end slope: (..., G, N)."""
-        u = self.u
-        clipped = np.clip(at, u[0], u[-1])
-        basis = np.ones((3, len(at)))  # Lagrange basis at the clipped points
-        slope = np.zeros((3, 2))  # d basis / du at the two ends
-        for j in range(3):
-            a, b = (u[k] for k in range(3) if k != j)
-            denom = (u[j] - a) * (u[j] - b)
-            basis[j] = (clipped - a) * (clipped - b) / denom
-            slope[j] = [((e - a) + (e - b)) / denom for e in (u[0], u[-1])]
-        out = np.einsum("...jn,jg->...gn", y, basis)
-        beyond = np.where(at < u[0], at - u[0], np.where(at > u[-1], at - u[-1], 0.0))
-        end = np.where(at < u[0], 0, 1)
-        return out + np.einsum("...jn,jg->...gn", y, slope[:, end]) * beyond[:, None]
-
-    def change(self, at):
-        """``(mean, var)`` of the change of ln S (G, N) at the search-axis points ``at`` (G,):
-        the curve through the bed means, and the beds' scatter of it over their number (0
-        with one bed)."""
-        per_bed = self._through(self.beds, np.asarray(at, float))
-        k = len(self.beds)
-        var = per_bed.var(axis=0, ddof=1) / k if k > 1 else np.zeros(per_bed.shape[1:])
-        return per_bed.mean(axis=0), var
-
-    def slope(self):
-        """d ln S / du at the campaign's point (N,): the slope of the quadratic through the
-        bed means."""
-        slope, _ = quadratic_slopes(self.u, np.moveaxis(self.beds.mean(axis=0), 0, -1),
-                                    self.u[self.centre])
-        return slope
-
-    def grid(self, n):
-        return np.linspace(self.low, self.high, n)
-
-
-def signature_conditions(signatures) -> pd.DataFrame:
-    """The conditions of a signature dataset: columns tool, speed_m_s, model."""
-    return pd.DataFrame(dict(tool=signatures.tool.to_numpy().astype(str),
-                             speed_m_s=signatures.speed_m_s.to_numpy().astype(float),
-                             model=signatures.model.to_numpy().astype(str)))
-
-
-def trust_range(mech, u):
-    """``(low, high)`` on the search axis where a mechanism's curve through its signature
-    points ``u`` (3,) is trusted: the points' span widened by one step each way, inside the
-    mechanism's bounds."""
-    return (max(mech.to_unit(mech.lower), u[0] - mech.step),
-            min(mech.to_unit(mech.upper), u[-1] + mech.step))
-
-
-def curves(signatures, conditions: pd.DataFrame):
-    """``({mechanism: Curve}, {mechanism: reason})`` of the signature dataset on the data's
-    ``conditions`` (rows matched by tool, speed and model); a mechanism without a run done on
-    every bed at every point of a condition is left out, with the reason. Raises ValueError
-    when a condition of the data has no signature."""
-    sig_keys = list(signature_conditions(signatures).itertuples(index=False, name=None))
-    missing = [k for k in zip(conditions.tool, conditions.speed_m_s, conditions.model)
-               if k not in sig_keys]
-    if missing:
-        raise ValueError(f"signatures: no signature of the conditions {missing} (they were "
-                         f"made on another campaign: run `soilbin signatures` on this one)")
-    at = [sig_keys.index(k) for k in zip(conditions.tool, conditions.speed_m_s,
-                                         conditions.model)]
-    out, skipped = {}, {}
-    for m, name in enumerate(signatures.mechanism.to_numpy().astype(str)):
-        if name not in MECHANISMS:
-            skipped[name] = "not in the cause catalogue"
-            continue
-        mech = MECHANISMS[name]
-        ln_s = signatures.ln_draught.to_numpy()[m][:, at, :]  # (point, N, bed)
-        centre = int(signatures.centre[m])
-        beds = np.moveaxis(ln_s - ln_s[centre], -1, 0)  # (bed, point, N)
-        whole = np.all(np.isfinite(beds), axis=(1, 2))
-        if not whole.any():
-            bad = [f"{conditions.tool.iloc[i]}/{conditions.speed_m_s.iloc[i]:g}/"
-                   f"{conditions.model.iloc[i]}"
-                   for i in np.flatnonzero(~np.all(np.isfinite(beds), axis=(0, 1)))]
-            skipped[name] = f"runs not done or failed at {', '.join(bad)}"
-            continue
-        u = signatures.u.to_numpy()[m]
-        out[name] = Curve(name, u, centre, beds[whole], *trust_range(mech, u))
-    return out, skipped
 
 
 def _gauss(r, var, common=0.0):
@@ -235,33 +138,39 @@ def _estimate(mech, grid, weights):
                 trust_range=[mech.from_unit(grid[0]), mech.from_unit(grid[-1])])
 
 
-def _lab_loglik(lab, changes):
-    """The lab block's log likelihood (grid shape) with the mechanisms' lab changes
-    ``changes`` [(mean, var) each (G_a, J)] on an outer grid; 0 without a block."""
-    if lab is None:
-        return 0.0
-    r, var = lab.r, lab.var
-    for axis, (mean, v) in enumerate(changes):
-        shape = [1] * len(changes) + [len(lab.r)]
-        shape[axis] = len(mean)
-        r, var = r + mean.reshape(shape), var + v.reshape(shape)
-    return _gauss(r, var)
+def _blocks_loglik(blocks, names, grids):
+    """The blocks' log likelihood (shape of the outer grid of ``grids``) with the mechanisms
+    ``names`` at the search-axis points ``grids`` [(G_a,) each]; 0 without blocks."""
+    out = 0.0
+    for block in blocks:
+        r, var = block.r, block.var
+        for axis, (name, grid) in enumerate(zip(names, grids)):
+            mean, v = block.change(name, grid)
+            shape = [1] * len(grids) + [len(block.r)]
+            shape[axis] = len(grid)
+            r, var = r + mean.reshape(shape), var + v.reshape(shape)
+        out = out + _gauss(r, var)
+    return out
 
 
-def _lab_generic(lab):
-    """The lab block under "none of these": an equal mixture of no error and a lack of fit of
-    every row (``r_j ~ N(0, var_j + TAU^2)``); 0 without a block."""
-    if lab is None:
-        return 0.0
-    return float(np.logaddexp(_gauss(lab.r, lab.var), _gauss(lab.r, lab.var + TAU**2))
-                 - np.log(2))
+def _blocks_generic(blocks):
+    """The blocks under "none of these": each an equal mixture of no error and a lack of fit
+    of every row (``r_j ~ N(0, var_j + scale_j^2)``, ``scale`` TAU in ln for the lab, TAU
+    times the rows' rms force for the vertical force)."""
+    out = 0.0
+    for block in blocks:
+        scale = TAU if block.kind == "lab" else TAU * float(
+            np.sqrt(np.mean(block.rows.measured_vertical_N**2)))
+        out += float(np.logaddexp(_gauss(block.r, block.var),
+                                  _gauss(block.r, block.var + scale**2)) - np.log(2))
+    return out
 
 
-def _single(curve, r, var, common, lab=None):
+def _single(curve, r, var, common, blocks=()):
     grid = curve.grid(GRID)
     mean, dvar = curve.change(grid)
     loglik = (_gauss(r + mean, var + dvar, common)
-              + _lab_loglik(lab, [lab.change(curve.name, grid)] if lab else []))
+              + _blocks_loglik(blocks, [curve.name], [grid]))
     w = np.exp(loglik - loglik.max())
     w /= w.sum()
     h = Hypothesis(curve.name, (curve.name,), CLASSES[1], _log_mean(loglik, [grid]),
@@ -270,13 +179,12 @@ def _single(curve, r, var, common, lab=None):
     return h
 
 
-def _pair(a, b, r, var, common, lab=None):
+def _pair(a, b, r, var, common, blocks=()):
     ga, gb = a.grid(PAIR_GRID), b.grid(PAIR_GRID)
     ma, va = a.change(ga)
     mb, vb = b.change(gb)
     loglik = (_gauss(r + ma[:, None] + mb[None], var + va[:, None] + vb[None], common)
-              + _lab_loglik(lab, [lab.change(a.name, ga), lab.change(b.name, gb)]
-                            if lab else []))
+              + _blocks_loglik(blocks, [a.name, b.name], [ga, gb]))
     w = np.exp(loglik - loglik.max())
     w /= w.sum()
     wa, wb = w.sum(axis=1), w.sum(axis=0)
@@ -307,7 +215,7 @@ class Evidence:
     conditions: pd.DataFrame
     phi: float
     var: np.ndarray
-    lab: object = None
+    blocks: list = field(default_factory=list)
 
     @property
     def best(self):
@@ -326,7 +234,8 @@ class Evidence:
                           log_prior=h.log_prior, posterior=h.posterior,
                           estimates=h.estimates) for h in self.hypotheses],
             alike=self.alike, skipped=self.skipped, indistinct=self.indistinct, phi=self.phi,
-            lab=None if self.lab is None else self.lab.to_json())
+            **{kind: next((b.to_json() for b in self.blocks if b.kind == kind), None)
+               for kind in ("vertical", "lab")})
 
 
 def _separation(a, b, conditions, var):
@@ -358,15 +267,17 @@ def _common_variance(data):
 def evidence(data: pd.DataFrame, signatures, lab=None) -> Evidence:
     """The posterior of every explanation of the residuals of ``data`` (the diagnosis's input
     table) by the mechanisms whose signatures the dataset ``signatures`` holds, with the
-    measured lab strengths of ``lab`` (a :class:`.lab_evidence.LabBlock`, or None) as a
-    second, independent block of the likelihood: see the module docstring."""
+    vertical force where ``data`` has it measured and the measured lab strengths' block
+    ``lab`` (:func:`.lab_evidence.lab_block`, or None) as independent blocks of the
+    likelihood (:mod:`.blocks`): see the module docstring."""
     res, var_stated, phi = stated_variances(data, _common_variance(data))
     common = res.attrs["common_var"]
     independent = phi * var_stated
     var = independent + common
     r = res.r.to_numpy()
     found, skipped = curves(signatures, res)
-    singles = [_single(c, r, independent, common, lab) for c in found.values()]
+    blocks = [b for b in (vertical_block(data, signatures), lab) if b is not None]
+    singles = [_single(c, r, independent, common, blocks) for c in found.values()]
     w = 1.0 / var
     slopes = {n: c.slope() for n, c in found.items()}
     alike, pairs = [], []
@@ -375,12 +286,12 @@ def evidence(data: pd.DataFrame, signatures, lab=None) -> Evidence:
         if not np.isfinite(rho) or abs(rho) >= PAIR_CORRELATION:
             alike.append(dict(mechanisms=[a, b], correlation=rho))
         else:
-            pairs.append(_pair(found[a], found[b], r, independent, common, lab))
+            pairs.append(_pair(found[a], found[b], r, independent, common, blocks))
     hyps = [Hypothesis(NO_ERROR, (), CLASSES[0],
-                       float(_gauss(r, independent, common) + _lab_loglik(lab, [])),
+                       float(_gauss(r, independent, common) + _blocks_loglik(blocks, [], [])),
                        prediction=np.zeros_like(r)),
             Hypothesis(NONE, (), CLASSES[3], _generic_log_evidence(res, r, independent, common)
-                       + _lab_generic(lab), prediction=-r)] + singles + pairs
+                       + _blocks_generic(blocks), prediction=-r)] + singles + pairs
     sizes = {k: sum(h.kind == k for h in hyps) for k in CLASSES}
     for h in hyps:
         h.log_prior = -np.log(sum(n > 0 for n in sizes.values())) - np.log(sizes[h.kind])
@@ -392,7 +303,7 @@ def evidence(data: pd.DataFrame, signatures, lab=None) -> Evidence:
     best = hyps[0]
     indistinct = [_separation(best, h, res, var) for h in hyps[1:]
                   if h.posterior > 0 and best.posterior / h.posterior < DISTINCT_ODDS]
-    return Evidence(hyps, alike, skipped, indistinct, res, phi, var, lab)
+    return Evidence(hyps, alike, skipped, indistinct, res, phi, var, blocks)
 
 
 def explain_evidence(ev: Evidence, top: int = 5) -> str:

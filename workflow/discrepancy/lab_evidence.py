@@ -17,42 +17,15 @@ see (the tool's friction or adhesion, the pass's dashpots) changes no lab row. T
 log likelihood adds to the draughts' in every hypothesis (:func:`.evidence.evidence`), since
 the lab specimens and the soil-bin passes share no noise.
 """
-from dataclasses import dataclass, field
-
 import numpy as np
-import pandas as pd
 
 from ..analysis.labtest import triaxial_fit
 from ..campaign.labtest import (SHEAR, execute_specimens, is_done, lab_dataset,
                                 lab_specimens, specimen_id)
+from .blocks import EvidenceBlock
 from .causes import MECHANISMS
-from .evidence import Curve, trust_range
+from .curves import Curve, trust_range
 from .signatures import point_overrides
-
-
-@dataclass
-class LabBlock:
-    """The lab rows (``rows``: model, strength, normal_stress_Pa, shear_strength_Pa, ...), their
-    residuals ``r`` (J,) and variances ``var`` (J,), the curves of the mechanisms the test
-    sees ({name: Curve over the J rows}) and the mechanisms left out with the reason."""
-
-    rows: pd.DataFrame
-    r: np.ndarray
-    var: np.ndarray
-    curves: dict = field(default_factory=dict)
-    skipped: dict = field(default_factory=dict)
-
-    def change(self, name, grid):
-        """``(mean, var)`` (G, J) of the change of the lab rows' ln tau at the search-axis
-        points ``grid`` (G,) of mechanism ``name``: zero for one the test does not see."""
-        if name in self.curves:
-            return self.curves[name].change(grid)
-        zeros = np.zeros((len(grid), len(self.r)))
-        return zeros, zeros
-
-    def to_json(self):
-        return dict(rows=len(self.r), residuals=self.r.tolist(), variances=self.var.tolist(),
-                    mechanisms=sorted(self.curves), skipped=self.skipped)
 
 
 def bed_strengths(ds, rows, kind):
@@ -98,7 +71,7 @@ def run_lab_signatures(exp, preset, results, names=None, jobs=1, threads=None,
 
 
 def lab_block(exp, preset, results, lab, where="experiments.yaml",
-              names=None) -> LabBlock | None:
+              names=None) -> EvidenceBlock | None:
     """The lab block of the measured lab strengths ``lab`` (:class:`..analysis.lab_measured.
     LabData`) from the cached specimens, with the lab curves of the mechanisms ``names``
     (default: all) that the test sees: None when the lab has no row of a campaign model or
@@ -136,7 +109,7 @@ def lab_block(exp, preset, results, lab, where="experiments.yaml",
     r = np.log(sim.mean(axis=0) / tau)
     var = (rows.shear_strength_std_Pa.to_numpy(float) ** 2 / rows.n.to_numpy(float) / tau**2
            + sim_var)
-    block = LabBlock(rows, r, var)
+    block = EvidenceBlock("lab", rows, r, var)
     for name, (values, c, points) in lab_points(exp, preset, names, where).items():
         beds = [centre if i == c else ln_tau(o) for i, o in enumerate(points)]
         if any(b is None or not np.all(np.isfinite(b)) for b in beds):

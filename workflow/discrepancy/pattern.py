@@ -29,7 +29,8 @@ import numpy as np
 import pandas as pd
 
 from .causes import MECHANISMS
-from .evidence import GRID, curves, signature_conditions
+from .curves import curves, signature_conditions
+from .evidence import GRID
 
 SPEEDS = (0.5, 1.0, 2.0)
 # signed relative errors [%] of Table 2 at 0.5, 1 and 2 m/s, by tool and contact law

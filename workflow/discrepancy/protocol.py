@@ -45,7 +45,9 @@ from scipy.optimize import minimize
 from scipy.stats import qmc
 
 from .causes import MECHANISMS
-from .evidence import CLASSES, curves, evidence
+from .blocks import vertical_block
+from .curves import curves
+from .evidence import CLASSES, evidence
 
 FOLDS = ("calibration", "selection", "test")
 MAX_JOINT = 4
@@ -108,16 +110,15 @@ class Fit:
         return out
 
 
-def _nll(found, r, var, lab=None):
+def _nll(found, r, var, blocks=()):
     """The negative log likelihood of ``r + sum_m D_m(u_m) ~ N(0, var + sum var D_m)``, plus
-    that of the lab block ``lab`` (:class:`.lab_evidence.LabBlock`) moved alike."""
-    blocks = [(r, var, lambda c, x: c.change(x))]
-    if lab is not None:
-        blocks.append((lab.r, lab.var, lambda c, x: lab.change(c.name, x)))
+    those of the evidence ``blocks`` (:mod:`.blocks`) moved alike."""
+    parts = [(r, var, lambda c, x: c.change(x))] + [
+        (b.r, b.var, lambda c, x, b=b: b.change(c.name, x)) for b in blocks]
 
     def f(u):
         out = 0.0
-        for res, v0, change in blocks:
+        for res, v0, change in parts:
             shift, extra = np.zeros_like(res), np.zeros_like(res)
             for c, x in zip(found, u):
                 mean, v = change(c, np.array([x]))
@@ -140,15 +141,15 @@ def _hessian(f, x, h):
     return out
 
 
-def fit(found, r, var, starts=STARTS, seed=0, lab=None) -> Fit:
-    """Calibrate the mechanisms of the curves ``found`` (list of :class:`.evidence.Curve`)
-    jointly to the residuals ``r`` (N,) of variances ``var`` (N,) and the lab block ``lab``
-    (or None): minimise the negative log likelihood by L-BFGS-B inside the trust ranges from
-    the campaign's point and ``starts`` scrambled Sobol points; the Laplace standard errors
-    from its Hessian."""
+def fit(found, r, var, starts=STARTS, seed=0, blocks=()) -> Fit:
+    """Calibrate the mechanisms of the curves ``found`` (list of :class:`.curves.Curve`)
+    jointly to the residuals ``r`` (N,) of variances ``var`` (N,) and the evidence ``blocks``:
+    minimise the negative log likelihood by L-BFGS-B inside the trust ranges from the
+    campaign's point and ``starts`` scrambled Sobol points; the Laplace standard errors from
+    its Hessian."""
     bounds = [(c.low, c.high) for c in found]
     low, high = np.array(bounds).T
-    f = _nll(found, r, var, lab)
+    f = _nll(found, r, var, blocks)
     sobol = qmc.Sobol(len(found), scramble=True, seed=seed).random(starts)
     x0 = [np.array([c.u[c.centre] for c in found])] + list(low + sobol * (high - low))
     best = min((minimize(f, x, method="L-BFGS-B", bounds=bounds) for x in x0),
@@ -215,7 +216,8 @@ def assess(table, signatures, simulate, chosen=None, n_candidates=N_CANDIDATES, 
     simulation against the measurement, one row per condition) with the signature dataset
     ``signatures``, the model ``simulate`` and the measured lab strengths' block ``lab``
     (:mod:`.lab_evidence`, or None: it weighs in the causes and in every calibration, and is
-    no condition of any fold); returns the JSON-able result with ``chosen``, ``candidates``,
+    no condition of any fold; the vertical force, where measured, follows its condition's
+    fold); returns the JSON-able result with ``chosen``, ``candidates``,
     the ``protocol`` (fold of every condition), the ``causes`` weighed on the non-test
     conditions and the ``placebo``."""
     table = table.reset_index(drop=True)
@@ -251,14 +253,14 @@ def assess(table, signatures, simulate, chosen=None, n_candidates=N_CANDIDATES, 
             continue
         candidates.append(dict(row, **_candidate(
             [found[m] for m in names], cal, r_all, var, table, fold, simulate, rounds, seed,
-            n_boot, before, placebo, lab)))
+            n_boot, before, placebo, _blocks(table[cal], signatures, lab))))
     winner = _choose([c for c in candidates if c["status"] == "ok"])
     chosen_row = None
     if winner is not None and winner["selection_re"] < out_placebo["selection_re"]:
         found_seen, _ = curves(signatures, table[seen])
         final = _candidate([found_seen[m] for m in winner["mechanism"].split("+")], seen,
                            r_all, var, table, fold, simulate, rounds, seed, n_boot, before,
-                           placebo_final, lab)
+                           placebo_final, _blocks(table[seen], signatures, lab))
         chosen_row = (dict(final, mechanism=winner["mechanism"], fitted_on="calibration+selection",
                            parameters=winner["parameters"], selection_re=winner["selection_re"],
                            selection_errors=winner["selection_errors"],
@@ -292,8 +294,14 @@ def _choose(ok):
     return min((c for c in ok if close(c)), key=lambda c: len(c["mechanism"].split("+")))
 
 
+def _blocks(rows, signatures, lab):
+    """The evidence blocks of a fit on the conditions ``rows``: their vertical force where
+    measured, and the lab block (no condition of any fold)."""
+    return [b for b in (vertical_block(rows, signatures), lab) if b is not None]
+
+
 def _candidate(found, on, r_all, var, table, fold, simulate, rounds, seed, n_boot, before,
-               placebo, lab=None):
+               placebo, blocks=()):
     """Calibrate one candidate (curves ``found`` over the conditions ``on`` (N,) bool) on the
     residuals ``r_all`` (N,) of variances ``var`` (N,) of the conditions ``on``, and verify it
     by the model (``rounds`` at most); its entry."""
@@ -302,7 +310,7 @@ def _candidate(found, on, r_all, var, table, fold, simulate, rounds, seed, n_boo
     correction = np.zeros_like(r_cal)
     history, best = [], None
     for k in range(rounds):
-        result = fit(found, r_cal + correction, var_cal, seed=seed, lab=lab)
+        result = fit(found, r_cal + correction, var_cal, seed=seed, blocks=blocks)
         sim = simulate(result.by_mechanism())
         s = np.asarray(sim["simulated_N"], float)
         if not np.all(np.isfinite(s) & (s > 0)):

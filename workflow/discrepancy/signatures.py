@@ -18,7 +18,8 @@ the campaign file) is rebuilt from them. Dataset (SI; u on the search axis): coo
 ``mechanism``, ``point`` (0..2, ascending u), ``condition`` (with ``tool``, ``model``,
 ``speed_m_s``, ``width_m``, ``moisture_pct``) and ``replicate``; variables ``value`` and
 ``u`` (mechanism, point), ``centre`` (mechanism: the point of the campaign's value),
-``ln_draught`` (mechanism, point, condition, replicate; NaN where a run failed),
+``ln_draught`` and ``vertical`` [N] (mechanism, point, condition, replicate; NaN where a run
+failed),
 ``signature``, ``signature_se`` and ``curvature`` (mechanism, condition).
 """
 import json
@@ -36,7 +37,7 @@ from ..campaign.run import run_id, run_path
 from ..campaign.storage import provenance, write_atomic
 from .causes import MECHANISMS
 
-FORMAT = 1  # of the signature file
+FORMAT = 2  # of the signature file (2: the vertical force beside the draught)
 
 
 def current_value(mechanism, specs):
@@ -90,12 +91,14 @@ def plan(exp, preset, names=None, where="experiments.yaml"):
         for i, o in enumerate(overrides)]) for name, (values, centre, overrides) in points.items()}
 
 
-def _draught(spec, results):
-    """Steady-window mean draught [N] of a done run, NaN otherwise."""
+def _forces(spec, results):
+    """Steady-window mean draught and vertical force [N] of a done run, NaN otherwise."""
     if run_state(spec, results) != DONE:
-        return np.nan
+        return np.nan, np.nan
     with xr.open_dataset(run_path(spec, results), engine="netcdf4") as ds:
-        return float(ds.attrs["draught_mean"])
+        steady = ds.steady.values.astype(bool)
+        return (float(ds.attrs["draught_mean"]),
+                float(ds.vertical_force.values[steady].mean()))
 
 
 def quadratic_slopes(u, y, at):
@@ -122,7 +125,7 @@ def signature_dataset(exp, preset, results, widths, names=None, where="experimen
     replicates = sorted({s.replicate for s in base})
     names = list(plans)
     shape = (len(names), 3, len(keys), len(replicates))
-    ln_s = np.full(shape, np.nan)
+    ln_s, vertical = np.full(shape, np.nan), np.full(shape, np.nan)
     if not names:
         raise ValueError("signatures: no mechanism of the catalogue has a value in these runs")
     values, units, centres = np.zeros((len(names), 3)), np.zeros((len(names), 3)), []
@@ -135,7 +138,8 @@ def signature_dataset(exp, preset, results, widths, names=None, where="experimen
             for s in specs:
                 at = (m, p, keys.index((s.tool_name, s.speed, s.model_name)),
                       replicates.index(s.replicate))
-                ln_s[at] = np.log(_draught(s, results))
+                draught, vertical[at] = _forces(s, results)
+                ln_s[at] = np.log(draught)
     at = units[np.arange(len(names)), centres][:, None, None]
     curves = np.moveaxis(ln_s, 1, -1)  # (mechanism, condition, replicate, point)
     # differences from the centre point: runs left as they were give a slope of exactly 0
@@ -156,6 +160,9 @@ def signature_dataset(exp, preset, results, widths, names=None, where="experimen
                      dict(long_name="point of the campaign's own value")),
              ln_draught=(("mechanism", "point", "condition", "replicate"), ln_s,
                          dict(long_name="ln of the steady-window mean draught [N]")),
+             vertical=(("mechanism", "point", "condition", "replicate"), vertical,
+                       dict(units="N", long_name="steady-window mean vertical force on the "
+                                                 "tool (+ up)")),
              signature=(("mechanism", "condition"), g,
                         dict(long_name="d ln(draught) / du at the campaign's value, mean "
                                        "over the replicate beds")),
