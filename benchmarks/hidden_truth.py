@@ -67,23 +67,31 @@ def hidden_value(mech, current, rng):
             return mech.from_unit(x)
 
 
-def measured_file(ctx, ds, conditions, cv, seed, path, factor=None):
+def measured_file(ctx, ds, conditions, cv, seed, path, factor=None, vertical_cv=None):
     """The measurement of the truth campaign ``ds`` on ``conditions``, written to ``path`` and
     read back as the CLI reads a measured file: one pass per truth bed, its draught times a
     gamma factor of mean 1 and coefficient of variation ``cv``, so that the measured mean and
     std carry the soil's bed-to-bed scatter as a soil-bin series over fresh soil does;
-    ``factor(row)`` (default 1) multiplies a condition's truth."""
+    ``factor(row)`` (default 1) multiplies a condition's truth. With ``vertical_cv`` the
+    vertical force is measured too: each pass's, plus a normal error of ``vertical_cv`` times
+    its draught (a dynamometer's cross-talk and noise)."""
     rng = np.random.default_rng(seed)
     rows = []
     for r in conditions.itertuples():
-        beds = ds.draught_mean_replicate.sel(tool=r.tool, speed=r.speed_m_s,
-                                             model=r.model).to_numpy()
-        beds = beds[np.isfinite(beds)] * (1.0 if factor is None else factor(r))
+        at = dict(tool=r.tool, speed=r.speed_m_s, model=r.model)
+        beds = ds.draught_mean_replicate.sel(**at).to_numpy()
+        done = np.isfinite(beds)
+        beds = beds[done] * (1.0 if factor is None else factor(r))
         passes = beds * rng.gamma(1.0 / cv**2, cv**2, len(beds))
+        extra = {}
+        if vertical_cv:
+            v = (ds.vertical_mean_replicate.sel(**at).to_numpy()[done]
+                 + vertical_cv * beds * rng.standard_normal(len(beds)))
+            extra = dict(vertical_mean_N=v.mean(), vertical_std_N=v.std(ddof=1))
         rows.append(dict(tool=r.tool, width_m=r.width_m, speed_m_s=r.speed_m_s,
                          moisture_pct=r.moisture_pct, depth_m=r.depth_m,
                          draught_mean_N=passes.mean(), draught_std_N=passes.std(ddof=1),
-                         n=len(passes)))
+                         n=len(passes), **extra))
     write_measured(pd.DataFrame(rows), path,
                    dict(synthetic="true", generator="benchmarks/hidden_truth.py",
                         note="one pass per bed of a DEM truth campaign"))
@@ -114,6 +122,9 @@ def main():
                    help="out-of-catalogue trials: this tool's draught alone is off")
     p.add_argument("--trials", type=int, default=5)
     p.add_argument("--cv", type=float, default=0.08)
+    p.add_argument("--vertical-cv", type=float, default=None,
+                   help="also measure the vertical force, with a normal error of this times "
+                        "the draught per pass")
     p.add_argument("--jobs", type=int, default=2)
     p.add_argument("--threads", type=int, default=1)
     p.add_argument("--verify", choices=("dem", "surrogate"), default="dem")
@@ -144,7 +155,7 @@ def main():
         execute_campaign(specs, results, config.parent, args.jobs, args.threads)
         data = diagnosis_input(simulated, measured_file(
             ctx, campaign_dataset(specs, results), conditions, args.cv, 7 + (seed - 101) // 10,
-            out.with_name(f"{out.stem}_{name}_{len(rows)}.csv"), factor))
+            out.with_name(f"{out.stem}_{name}_{len(rows)}.csv"), factor, args.vertical_cv))
         result = assess(data, signatures, simulate if args.verify == "dem"
                         else surrogate_model(data, signatures))
         top, chosen = result["causes"][0], result["chosen"]
@@ -178,7 +189,8 @@ def main():
             trial(f"shape:{tool}", "shape", size, {}, 101 + 10 * t,
                   lambda r, tool=tool, size=size: np.exp(size) if r.tool == tool else 1.0)
     record("hidden_truth", dict(
-        label=args.label, preset=args.preset, verify=args.verify, host=socket.gethostname(),
+        label=args.label, preset=args.preset, verify=args.verify,
+        vertical_cv=args.vertical_cv, host=socket.gethostname(),
         date=datetime.datetime.now().isoformat(timespec="seconds"), trials=args.trials,
         wall_s=round(time.time() - start, 1), per_mechanism=summary(pd.DataFrame(rows)),
         rows=json.loads(pd.DataFrame(rows).drop(columns="elapsed_s").to_json(orient="records"))))

@@ -249,7 +249,7 @@ def campaign_dataset(specs, results, experiments_text="") -> xr.Dataset:
     out["draught_se_dof"] = (dims, dof.astype(np.int64), dict(
         units="1", long_name="degrees of freedom of draught_se (replicates - 1, or batches - 1 "
                              "with one replicate)"))
-    for name in ("draught_mean", "draught_se"):
+    for name in ("draught_mean", "draught_se", "vertical_mean"):
         out[f"{name}_replicate"] = (dims + ("replicate",), per_run[name], dict(
             units="N", long_name=f"{SCALARS[name][1]}, per replicate bed"))
     for name, v in series.items():  # bins a replicate did not reach are NaN
