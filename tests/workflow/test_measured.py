@@ -294,3 +294,8 @@ def test_a_half_or_bad_vertical_force_names_its_column(tmp_path, cells, column, 
     with pytest.raises(MeasuredDataError) as e:
         load(write(tmp_path, rows, header=HEADER + ",vertical_mean_N,vertical_std_N"))
     assert f"row 2 (line 4), column {column!r}: {problem}" in str(e.value)
+
+
+def test_one_vertical_column_without_the_other_is_refused_in_the_header(tmp_path):
+    with pytest.raises(MeasuredDataError, match="'vertical_std_N': missing beside its pair"):
+        load(write(tmp_path, [ROWS[0] + ",-12"], header=HEADER + ",vertical_mean_N"))

@@ -231,6 +231,10 @@ def _validate(path, records, skip, units, tools, moisture_to_model) -> pd.DataFr
     problems += [f"{where}, column {c!r}: unknown column; allowed: {list(COLUMNS)}"
                  for c in unknown]
     problems += [f"{where}, column {c!r}: given twice; allowed: each column once" for c in twice]
+    half = [c for c in VERTICAL if c not in header]
+    if len(half) == 1:
+        problems.append(f"{where}, column {half[0]!r}: missing beside its pair; allowed: both "
+                        f"{' and '.join(VERTICAL)}, or neither")
     if problems:
         raise MeasuredDataError("\n".join(problems))
     if len(records) == 1:
@@ -442,6 +446,9 @@ def write_measured(df: pd.DataFrame, path, metadata=None):
                                     f"without ':' or line breaks, a value on one line")
         lines.append(f"# {key}: {value}\n")
     series = [_relative_series(s, path.parent) for s in df.get("series", [None] * len(df))]
+    if sum(c in df.columns for c in VERTICAL) == 1:
+        raise MeasuredDataError(f"{path}: cannot write one of {list(VERTICAL)} without the "
+                                f"other; allowed: both, or neither")
     vertical = all(c in df.columns for c in VERTICAL) and bool(
         np.isfinite(df[VERTICAL[0]].to_numpy(float)).any())
     columns = (list(REQUIRED) + (list(VERTICAL) if vertical else [])

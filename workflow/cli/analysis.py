@@ -37,7 +37,7 @@ from ..discrepancy.evidence import evidence, explain_evidence
 from ..discrepancy.improve import improve as run_improvement
 from ..discrepancy.lab_evidence import lab_block, run_lab_signatures
 from ..discrepancy.pattern import explain_pattern, pattern_table
-from ..discrepancy.protocol import MAX_JOINT, explain_improvement
+from ..discrepancy.protocol import MAX_JOINT, ROUNDS, explain_improvement
 from ..discrepancy.signatures import compute_signatures, read_signatures, signature_file
 from ..discrepancy.signatures import plan as signature_plan
 from ..discrepancy.synth import synthesize, write_synthetic
@@ -148,22 +148,36 @@ def _listed(missing):
 
 def lab_evidence(ctx, given, signatures):
     """The lab block of the measured lab strengths (``--measured-lab``, else the experiments
-    file's ``measured.lab_file``) with the lab curves of the mechanisms of ``signatures``, or
-    None: no file named, or the campaign's shear specimens not all done (said on the log)."""
+    file's ``measured.lab_file``) with the lab curves of the catalogue's mechanisms in
+    ``signatures``, or None (said on the log): no file named, the campaign's shear specimens
+    not all done, or a mechanism the shear test sees without its lab curve (it would be
+    taken not to move the lab's strengths)."""
     lab = ctx.measured_lab(given)
     if lab is None:
         return None
-    block = lab_block(ctx.exp, ctx.preset, ctx.results, lab, str(ctx.config),
-                      [str(m) for m in signatures.mechanism.to_numpy()])
+    names = [str(m) for m in signatures.mechanism.to_numpy() if str(m) in MECHANISMS]
+    block = lab_block(ctx.exp, ctx.preset, ctx.results, lab, str(ctx.config), names)
+    path = ctx.lab_path(given)
     if block is None:
-        log.warning(f"warning: the measured lab strengths ({ctx.lab_path(given)}) are not "
-                    f"weighed: no lab row of a campaign model, or its shear specimens are not "
-                    f"all done (run `soilbin labtest shear --preset {ctx.preset}`)")
-    else:
-        for name, why in block.skipped.items():
-            log.warning(f"warning: {name}: its lab curve is left out ({why}; run `soilbin "
-                        f"signatures --lab --preset {ctx.preset}`)")
+        log.warning(f"warning: the measured lab strengths ({path}) are not weighed: no lab "
+                    f"row of a campaign model, or its shear specimens are not all done (run "
+                    f"`soilbin labtest shear --preset {ctx.preset}`)")
+    elif block.skipped:
+        log.warning(f"warning: the measured lab strengths ({path}) are not weighed: the lab "
+                    f"curves of {', '.join(sorted(block.skipped))} are missing (run `soilbin "
+                    f"signatures --lab --preset {ctx.preset}`)")
+        return None
     return block
+
+
+def vertical_note(table, signatures):
+    """Say on the log when the measured vertical force cannot weigh: a signature file made
+    before the signatures recorded it."""
+    measured = np.isfinite(table.get("measured_vertical_N", np.nan)).any()
+    if measured and "vertical" not in signatures:
+        log.warning("warning: the measured vertical force is not weighed: the signature file "
+                    "has no vertical forces (made by an earlier version); run `soilbin "
+                    "signatures` again (it reruns nothing)")
 
 
 def diagnose(args):
@@ -181,8 +195,11 @@ def diagnose(args):
     except ValueError as e:
         raise CommandError(str(e)) from None
     try:
-        causes = (evidence(table, signatures, lab_evidence(ctx, args.measured_lab, signatures))
-                  if signatures is not None else None)
+        causes = None
+        if signatures is not None:
+            vertical_note(table, signatures)
+            causes = evidence(table, signatures, lab_evidence(ctx, args.measured_lab,
+                                                              signatures))
         no_causes = None
     except ValueError as e:  # signatures of other conditions: the diagnosis stands alone
         causes, no_causes = None, str(e)
@@ -343,9 +360,10 @@ def improve(args):
         base = campaign_specs(ctx.exp, ctx.preset, str(ctx.config))
         n = len(extensions) if extensions else args.candidates
         return dry_run(base, ctx.results, ctx.config.parent, job_count(args.jobs, remote(args)),
-                       args.threads, (f"the campaign above, then one variant campaign of "
-                                      f"{len(base)} runs per candidate (up to {n}) at the "
-                                      "values its fit decides", len(base)))
+                       args.threads, (f"the campaign above, then up to {ROUNDS} variant "
+                                      f"campaigns of {len(base)} runs per candidate (up to "
+                                      f"{n}) at the values its fit decides, and up to {ROUNDS} "
+                                      f"more for the chosen one's refit", len(base)))
     progress = Progress()
     try:
         with execution_target(args, ctx.exp) as scheduler:

@@ -4,11 +4,16 @@ block's log likelihood to every hypothesis, :func:`.protocol.fit` to every calib
 
 * the vertical force on the tool where it was measured (:func:`vertical_block`): per
   condition ``r_i = V_sim,i - V_meas,i`` [N] (the force can change sign, so it is compared in
-  newtons, not in logs), variance ``std_i^2 / n_i + se_sim,i^2``; a mechanism at u moves it by
-  the curve through the signature runs' vertical forces (:class:`.evidence.Curve` on the
-  signature dataset's ``vertical``). The simulated vertical force comes from the same runs as
-  the draught; their correlation within a run is neglected.
+  newtons, not in logs), variance ``std_i^2 / n_i + se_sim,i^2`` (``std_i^2`` alone when n
+  counts the samples of one series); a mechanism at u moves it by the curve through the
+  signature runs' vertical forces (:class:`.curves.Curve` on the signature dataset's
+  ``vertical``). The simulated vertical force comes from the same runs as the draught; their
+  correlation within a run is neglected, and the stated variances are taken as they are
+  (no variance factor or moderation, unlike the draughts').
 * the measured lab strengths (:mod:`.lab_evidence`).
+
+A block's curves must cover every mechanism that moves its rows: a mechanism without a curve
+is taken not to move them.
 """
 from dataclasses import dataclass, field
 
@@ -50,12 +55,23 @@ def vertical_block(data: pd.DataFrame, signatures) -> EvidenceBlock | None:
     ``vertical``; None without such a row, or without vertical forces in the signatures."""
     if "measured_vertical_N" not in data.columns or "vertical" not in signatures:
         return None
-    rows = data[np.isfinite(data.measured_vertical_N.to_numpy(float))
-                & np.isfinite(data.simulated_vertical_N.to_numpy(float))].reset_index(drop=True)
-    if rows.empty:
+    # n counts the points of one force series (n_kind samples): its std is not divided by it
+    per = np.where(data.get("measured_n_kind", "replicates") == "samples", 1.0,
+                   data.measured_n.to_numpy(float))
+    var = (data.measured_vertical_std_N.to_numpy(float) ** 2 / per
+           + data.simulated_vertical_se_N.fillna(0.0).to_numpy(float) ** 2)
+    keep = (np.isfinite(data.measured_vertical_N.to_numpy(float))
+            & np.isfinite(data.simulated_vertical_N.to_numpy(float))
+            & np.isfinite(var) & (var > 0))
+    if not keep.any():
         return None
+    rows = data[keep].reset_index(drop=True)
     r = (rows.simulated_vertical_N - rows.measured_vertical_N).to_numpy(float)
-    var = (rows.measured_vertical_std_N**2 / rows.measured_n
-           + rows.simulated_vertical_se_N.fillna(0.0)**2).to_numpy(float)
     found, skipped = curves(signatures, rows, "vertical")
-    return EvidenceBlock("vertical", rows, r, var, found, skipped)
+    return EvidenceBlock("vertical", rows, r, var[keep], found, skipped)
+
+
+def evidence_blocks(rows: pd.DataFrame, signatures, lab=None) -> list:
+    """The blocks of evidence of the conditions ``rows``: their vertical force where measured
+    (:func:`vertical_block`), and the lab block ``lab`` (no condition of any fold)."""
+    return [b for b in (vertical_block(rows, signatures), lab) if b is not None]

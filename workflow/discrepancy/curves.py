@@ -18,9 +18,10 @@ from .signatures import quadratic_slopes
 
 @dataclass
 class Curve:
-    """A mechanism's change of ln S over the data's conditions: signature points ``u`` (3,) on
-    the search axis (``centre`` the campaign's), per-bed changes ``beds`` (K, 3, N) from the
-    centre point, and the trust range ``(low, high)``."""
+    """A mechanism's change of a quantity (ln S, a vertical force [N], ln tau of lab rows) over
+    the data's rows: signature points ``u`` (3,) on the search axis (``centre`` the
+    campaign's), per-bed changes ``beds`` (K, 3, N) from the centre point, and the trust range
+    ``(low, high)``."""
 
     name: str
     u: np.ndarray
@@ -47,7 +48,8 @@ class Curve:
         return out + np.einsum("...jn,jg->...gn", y, slope[:, end]) * beyond[:, None]
 
     def change(self, at):
-        """``(mean, var)`` of the change of ln S (G, N) at the search-axis points ``at`` (G,):
+        """``(mean, var)`` of the change of the quantity (G, N) at the search-axis points ``at``
+        (G,):
         the curve through the bed means, and the beds' scatter of it over their number (0
         with one bed)."""
         per_bed = self._through(self.beds, np.asarray(at, float))
@@ -56,7 +58,7 @@ class Curve:
         return per_bed.mean(axis=0), var
 
     def slope(self):
-        """d ln S / du at the campaign's point (N,): the slope of the quadratic through the
+        """d quantity / du at the campaign's point (N,): the slope of the quadratic through the
         bed means."""
         slope, _ = quadratic_slopes(self.u, np.moveaxis(self.beds.mean(axis=0), 0, -1),
                                     self.u[self.centre])

@@ -50,7 +50,7 @@ from scipy.special import logsumexp
 from .causes import MECHANISMS
 from .diagnose import stated_variances
 from .effects import regressor, shapes as effect_shapes
-from .blocks import vertical_block
+from .blocks import evidence_blocks
 from .curves import curves
 
 GRID = 401  # quadrature points of a single mechanism's search axis
@@ -276,7 +276,7 @@ def evidence(data: pd.DataFrame, signatures, lab=None) -> Evidence:
     var = independent + common
     r = res.r.to_numpy()
     found, skipped = curves(signatures, res)
-    blocks = [b for b in (vertical_block(data, signatures), lab) if b is not None]
+    blocks = evidence_blocks(data, signatures, lab)
     singles = [_single(c, r, independent, common, blocks) for c in found.values()]
     w = 1.0 / var
     slopes = {n: c.slope() for n, c in found.items()}

@@ -11,7 +11,7 @@ signatures).
 
 Lab signatures: a mechanism that the shear test sees (``lab = "shear"`` in the catalogue)
 is tested at the three signature points of :mod:`.signatures`, on the same bed seeds; its
-curve (:class:`.evidence.Curve`, over the lab rows instead of the campaign's conditions)
+curve (:class:`.curves.Curve`, over the lab rows instead of the campaign's conditions)
 goes through the beds' ln tau_k(sigma_j) at the points. A mechanism the shear test does not
 see (the tool's friction or adhesion, the pass's dashpots) changes no lab row. The block's
 log likelihood adds to the draughts' in every hypothesis (:func:`.evidence.evidence`), since

@@ -14,11 +14,13 @@ levels of them. Then:
    weighted likelihood of the residuals (the diagnosis's variances) with the signature curves
    as surrogate of the DEM (:func:`fit`: scipy's L-BFGS-B from several starts inside the
    trust range; Laplace standard errors from the Hessian of the negative log likelihood);
-   the whole matrix is then re-run by the DEM at the calibrated values, and where the DEM
-   differs from the surrogate on the calibration conditions by more than their noise (mean
-   squared departure over the variances above 1) that difference is added to the surrogate
-   and the fit repeated (at most :data:`ROUNDS` DEM verifications; the round of the best
-   calibration likelihood is kept);
+   measured lab strengths and vertical forces of these conditions weigh in the likelihood
+   beside the draughts (:mod:`.blocks`); the whole matrix is then re-run by the DEM at the
+   calibrated values, and where the DEM differs from the surrogate on the calibration
+   conditions by more than their noise (mean squared departure over the variances above 1)
+   that difference is added to the surrogate and the fit repeated (at most :data:`ROUNDS`
+   DEM verifications; the round of the best calibration likelihood, the DEM's draughts with
+   the blocks, is kept);
 3. the placebo, one multiplicative factor fitted on the calibration conditions, is the
    baseline a real mechanism must beat;
 4. the mechanism is chosen by its relative error on the selection conditions (the simplest
@@ -45,7 +47,7 @@ from scipy.optimize import minimize
 from scipy.stats import qmc
 
 from .causes import MECHANISMS
-from .blocks import vertical_block
+from .blocks import evidence_blocks
 from .curves import curves
 from .evidence import CLASSES, evidence
 
@@ -110,10 +112,11 @@ class Fit:
         return out
 
 
-def _nll(found, r, var, blocks=()):
-    """The negative log likelihood of ``r + sum_m D_m(u_m) ~ N(0, var + sum var D_m)``, plus
-    those of the evidence ``blocks`` (:mod:`.blocks`) moved alike."""
-    parts = [(r, var, lambda c, x: c.change(x))] + [
+def _nll(found, r, var, blocks=(), draught=True):
+    """The negative log likelihood of ``r + sum_m D_m(u_m) ~ N(0, var + sum var D_m)`` (left
+    out with ``draught=False``), plus those of the evidence ``blocks`` (:mod:`.blocks`)
+    moved alike."""
+    parts = ([(r, var, lambda c, x: c.change(x))] if draught else []) + [
         (b.r, b.var, lambda c, x, b=b: b.change(c.name, x)) for b in blocks]
 
     def f(u):
@@ -253,20 +256,12 @@ def assess(table, signatures, simulate, chosen=None, n_candidates=N_CANDIDATES, 
             continue
         candidates.append(dict(row, **_candidate(
             [found[m] for m in names], cal, r_all, var, table, fold, simulate, rounds, seed,
-            n_boot, before, placebo, _blocks(table[cal], signatures, lab))))
+            n_boot, before, placebo, evidence_blocks(table[cal], signatures, lab))))
     winner = _choose([c for c in candidates if c["status"] == "ok"])
     chosen_row = None
     if winner is not None and winner["selection_re"] < out_placebo["selection_re"]:
-        found_seen, _ = curves(signatures, table[seen])
-        final = _candidate([found_seen[m] for m in winner["mechanism"].split("+")], seen,
-                           r_all, var, table, fold, simulate, rounds, seed, n_boot, before,
-                           placebo_final, _blocks(table[seen], signatures, lab))
-        chosen_row = (dict(final, mechanism=winner["mechanism"], fitted_on="calibration+selection",
-                           parameters=winner["parameters"], selection_re=winner["selection_re"],
-                           selection_errors=winner["selection_errors"],
-                           calibration_fit={k: winner[k] for k in (
-                               "values", "uncertainty", "test_re_after", "gain_ci")})
-                      if final["status"] == "ok" else None)
+        chosen_row = _refit(winner, signatures, table, fold, r_all, var, simulate, rounds, seed,
+                            n_boot, before, placebo_final, lab)
     return dict(chosen=chosen_row, candidates=candidates,
                 protocol=dict(conditions=[dict(tool=t, speed_m_s=float(v), model=m, fold=f,
                                                simulated_N=float(sim), measured_N=float(meas))
@@ -294,10 +289,30 @@ def _choose(ok):
     return min((c for c in ok if close(c)), key=lambda c: len(c["mechanism"].split("+")))
 
 
-def _blocks(rows, signatures, lab):
-    """The evidence blocks of a fit on the conditions ``rows``: their vertical force where
-    measured, and the lab block (no condition of any fold)."""
-    return [b for b in (vertical_block(rows, signatures), lab) if b is not None]
+def _refit(winner, signatures, table, fold, r_all, var, simulate, rounds, seed, n_boot,
+           before, placebo, lab):
+    """The chosen entry: ``winner`` fitted again on the calibration and selection conditions
+    (step 5 of the protocol); where that cannot be done (a signature run missing at a
+    selection condition, or the refit's runs failed) the calibration-fold fit stands, with
+    the reason in ``refit_note``."""
+    seen = fold != "test"
+    names = winner["mechanism"].split("+")
+    found, _ = curves(signatures, table[seen])
+    keep = dict(parameters=winner["parameters"], selection_re=winner["selection_re"],
+                selection_errors=winner["selection_errors"])
+    missing = [m for m in names if m not in found]
+    if missing:
+        return dict(winner, fitted_on="calibration",
+                    refit_note=f"no signature of {missing} on every selection condition")
+    final = _candidate([found[m] for m in names], seen, r_all, var, table, fold, simulate,
+                       rounds, seed, n_boot, before, placebo,
+                       evidence_blocks(table[seen], signatures, lab))
+    if final["status"] != "ok":
+        return dict(winner, fitted_on="calibration", refit_note=(
+            f"the refit's runs failed at {len(final['failed_conditions'])} conditions"))
+    return dict(final, mechanism=winner["mechanism"], fitted_on="calibration+selection", **keep,
+                calibration_fit={k: winner[k] for k in (
+                    "values", "uncertainty", "test_re_after", "gain_ci")})
 
 
 def _candidate(found, on, r_all, var, table, fold, simulate, rounds, seed, n_boot, before,
@@ -319,7 +334,8 @@ def _candidate(found, on, r_all, var, table, fold, simulate, rounds, seed, n_boo
             return dict(status="failed", failed_conditions=bad, values=result.values(),
                         rounds=history)
         r_model = np.log(s / table.measured_N.to_numpy())
-        nll = 0.5 * float(np.sum(r_model[cal_rows] ** 2 / var_cal))
+        nll = (0.5 * float(np.sum(r_model[cal_rows] ** 2 / var_cal))  # the DEM's draughts
+               + _nll(found, None, None, blocks, draught=False)(result.u))
         history.append(dict(values=result.by_mechanism(), calibration_nll=nll))
         if best is None or nll < best[0]:
             best = (nll, result, s)
@@ -363,8 +379,9 @@ def improvement_header(result) -> list:
             f"placebo (one factor {pl['factor']:.4g} fitted on the calibration conditions): "
             f"selection RE {pl['selection_re']:.1f} %, test RE {pl['test_re']:.1f} % "
             f"(before: {p['selection_re_before']:.1f} %, {p['test_re_before']:.1f} %); "
-            f"fitted on the calibration and selection conditions ({pl['final_factor']:.4g}): "
-            f"test RE {pl['final_test_re']:.1f} %"]
+            + (f"fitted on the calibration and selection conditions "
+               f"({pl['final_factor']:.4g}): test RE {pl['final_test_re']:.1f} %"
+               if "final_factor" in pl else "")]  # an improve.json of before the refit
 
 
 def chosen_text(result) -> str:
@@ -372,8 +389,11 @@ def chosen_text(result) -> str:
     c = result["chosen"]
     if not c:
         return "chosen: none (no candidate beats the placebo on the selection conditions)"
-    return (f"chosen: {c['mechanism']}, fitted again on the calibration and selection "
-            f"conditions: {values_text(c)}; test RE {c['test_re_before']:.1f} % -> "
+    fitted = ("fitted again on the calibration and selection conditions"
+              if c.get("fitted_on") == "calibration+selection" else
+              f"fitted on the calibration conditions ({c.get('refit_note', 'no refit')})")
+    return (f"chosen: {c['mechanism']}, {fitted}: {values_text(c)}; test RE "
+            f"{c['test_re_before']:.1f} % -> "
             f"{c['test_re_after']:.1f} % (gain 95 % CI [{c['gain_ci'][0]:.1f}, "
             f"{c['gain_ci'][1]:.1f}]; placebo of the same conditions {c['placebo_re']:.1f} %, "
             f"gain over it [{c['gain_over_placebo_ci'][0]:.1f}, "

@@ -254,8 +254,9 @@ def _improve_section(report, ctx, measured):
         cond = pd.DataFrame(result["protocol"]["conditions"])
         before = cond.assign(r=np.log(cond.simulated_N / cond.measured_N))
         after = cond.assign(r=np.log(np.array(chosen["simulated_after_N"]) / cond.measured_N))
+        fitted = chosen.get("fitted_on", "calibration").split("+")
         calibration = [(r.tool, r.speed_m_s, r.model) for r in cond.itertuples()
-                       if r.fold == "calibration"]
+                       if r.fold in fitted]
         report.figure("improvement", f"Residuals before and after {chosen['mechanism']}",
                       figures.improvement, before, after, calibration, chosen["mechanism"])
 
