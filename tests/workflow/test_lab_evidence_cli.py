@@ -1,7 +1,7 @@
 """Measured lab strengths weigh in `soilbin diagnose` end to end on a tiny campaign: the lab
 curves come from shear specimens run by `soilbin signatures --lab` at the signature points
-of the mechanisms the shear test sees; a mechanism whose points were not run is left out
-with a message."""
+of the mechanisms the shear test sees; while one of them lacks its points, the lab strengths
+are not weighed, and the message says why."""
 import json
 
 import pytest
@@ -37,9 +37,9 @@ def test_lab_strengths_weigh_in_the_causes(tmp_path, capsys):
     capsys.readouterr()
     assert main(["diagnose", *common, "--measured", str(measured), *lab, "--json",
                  str(out)]) == 0
-    assert "friction_angle: its lab curve is left out" in capsys.readouterr().err
-    block = json.loads(out.read_text())["evidence"]["lab"]
-    assert block["rows"] == 3 and "friction_angle" not in block["mechanisms"]
+    assert ("not weighed: the lab curves of friction_angle are missing"
+            in capsys.readouterr().err)
+    assert json.loads(out.read_text())["evidence"]["lab"] is None
 
     assert main(["signatures", *common, *execution, *mechanisms, "--lab"]) == 0
     assert main(["diagnose", *common, "--measured", str(measured), *lab, "--json",

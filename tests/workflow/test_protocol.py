@@ -203,3 +203,27 @@ def test_a_failed_run_fails_the_candidate_instead_of_shrinking_the_comparison():
     assert result["chosen"] is None
     assert all(x["status"] == "failed" and len(x["failed_conditions"]) == 1
                for x in result["candidates"])
+
+
+def test_a_failed_refit_keeps_the_calibration_fold_fit_and_says_why():
+    c = conditions()
+    table, sig, simulate = study(ln_change("tool_adhesion", 5000.0, c), 6)
+    calls = []
+    first = assess(table, sig, _spy(simulate, calls), n_boot=200)
+    refit_calls = len(first["chosen"]["rounds"])
+    start = len(calls) - refit_calls  # the refit's runs come last
+
+    def failing(values, seen=[]):
+        seen.append(values)
+        out = simulate(values)
+        if len(seen) > start:
+            out.loc[2, "simulated_N"] = np.nan
+        return out
+
+    result = assess(table, sig, failing, n_boot=200)
+    chosen = result["chosen"]
+    assert chosen["fitted_on"] == "calibration" and "failed at 1 conditions" in chosen[
+        "refit_note"]
+    own = next(x for x in result["candidates"] if x["mechanism"] == chosen["mechanism"])
+    assert chosen["values"] == own["values"]
+    assert "fitted on the calibration conditions" in protocol.chosen_text(result)
