@@ -41,6 +41,12 @@ def test_lab_strengths_weigh_in_the_causes(tmp_path, capsys):
             in capsys.readouterr().err)
     assert json.loads(out.read_text())["evidence"]["lab"] is None
 
+    lab_folder = results / "paper" / "tiny" / "labtests" / "shear"
+    before = sorted(lab_folder.iterdir())
+    assert main(["signatures", *common, *mechanisms, "--lab", "--dry-run"]) == 0
+    # friction_angle: 3 points x 2 models x 6 specimens, the frictional centre's 6 done
+    assert "lab signatures: 30 shear specimens to run, 6 done" in capsys.readouterr().out
+    assert sorted(lab_folder.iterdir()) == before
     assert main(["signatures", *common, *execution, *mechanisms, "--lab"]) == 0
     assert main(["diagnose", *common, "--measured", str(measured), *lab, "--json",
                  str(out)]) == 0

@@ -19,6 +19,7 @@ from ..analysis.study import study_dataset, study_specs
 from ..campaign.config import ConfigError, load_experiments, parse_condition
 from ..campaign.dataset import REALISATION_UNKNOWN, campaign_file
 from ..campaign.executor import campaign_specs, execute_campaign
+from ..campaign.labtest import is_done
 from ..campaign.progress import Progress, job_count
 from ..campaign.run import run_id
 from ..campaign.storage import write_atomic, write_text_atomic
@@ -35,7 +36,8 @@ from ..discrepancy.diagnose import diagnose as run_diagnosis
 from ..discrepancy.diagnose import explain
 from ..discrepancy.evidence import evidence, explain_evidence
 from ..discrepancy.improve import improve as run_improvement
-from ..discrepancy.lab_evidence import lab_block, run_lab_signatures
+from ..discrepancy.lab_evidence import (lab_block, lab_signature_specimens,
+                                        run_lab_signatures)
 from ..discrepancy.pattern import explain_pattern, pattern_table
 from ..discrepancy.protocol import MAX_JOINT, ROUNDS, explain_improvement
 from ..discrepancy.signatures import compute_signatures, read_signatures, signature_file
@@ -239,6 +241,11 @@ def signatures(args):
     if args.dry_run:
         _, plans = signature_plan(ctx.exp, ctx.preset, args.mechanism, str(ctx.config))
         specs = {run_id(s): s for _, _, points in plans.values() for ss in points for s in ss}
+        if args.lab:
+            lab = lab_signature_specimens(ctx.exp, ctx.preset, args.mechanism, str(ctx.config))
+            done = sum(is_done(s, ctx.results) for s in lab)
+            print(f"lab signatures: {len(lab) - done} shear specimens to run, {done} done "
+                  f"(their time is not in the estimate below)")
         return dry_run(list(specs.values()), ctx.results, ctx.config.parent,
                        job_count(args.jobs, remote(args)), args.threads)
     progress = Progress()

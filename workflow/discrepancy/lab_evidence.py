@@ -57,17 +57,24 @@ def point_specimens(exp, preset, models, overrides, where="experiments.yaml"):
     return {m: lab_specimens(exp, preset, SHEAR, [m], where, overrides) for m in models}
 
 
-def run_lab_signatures(exp, preset, results, names=None, jobs=1, threads=None,
-                       where="experiments.yaml"):
-    """Run the shear specimens that the lab signatures of ``names`` (default: every mechanism
-    the test sees) lack; returns how many ran."""
+def lab_signature_specimens(exp, preset, names=None, where="experiments.yaml") -> list:
+    """The shear specimens of the lab signatures of ``names`` (default: every mechanism the
+    test sees), each once: the campaign models' specimens at every signature point."""
     models = list(exp.campaign.models)
     specs = {}
     for _, _, points in lab_points(exp, preset, names, where).values():
         for overrides in points:
             for ss in point_specimens(exp, preset, models, overrides, where).values():
                 specs.update({specimen_id(s): s for s in ss})
-    return execute_specimens(list(specs.values()), results, jobs, threads)
+    return list(specs.values())
+
+
+def run_lab_signatures(exp, preset, results, names=None, jobs=1, threads=None,
+                       where="experiments.yaml"):
+    """Run the shear specimens that the lab signatures of ``names`` lack; returns how many
+    ran."""
+    return execute_specimens(lab_signature_specimens(exp, preset, names, where), results, jobs,
+                             threads)
 
 
 def lab_block(exp, preset, results, lab, where="experiments.yaml",
