@@ -54,6 +54,8 @@ def test_lab_strengths_weigh_in_the_causes(tmp_path, capsys):
     assert ev["lab"]["rows"] == 3 and ev["lab"]["mechanisms"] == ["friction_angle"]
     assert "soil_metal_friction" not in ev["lab"]["skipped"]  # the shear test does not see it
     assert all(v > 0 for v in ev["lab"]["variances"])
+    assert ("Weighed beside the draughts: 3 measured lab strengths (mechanisms with a curve: "
+            "friction_angle)" in capsys.readouterr().out)
     without = tmp_path / "without.json"
     assert main(["diagnose", *common, "--measured", str(measured), "--json",
                  str(without)]) == 0

@@ -15,7 +15,7 @@ import pytest
 
 from soilbin.workflow.discrepancy.blocks import vertical_block
 from soilbin.workflow.discrepancy.causes import MECHANISMS
-from soilbin.workflow.discrepancy.evidence import evidence
+from soilbin.workflow.discrepancy.evidence import evidence, explain_evidence
 from soilbin.workflow.discrepancy.signatures import signature_points
 
 from test_evidence import CURRENT, HIDDEN, RAKE, base_draught, conditions, data, ln_change
@@ -97,6 +97,8 @@ def test_the_vertical_force_tells_the_tools_friction_from_the_soils():
         rises += post["soil_metal_friction"] > before["soil_metal_friction"]
         first += with_v.best.name == "soil_metal_friction"
         assert with_v.to_json()["vertical"]["rows"] == len(table)
+        assert f"Weighed beside the draughts: {len(table)} measured vertical forces" in \
+            explain_evidence(with_v)
     assert rises >= 4 and first == 5
 
 

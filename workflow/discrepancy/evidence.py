@@ -306,10 +306,25 @@ def evidence(data: pd.DataFrame, signatures, lab=None) -> Evidence:
     return Evidence(hyps, alike, skipped, indistinct, res, phi, var, blocks)
 
 
+def blocks_sentence(evidence_json) -> str:
+    """What weighed beside the draughts (the ``vertical`` and ``lab`` entries of
+    :meth:`Evidence.to_json`), in one sentence; '' when nothing did."""
+    parts = []
+    for kind, what in (("vertical", "measured vertical forces"), ("lab", "measured lab "
+                                                                  "strengths")):
+        block = evidence_json.get(kind)
+        if block:
+            moved = ", ".join(block["mechanisms"]) or "none"
+            parts.append(f"{block['rows']} {what} (mechanisms with a curve: {moved})")
+    return f"Weighed beside the draughts: {'; '.join(parts)}." if parts else ""
+
+
 def explain_evidence(ev: Evidence, top: int = 5) -> str:
     """The ranked causes in words, with the numbers."""
     lines = ["Causes by posterior probability (signatures of the catalogue's mechanisms, "
              f"variance factor {ev.phi:.2g}):"]
+    if blocks_sentence(ev.to_json()):
+        lines.append(blocks_sentence(ev.to_json()))
     for h in ev.hypotheses[:top]:
         est = "; ".join(
             f"{MECHANISMS[m].parameter} = {e['value']:.4g} [{e['low']:.4g}, {e['high']:.4g}]"

@@ -24,6 +24,7 @@ from ..campaign.executor import DONE, run_state
 from ..campaign.run import run_path
 from ..campaign.storage import write_text_atomic
 from ..discrepancy.diagnose import where_words
+from ..discrepancy.evidence import blocks_sentence
 from ..discrepancy.pattern import pattern_summary, pattern_table
 from ..discrepancy.protocol import (chosen_text, improvement_header, values_text,
                                     why_not_compared)
@@ -214,7 +215,8 @@ def _diagnosis_section(report, ctx, measured):
         report.text("### Causes by posterior probability",
                     "From the signatures of the catalogue's mechanisms (`soilbin "
                     "signatures`); see the explanation above for the values and for the "
-                    "mechanisms this design cannot tell apart.", "", *rows)
+                    "mechanisms this design cannot tell apart. "
+                    + blocks_sentence(data.get("evidence", {})), "", *rows)
 
 
 def _improve_section(report, ctx, measured):
