@@ -299,3 +299,23 @@ def test_a_half_or_bad_vertical_force_names_its_column(tmp_path, cells, column, 
 def test_one_vertical_column_without_the_other_is_refused_in_the_header(tmp_path):
     with pytest.raises(MeasuredDataError, match="'vertical_std_N': missing beside its pair"):
         load(write(tmp_path, [ROWS[0] + ",-12"], header=HEADER + ",vertical_mean_N"))
+
+
+def test_synthetic_vertical_forces_scatter_as_stated_and_survive_the_file(tmp_path):
+    from soilbin.workflow.discrepancy.synth import synthesize, write_synthetic
+
+    truth = pd.DataFrame(dict(tool=["small", "large"], model=["friction", "cohesion"],
+                              width_m=[0.1, 0.3], speed_m_s=[1.0, 2.0],
+                              moisture_pct=[2.0, 15.0], depth_m=[0.15, 0.15],
+                              draught_mean_N=[200.0, 500.0], vertical_mean_N=[12.0, -30.0]))
+    rows = synthesize(truth, cv=0.05, n=4000, seed=3, vertical_cv=0.02)
+    assert rows.vertical_mean_N.tolist() == pytest.approx([12.0, -30.0], abs=0.5)
+    assert rows.vertical_std_N.tolist() == pytest.approx([4.0, 10.0], rel=0.05)
+    out = tmp_path / "s.csv"
+    write_synthetic(rows.assign(n=5), out, "test", "none", 0.0, 0.05, 5, 3)
+    back = load(out).data
+    assert back.vertical_mean_N.tolist() == rows.vertical_mean_N.tolist()
+    with pytest.raises(ValueError, match="vertical cv 0"):
+        synthesize(truth, vertical_cv=0.0)
+    with pytest.raises(ValueError, match="with a truth that has the vertical force"):
+        synthesize(truth.drop(columns="vertical_mean_N"), vertical_cv=0.02)

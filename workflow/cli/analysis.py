@@ -61,7 +61,8 @@ def synth(args):
         what = ", ".join(f"{k} = {v}" for k, v in ctx.overrides.items()) or "no overrides"
         source = f"DEM campaign {ctx.exp.name!r}, preset {ctx.preset!r} ({what})"
     try:
-        rows = synthesize(truth, {args.effect: args.magnitude}, args.cv, args.n, args.seed)
+        rows = synthesize(truth, {args.effect: args.magnitude}, args.cv, args.n, args.seed,
+                          args.vertical_cv)
     except ValueError as e:
         raise CommandError(str(e)) from None
     write_synthetic(rows, args.out, source, args.effect, args.magnitude, args.cv, args.n,

@@ -214,6 +214,9 @@ def _analysis_parsers(sub):
                        help="replicate coefficient of variation (default 0.10)")
     synth.add_argument("--n", type=int, default=5, help="replicates per condition (default 5)")
     synth.add_argument("--seed", type=int, default=1, help="random seed (default 1)")
+    synth.add_argument("--vertical-cv", type=float, default=None,
+                       help="also measure the vertical force, its error per replicate this "
+                            "fraction of the draught (default: not measured)")
 
     table = _verb_parser(sub, "table")
     _campaign_arguments(table, measured=True, variant=True)

@@ -10,6 +10,9 @@ extension switched on, or the analytic model) the measured mean of every conditi
     draught_mean_N = mean(replicate), draught_std_N = std(replicate, ddof=1)
 
 so the hidden effect and the replicate noise are known exactly; the seed makes it repeatable.
+With ``vertical_cv`` the vertical force is measured too, from the truth's (the hidden effect
+acts on the draught alone): ``vertical_i = truth_vertical_N + vertical_cv * true_N * w_i``,
+``w_i ~ N(0, 1)`` (a dynamometer's error scales with the force it carries).
 """
 import time
 
@@ -17,18 +20,20 @@ import numpy as np
 import pandas as pd
 
 from .effects import EFFECTS, TOOL_LEVEL, apply_effect
-from ..analysis.measured import write_measured
+from ..analysis.measured import VERTICAL, write_measured
 
 MEASURED_COLUMNS = ("tool", "width_m", "speed_m_s", "moisture_pct", "depth_m", "draught_mean_N",
                     "draught_std_N", "n")
 
 
-def synthesize(truth: pd.DataFrame, effects=None, cv=0.10, n=5, seed=1):
-    """Measured-data rows from ``truth`` (condition columns and ``draught_mean_N`` [N]).
+def synthesize(truth: pd.DataFrame, effects=None, cv=0.10, n=5, seed=1, vertical_cv=None):
+    """Measured-data rows from ``truth`` (condition columns and ``draught_mean_N`` [N], with
+    ``vertical_mean_N`` [N] for ``vertical_cv``).
 
     ``effects`` maps hidden effects to their magnitudes (None: no effect). Returns a
     DataFrame with the measured-data columns (plus ``model``). ``cv`` is the replicate
-    coefficient of variation, ``n`` >= 2 the replicates per condition.
+    coefficient of variation, ``n`` >= 2 the replicates per condition; ``vertical_cv`` (None:
+    not measured) the vertical force's error per replicate as a fraction of the draught.
     """
     effects = effects or {}
     levels = [f"{TOOL_LEVEL}{t}" for t in dict.fromkeys(truth["tool"])]
@@ -50,6 +55,14 @@ def synthesize(truth: pd.DataFrame, effects=None, cv=0.10, n=5, seed=1):
     out["n"] = n
     if np.any(out.draught_mean_N <= 0):
         raise ValueError(f"cv = {cv} makes some measured means non-positive; allowed: a smaller cv")
+    if vertical_cv is not None:
+        if not vertical_cv > 0 or "vertical_mean_N" not in truth:
+            raise ValueError(f"vertical cv {vertical_cv}: allowed: > 0, with a truth that has "
+                             f"the vertical force (a campaign)")
+        v = (truth["vertical_mean_N"].to_numpy()[:, None]
+             + vertical_cv * true[:, None] * rng.standard_normal((len(true), n)))
+        out["vertical_mean_N"] = v.mean(axis=1)
+        out["vertical_std_N"] = v.std(axis=1, ddof=1)
     return out
 
 
@@ -61,4 +74,7 @@ def write_synthetic(rows: pd.DataFrame, path, source: str, effect, magnitude, cv
                     created=time.strftime("%Y-%m-%dT%H:%M:%SZ", time.gmtime()),
                     note="not a measurement: made by the project to test and demonstrate "
                          "the analysis")
-    write_measured(rows[list(MEASURED_COLUMNS)], path, metadata)
+    vertical = [c for c in VERTICAL if c in rows.columns]
+    if vertical:
+        metadata["vertical_force"] = "the truth's, with a normal error per replicate"
+    write_measured(rows[list(MEASURED_COLUMNS) + vertical], path, metadata)
