@@ -145,3 +145,15 @@ def test_the_vertical_force_of_a_test_condition_is_not_seen():
         x.get("values") for x in test["candidates"]]
     assert (same["chosen"] or {}).get("values") == (test["chosen"] or {}).get("values")
     assert same["causes"] != sel["causes"]
+
+
+def test_a_signature_file_without_vertical_forces_is_said(caplog):
+    from soilbin.workflow.cli.analysis import vertical_note
+
+    table, sig = study("friction_angle", 36.0, 4)
+    with caplog.at_level("WARNING", logger="soilbin"):
+        vertical_note(table.measured_vertical_N, sig)  # the signatures have them: silence
+        assert not caplog.records
+        vertical_note(table.measured_vertical_N, sig.drop_vars("vertical"))
+    assert "the measured vertical force is not weighed" in caplog.text
+    assert vertical_block(table, sig.drop_vars("vertical")) is None

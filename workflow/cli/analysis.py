@@ -173,11 +173,10 @@ def lab_evidence(ctx, given, signatures):
     return block
 
 
-def vertical_note(table, signatures):
-    """Say on the log when the measured vertical force cannot weigh: a signature file made
-    before the signatures recorded it."""
-    measured = np.isfinite(table.get("measured_vertical_N", np.nan)).any()
-    if measured and "vertical" not in signatures:
+def vertical_note(measured_vertical, signatures):
+    """Say on the log when the measured vertical forces (N,) cannot weigh: a signature file
+    made before the signatures recorded them."""
+    if np.isfinite(np.asarray(measured_vertical, float)).any() and "vertical" not in signatures:
         log.warning("warning: the measured vertical force is not weighed: the signature file "
                     "has no vertical forces (made by an earlier version); run `soilbin "
                     "signatures` again (it reruns nothing)")
@@ -200,7 +199,7 @@ def diagnose(args):
     try:
         causes = None
         if signatures is not None:
-            vertical_note(table, signatures)
+            vertical_note(table.get("measured_vertical_N", np.nan), signatures)
             causes = evidence(table, signatures, lab_evidence(ctx, args.measured_lab,
                                                               signatures))
         no_causes = None
@@ -372,6 +371,7 @@ def improve(args):
                                       f"campaigns of {len(base)} runs per candidate (up to "
                                       f"{n}) at the values its fit decides, and up to {ROUNDS} "
                                       f"more for the chosen one's refit", len(base)))
+    vertical_note(measured.data.get("vertical_mean_N", np.nan), signatures)
     progress = Progress()
     try:
         with execution_target(args, ctx.exp) as scheduler:
