@@ -54,9 +54,10 @@ def trials():
     return run_trials(STUDY)
 
 
-@pytest.fixture(scope="module", params=["analytic", "dem"])
+@pytest.fixture(scope="module", params=["analytic", pytest.param("dem", marks=pytest.mark.slow)])
 def truth_trials(request, trials):
-    """The trials on analytic truth, then on the DEM's."""
+    """The trials on analytic truth, then on the DEM's (with the slow tests: the default run
+    stays within its time budget)."""
     return request.param, trials if request.param == "analytic" else run_trials(DEM)
 
 

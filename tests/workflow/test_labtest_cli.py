@@ -4,6 +4,7 @@ and figures."""
 import re
 import shutil
 
+import pytest
 import xarray as xr
 import yaml
 
@@ -17,6 +18,7 @@ MEASURED = ("moisture_pct,normal_stress_Pa,shear_strength_Pa,shear_strength_std_
             "2,2000,1500,100,3\n2,4000,2700,150,3\n2,8000,5300,250,3\n")
 
 
+@pytest.mark.slow
 def test_labtest_writes_cached_specimens_fits_and_a_report_section(tiny_campaign, tmp_path,
                                                                    capsys):
     config, results = tiny_campaign
