@@ -27,7 +27,9 @@ from .curves import curves
 class EvidenceBlock:
     """``kind`` (``vertical`` or ``lab``), its ``rows`` (DataFrame), residuals ``r`` (J,) and
     variances ``var`` (J,), the curves of the mechanisms that move it ({name: Curve over the J
-    rows}) and the mechanisms left out with the reason."""
+    rows}), the mechanisms left out with the reason, and the size of a unit error of its rows
+    (``unit``: 1 for rows in ln, the rows' rms measured force for rows in N), which scales
+    the lack of fit of "none of these"."""
 
     kind: str
     rows: pd.DataFrame
@@ -35,6 +37,7 @@ class EvidenceBlock:
     var: np.ndarray
     curves: dict = field(default_factory=dict)
     skipped: dict = field(default_factory=dict)
+    unit: float = 1.0
 
     def change(self, name, grid):
         """``(mean, var)`` (G, J) of the change of the rows at the search-axis points ``grid``
@@ -68,7 +71,8 @@ def vertical_block(data: pd.DataFrame, signatures) -> EvidenceBlock | None:
     rows = data[keep].reset_index(drop=True)
     r = (rows.simulated_vertical_N - rows.measured_vertical_N).to_numpy(float)
     found, skipped = curves(signatures, rows, "vertical")
-    return EvidenceBlock("vertical", rows, r, var[keep], found, skipped)
+    unit = float(np.sqrt(np.mean(rows.measured_vertical_N**2)))
+    return EvidenceBlock("vertical", rows, r, var[keep], found, skipped, unit)
 
 
 def evidence_blocks(rows: pd.DataFrame, signatures, lab=None) -> list:

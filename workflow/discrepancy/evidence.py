@@ -155,14 +155,13 @@ def _blocks_loglik(blocks, names, grids):
 
 def _blocks_generic(blocks):
     """The blocks under "none of these": each an equal mixture of no error and a lack of fit
-    of every row (``r_j ~ N(0, var_j + scale_j^2)``, ``scale`` TAU in ln for the lab, TAU
-    times the rows' rms force for the vertical force)."""
+    of every row (``r_j ~ N(0, var_j + (TAU unit)^2)``, ``unit`` the block's size of a unit
+    error)."""
     out = 0.0
     for block in blocks:
-        scale = TAU if block.kind == "lab" else TAU * float(
-            np.sqrt(np.mean(block.rows.measured_vertical_N**2)))
         out += float(np.logaddexp(_gauss(block.r, block.var),
-                                  _gauss(block.r, block.var + scale**2)) - np.log(2))
+                                  _gauss(block.r, block.var + (TAU * block.unit)**2))
+                     - np.log(2))
     return out
 
 
