@@ -2,8 +2,9 @@
 
 For each mechanism and trial, the measurement is made by the engine on other beds (seed
 ``101 + 10 trial``) with the mechanism moved to a hidden value drawn uniformly over its trust
-range (the signature points widened by one step, inside its bounds), at least a fifth of a
-step from every signature point; one measured pass per bed with a gamma noise of ``--cv``. The
+range (the signature points widened by one step, inside its bounds), at least one step from
+the campaign's value and a fifth of a step from every signature point and from the range's
+ends; one measured pass per bed with a gamma noise of ``--cv``. The
 simulation is the campaign of the experiments file on its own beds, its signatures those of
 ``--mechanism``. Each trial runs the protocol (:func:`soilbin.workflow.discrepancy.protocol.
 assess`) and records the hidden value, the top cause with its posterior, whether the hidden
@@ -56,14 +57,18 @@ from soilbin.workflow.discrepancy.signatures import (compute_signatures, current
                                                      signature_points)
 
 def hidden_value(mech, current, rng):
-    """A value on the trust range of the mechanism's signature, a fifth of a step or more
-    from each of its points."""
+    """A moved value of the mechanism: drawn uniformly over the trust range of its signature
+    (the points widened by one step), at least one step from the campaign's ``current`` (a
+    parameter moved by one of the catalogue's physical steps or more: a change the evidence
+    is asked to see), a fifth of a step or more from each signature point and from the trust
+    range's ends (never a grid point or a search bound)."""
     values, _ = signature_points(mech, current)
     u = np.array([mech.to_unit(v) for v in values])
     low, high = trust_range(mech, u)
+    here, margin = mech.to_unit(current), 0.2 * mech.step
     while True:
-        x = rng.uniform(low, high)
-        if np.min(np.abs(u - x)) >= 0.2 * mech.step:
+        x = rng.uniform(low + margin, high - margin)
+        if abs(x - here) >= mech.step and np.min(np.abs(u - x)) >= margin:
             return mech.from_unit(x)
 
 
@@ -148,7 +153,7 @@ def main():
                          args.threads, where=str(config), keys=keys)
     rows = []
 
-    def trial(name, kind, value, overrides, seed, factor=None):
+    def trial(name, kind, value, overrides, seed, factor=None, current=np.nan):
         """One trial: the truth campaign of ``overrides`` on the beds of ``seed`` (times
         ``factor``), its measurement, the protocol; its row."""
         specs = campaign_specs(exp, args.preset, str(config), {**overrides, "base.seed": seed})
@@ -160,6 +165,7 @@ def main():
                         else surrogate_model(data, signatures))
         top, chosen = result["causes"][0], result["chosen"]
         row = dict(mechanism=name, kind=kind, trial=(seed - 101) // 10, hidden=value,
+                   current=current,
                    top=top["mechanism"], top_posterior=top["posterior"],
                    chosen=chosen["mechanism"] if chosen else None,
                    test_re_before=result["protocol"]["test_re_before"],
@@ -177,11 +183,11 @@ def main():
 
     for k, name in enumerate(args.mechanism):
         mech = MECHANISMS[name]
+        current = current_value(mech, base)
         for t in range(args.trials):
-            value = hidden_value(mech, current_value(mech, base),
-                                 np.random.default_rng(1000 * k + t))
+            value = hidden_value(mech, current, np.random.default_rng(1000 * k + t))
             trial(name, "mechanism", value, mechanism_overrides({name: value}, models),
-                  101 + 10 * t)
+                  101 + 10 * t, current=current)
     for k, tool in enumerate(args.shape):
         for t in range(args.trials):
             rng = np.random.default_rng(5000 + 1000 * k + t)
@@ -222,8 +228,9 @@ def hidden_row(name, result):
 def summary(frame):
     """Per hidden mechanism: trials, how often it ranks first, is named (first or an
     indistinct rival of the first) or is in the first (a pair), and how often its calibrated
-    value lies within 25 % of the hidden one; per out-of-catalogue shape: how often "none of
-    these" ranks first and how often no chosen candidate gains over the placebo."""
+    value lies within 25 % of the hidden one (and within half the move from the campaign's
+    value, a stricter test where 25 % spans the range); per out-of-catalogue shape: how often
+    "none of these" ranks first and how often no chosen candidate gains over the placebo."""
     out = {}
     for name, t in frame[frame.kind == "shape"].groupby("mechanism", sort=False):
         out[name] = dict(trials=len(t), none_first=int((t.top == NONE).sum()),
@@ -235,7 +242,10 @@ def summary(frame):
         out[name] = dict(trials=len(t), first=int((t.top == name).sum()),
                          named=int(t.named.sum()), in_first=int(t.in_top.sum()),
                          calibrated_within_25_pct=close(t.calibrated),
-                         estimate_within_25_pct=close(t.estimate))
+                         estimate_within_25_pct=close(t.estimate),
+                         calibrated_within_half_move=int(
+                             ((t.calibrated - t.hidden).abs()
+                              <= 0.5 * (t.hidden - t.current).abs()).sum()))
     return out
 
 
