@@ -267,3 +267,28 @@ def test_a_common_error_of_the_simulated_beds_is_no_discrepancy():
         first += evidence(d, sig).best.name == NO_ERROR
         independent += evidence(d.drop(columns="simulated_common_var"), sig).best.name == NO_ERROR
     assert first >= 0.75 * trials and first >= independent + 3, (first, independent)
+
+
+def test_a_mechanism_alike_the_best_is_reported_as_not_told_apart_whatever_the_odds():
+    """A twin of the soil's friction (bed_density here, its signature the friction's shape of
+    the draught over the conditions times a factor of its value) can only be told from it by
+    how far each reaches inside its trust range: the evidence says the design cannot tell
+    the two apart, with their correlation, whichever ranks first."""
+    rng = np.random.default_rng(7)
+    c = conditions()
+    shape = ln_change("friction_angle", 36.0, c)
+    mech = MECHANISMS["bed_density"]
+    values, centre = signature_points(mech, 30.0)
+    twin = [np.log(base_draught(c))[:, None] + (0.1 * (30.0 - x) * shape)[:, None]
+            + 0.005 * rng.standard_normal((len(c), BEDS)) for x in values]
+    sig = signatures(c, rng, ("friction_angle",))
+    both = as_signatures(
+        c, ["friction_angle", "bed_density"],
+        [sig.ln_draught.values[0], np.array(twin)],
+        [sig.u.values[0], [mech.to_unit(x) for x in values]], [int(sig.centre[0]), centre])
+    ev = evidence(data(c, rng, ln_change("friction_angle", 37.0, c)), both)
+    assert {ev.best.name} < {"friction_angle", "bed_density"}
+    rival = ({"friction_angle", "bed_density"} - {ev.best.name}).pop()
+    told = [d for d in ev.indistinct if d["rival"] == rival]
+    assert told and abs(told[0]["alike_correlation"]) > 0.95
+    assert "alike signatures" in explain_evidence(ev)

@@ -20,7 +20,9 @@ trust range (the points' span widened by one step each way, inside its bounds). 
 likelihood is the integral over u (trapezoidal quadrature on :data:`GRID` points). A pair (a,
 b) adds ``D_a + D_b`` on a 2-D grid; only pairs whose signatures the design tells apart
 (weighted correlation of their slopes below :data:`PAIR_CORRELATION` in magnitude) are
-hypotheses. No discrepancy: ``r_i ~ N(0, phi V_i)``. None of these: an equal mixture of the
+hypotheses (a mechanism whose signature is alike the best's is reported as not told apart from
+it, whatever the odds: only the reach of each inside its trust range can separate them). No
+discrepancy: ``r_i ~ N(0, phi V_i)``. None of these: an equal mixture of the
 diagnosis's generic shapes (:mod:`.effects`; the intercept alone, each shape with it, each
 pair of shapes with it: ``r = X beta`` with ``beta ~ N(0, TAU^2 I)`` on the unit-range
 regressors, marginal ``N(0, Sigma + TAU^2 X X^T)``) and a lack of fit of every condition on
@@ -300,9 +302,22 @@ def evidence(data: pd.DataFrame, signatures, lab=None) -> Evidence:
         h.posterior = float(p)
     hyps.sort(key=lambda h: -h.posterior)
     best = hyps[0]
-    indistinct = [_separation(best, h, res, var) for h in hyps[1:]
-                  if h.posterior > 0 and best.posterior / h.posterior < DISTINCT_ODDS]
+    twins = _alike_singles(best, alike)
+    indistinct = [dict(_separation(best, h, res, var), alike_correlation=twins.get(h.name))
+                  for h in hyps[1:] if h.posterior > 0 and (
+                      h.name in twins or best.posterior / h.posterior < DISTINCT_ODDS)]
     return Evidence(hyps, alike, skipped, indistinct, res, phi, var, blocks)
+
+
+def _alike_singles(best, alike):
+    """``{mechanism: correlation}`` of the single mechanisms whose signature is alike that of
+    ``best`` (a single mechanism; none otherwise): the design cannot tell them from it by
+    their shape, only by how far each can move the draughts inside its trust range."""
+    if best.kind != CLASSES[1]:
+        return {}
+    name = best.mechanisms[0]
+    return {m: a["correlation"] for a in alike if name in a["mechanisms"]
+            for m in a["mechanisms"] if m != name}
 
 
 def blocks_sentence(evidence_json) -> str:
@@ -334,12 +349,18 @@ def explain_evidence(ev: Evidence, top: int = 5) -> str:
     for d in ev.indistinct:
         c = d["condition"]
         lab = (f", or the lab test {' / '.join(d['lab_tests'])}" if d["lab_tests"] else "")
+        why = (f"alike signatures on these conditions, correlation "
+               f"{d['alike_correlation']:.3f}; odds {d['odds']:.2g}"
+               if d.get("alike_correlation") is not None else f"odds {d['odds']:.2g}")
         lines.append(f"{ev.best.name} and {d['rival']} are not told apart by this design "
-                     f"(odds {d['odds']:.2g}); the measurement that would separate them best: "
+                     f"({why}); the measurement that would separate them best: "
                      f"more replicates of {c['tool']} at {c['speed_m_s']:g} m/s in "
                      f"{c['model']} (expected ln Bayes factor "
                      f"{d['expected_log_bayes_factor']:.2g} per measurement){lab}")
+    told = {d["rival"] for d in ev.indistinct if d.get("alike_correlation") is not None}
     for a in ev.alike:
+        if ev.best.name in a["mechanisms"] and told & set(a["mechanisms"]):
+            continue  # said above
         lines.append(f"{' and '.join(a['mechanisms'])} have alike signatures on these "
                      f"conditions (correlation {a['correlation']:.3f}): not fitted as a pair")
     for name, why in ev.skipped.items():
