@@ -1037,7 +1037,9 @@ def _explain_verdict(diagnosis):
                     f"the causes of all of them are given." for g in alike)
     return (f"{changes[0].upper()}{changes[1:]}. {what[0].upper()}{what[1:]} is preferred "
             f"({_p(v['p_value'])} against noise, {among}{later}{rest}; BIC weight {weights}"
-            f"{v['weight']:.2f} for the {v['model']} model{rival}{disagree}).{apart} Likely "
-            f"cause: {v['cause']}; " + (
-                f"candidate mechanism{plural}: {', '.join(v['mechanisms'])}."
+            f"{v['weight']:.2f} for the {v['model']} model{rival}{disagree}).{apart} What the "
+            f"literature reads in this shape: {v['cause']}; " + (
+                f"candidate mechanism{plural}: {', '.join(v['mechanisms'])} (a reading of the "
+                f"shape, not the cause found: the causes ranked by their signatures' evidence, "
+                f"where `soilbin signatures` ran, say which one it is)."
                 if v["mechanisms"] else "no mechanism of the catalogue produces it."))
